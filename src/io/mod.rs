@@ -1,0 +1,1 @@
+//! Result files: VTK XML (`.vtu` + `.pvd`), JSON and CSV. Reads nothing of the service.

@@ -1,0 +1,8 @@
+//! Tait: a service that runs Smoothed Particle Hydrodynamics simulations.
+//!
+//! Layers, dependencies pointing down only:
+//! `sph` (numerics) ← `io` (files) ← `cases` (case format) ← `run` (case → results folder)
+//! ← `cli` / `service`.
+
+pub mod io;
+pub mod sph;

@@ -1,0 +1,4 @@
+//! SPH numerics: particles, kernels, neighbour search, physics terms, boundaries, integrators and
+//! the run loop. Nothing here knows of async, HTTP or files.
+
+pub mod snapshot;

@@ -1,0 +1,75 @@
+//! A particle snapshot: positions plus named per-particle fields, the one shape every consumer
+//! (VTK/JSON/CSV writers, the WebSocket stream, reference-error scoring) reads.
+//!
+//! Plain data: the numerics fill it, the layers above serialise it. Units are SI (temperatures in
+//! °C) and carried with each field.
+
+use serde::{Deserialize, Serialize};
+
+/// What a particle is, as output consumers see it. "fluid" covers every moving/inner particle of
+/// any physics (the heat plate's inner particles too); "boundary" covers walls and ghosts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ParticleKind {
+    Fluid,
+    Boundary,
+}
+
+impl ParticleKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ParticleKind::Fluid => "fluid",
+            ParticleKind::Boundary => "boundary",
+        }
+    }
+}
+
+/// One named scalar field over all particles of a snapshot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Field {
+    /// Stable name from the results contract: `T`, `vx`, `vy`, `rho`, `p`, …
+    pub name: String,
+    /// SI unit (`degC`, `m/s`, `kg/m^3`, `Pa`, `1`).
+    pub unit: String,
+    pub values: Vec<f64>,
+}
+
+impl Field {
+    pub fn new(name: &str, unit: &str, values: Vec<f64>) -> Self {
+        Self {
+            name: name.to_owned(),
+            unit: unit.to_owned(),
+            values,
+        }
+    }
+}
+
+/// Positions, kinds and fields of every particle at one instant.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Snapshot {
+    /// Step index at which the snapshot was taken.
+    pub step: u64,
+    /// Simulated time, s.
+    pub time: f64,
+    /// x coordinates, m.
+    pub x: Vec<f64>,
+    /// y coordinates, m.
+    pub y: Vec<f64>,
+    pub kind: Vec<ParticleKind>,
+    pub fields: Vec<Field>,
+}
+
+impl Snapshot {
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// The field called `name`, if present.
+    pub fn field(&self, name: &str) -> Option<&Field> {
+        self.fields.iter().find(|f| f.name == name)
+    }
+}
