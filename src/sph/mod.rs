@@ -1,4 +1,7 @@
 //! SPH numerics: particles, kernels, neighbour search, physics terms, boundaries, integrators and
 //! the run loop. Nothing here knows of async, HTTP or files.
 
+pub mod kernel;
+pub mod neighbours;
+pub mod observer;
 pub mod snapshot;

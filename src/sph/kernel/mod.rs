@@ -1,0 +1,115 @@
+//! Smoothing kernels in 2D.
+//!
+//! Each kernel is a small value type built for one smoothing length `h` (m), holding its 2D
+//! normalisation σ (1/m²) so that ∫W dA = 1. `w(r)` is W (1/m²), `dw(r)` is dW/dr (1/m³, ≤ 0).
+//! The gradient is ∇_a W_ab = dW/dr · x_ab / r (see `grad`). Support radius is `support · h`.
+//!
+//! Kernels are selected once per run by [`KernelKind`] and then used monomorphised through
+//! [`with_kernel!`](crate::with_kernel), so no pair loop branches on the kernel type.
+
+mod cubic_spline;
+mod quintic;
+mod wendland_c2;
+
+pub use cubic_spline::CubicSpline;
+pub use quintic::QuinticSpline;
+pub use wendland_c2::WendlandC2;
+
+use serde::{Deserialize, Serialize};
+
+/// A radially symmetric 2D smoothing kernel with compact support.
+pub trait Kernel: Copy + Send + Sync + std::fmt::Debug {
+    /// Support radius in units of h (2 for cubic spline and Wendland C2, 3 for the quintic).
+    const SUPPORT: f64;
+
+    /// The kernel for smoothing length `h` (m).
+    fn new(h: f64) -> Self;
+
+    /// Smoothing length h, m.
+    fn h(&self) -> f64;
+
+    /// W(r), 1/m².
+    fn w(&self, r: f64) -> f64;
+
+    /// dW/dr at r, 1/m³. Zero at r = 0 and beyond the support.
+    fn dw(&self, r: f64) -> f64;
+
+    /// Support radius, m.
+    #[inline]
+    fn radius(&self) -> f64 {
+        Self::SUPPORT * self.h()
+    }
+
+    /// dW/dr / r (1/m⁴), the factor that turns x_ab into ∇_a W_ab. Finite at r = 0 for these
+    /// kernels (returns 0 there: the self term never contributes a gradient).
+    #[inline]
+    fn dw_over_r(&self, r: f64) -> f64 {
+        if r > 0.0 {
+            self.dw(r) / r
+        } else {
+            0.0
+        }
+    }
+
+    /// ∇_a W_ab for the separation x_ab = (dx, dy), 1/m³.
+    #[inline]
+    fn grad(&self, dx: f64, dy: f64) -> [f64; 2] {
+        let r = (dx * dx + dy * dy).sqrt();
+        let f = self.dw_over_r(r);
+        [f * dx, f * dy]
+    }
+}
+
+/// Which kernel a case uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum KernelKind {
+    /// Monaghan (1992) cubic B-spline, support 2h.
+    CubicSpline,
+    /// Wendland (1995) C2, support 2h.
+    WendlandC2,
+    /// Morris (1997) quintic spline, support 3h.
+    Quintic,
+}
+
+impl KernelKind {
+    /// Support radius in units of h.
+    pub fn support(self) -> f64 {
+        match self {
+            KernelKind::CubicSpline => CubicSpline::SUPPORT,
+            KernelKind::WendlandC2 => WendlandC2::SUPPORT,
+            KernelKind::Quintic => QuinticSpline::SUPPORT,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            KernelKind::CubicSpline => "cubic_spline",
+            KernelKind::WendlandC2 => "wendland_c2",
+            KernelKind::Quintic => "quintic",
+        }
+    }
+}
+
+/// Runs `$body` with `$k` bound to the concrete kernel chosen by `$kind` for length `$h`,
+/// monomorphising the body once per kernel type.
+#[macro_export]
+macro_rules! with_kernel {
+    ($kind:expr, $h:expr, |$k:ident| $body:expr) => {
+        match $kind {
+            $crate::sph::kernel::KernelKind::CubicSpline => {
+                let $k = <$crate::sph::kernel::CubicSpline as $crate::sph::kernel::Kernel>::new($h);
+                $body
+            }
+            $crate::sph::kernel::KernelKind::WendlandC2 => {
+                let $k = <$crate::sph::kernel::WendlandC2 as $crate::sph::kernel::Kernel>::new($h);
+                $body
+            }
+            $crate::sph::kernel::KernelKind::Quintic => {
+                let $k =
+                    <$crate::sph::kernel::QuinticSpline as $crate::sph::kernel::Kernel>::new($h);
+                $body
+            }
+        }
+    };
+}

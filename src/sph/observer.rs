@@ -1,0 +1,166 @@
+//! How a run reports what it is doing: the solver calls an [`Observer`]; the layers above
+//! (progress bar, result files, WebSocket stream) implement it. Every hook has a no-op default.
+//!
+//! Observers must be cheap: they run on the solver's thread between steps. An observer that
+//! forwards to a slow consumer must drop progress rather than block (see the service).
+
+use super::snapshot::Snapshot;
+use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// Static facts about a run, sent once before the first step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunInfo {
+    pub case: String,
+    /// Moving/inner particles.
+    pub fluid_particles: usize,
+    /// Wall, ghost and other fixed particles.
+    pub boundary_particles: usize,
+    /// What the run will do ("steady heat: conjugate gradient", "WCSPH, symplectic", …).
+    pub method: String,
+    /// Simulated end time, s, if the run is time-bounded.
+    pub t_end: Option<f64>,
+    /// Step budget.
+    pub max_steps: u64,
+    /// Names of the residuals that [`StepReport::residuals`] carries, in order.
+    pub residual_names: Vec<String>,
+}
+
+/// Progress after a step (or a solver iteration, for direct steady solves).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepReport {
+    pub step: u64,
+    /// Simulated time, s.
+    pub time: f64,
+    /// Time step just taken, s (0 for iterative steady solves).
+    pub dt: f64,
+    /// Which stability limit set Δt ("cfl", "viscous", "force", "conduction", "output", "end").
+    pub dt_limit: String,
+    /// Fraction done, 0–1 (best estimate).
+    pub progress: f64,
+    /// Latest residual values, in the order of [`RunInfo::residual_names`].
+    pub residuals: Vec<f64>,
+    /// Whether this report also closes a residual-history interval (the history keeps these).
+    pub record: bool,
+}
+
+/// Why a run stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Status {
+    /// The steady-state residual fell below the case's tolerance.
+    Converged,
+    /// The run reached its end time or step budget.
+    Completed,
+    /// The state became unphysical (NaN, escape, density blow-up, Δt collapse).
+    Diverged,
+    /// Stopped by the cancel token.
+    Cancelled,
+    /// An error outside the numerics (bad output folder, panic).
+    Failed,
+}
+
+impl Status {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Status::Converged => "converged",
+            Status::Completed => "completed",
+            Status::Diverged => "diverged",
+            Status::Cancelled => "cancelled",
+            Status::Failed => "failed",
+        }
+    }
+}
+
+impl std::fmt::Display for Status {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// How a run ended: a status and, unless it simply completed, the reason.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Termination {
+    pub status: Status,
+    pub reason: Option<String>,
+    pub steps: u64,
+    /// Simulated time reached, s.
+    pub time: f64,
+    /// Final value of the convergence residual.
+    pub residual: f64,
+}
+
+/// Receives a run's progress. All hooks default to doing nothing.
+pub trait Observer {
+    fn on_start(&mut self, _info: &RunInfo) {}
+    fn on_step(&mut self, _report: &StepReport) {}
+    /// Whether the observer wants a snapshot now; building one costs a copy of the state.
+    fn wants_snapshot(&self) -> bool {
+        false
+    }
+    /// A snapshot at an output time (always delivered at output times, and at the end).
+    fn on_snapshot(&mut self, _snap: &Snapshot) {}
+    fn on_log(&mut self, _message: &str) {}
+    fn on_end(&mut self, _end: &Termination) {}
+}
+
+/// An observer that ignores everything.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct NoObserver;
+impl Observer for NoObserver {}
+
+/// Fans every call out to several observers, in order.
+#[derive(Default)]
+pub struct Observers<'a> {
+    list: Vec<&'a mut dyn Observer>,
+}
+
+impl<'a> Observers<'a> {
+    pub fn new() -> Self {
+        Self { list: Vec::new() }
+    }
+
+    pub fn push(&mut self, o: &'a mut dyn Observer) -> &mut Self {
+        self.list.push(o);
+        self
+    }
+}
+
+impl Observer for Observers<'_> {
+    fn on_start(&mut self, info: &RunInfo) {
+        self.list.iter_mut().for_each(|o| o.on_start(info));
+    }
+    fn on_step(&mut self, report: &StepReport) {
+        self.list.iter_mut().for_each(|o| o.on_step(report));
+    }
+    fn wants_snapshot(&self) -> bool {
+        self.list.iter().any(|o| o.wants_snapshot())
+    }
+    fn on_snapshot(&mut self, snap: &Snapshot) {
+        self.list.iter_mut().for_each(|o| o.on_snapshot(snap));
+    }
+    fn on_log(&mut self, message: &str) {
+        self.list.iter_mut().for_each(|o| o.on_log(message));
+    }
+    fn on_end(&mut self, end: &Termination) {
+        self.list.iter_mut().for_each(|o| o.on_end(end));
+    }
+}
+
+/// A cancellation flag shared between the solver (which checks it every step) and whoever may
+/// stop the run.
+#[derive(Debug, Clone, Default)]
+pub struct CancelToken(Arc<AtomicBool>);
+
+impl CancelToken {
+    pub fn new() -> Self {
+        Self::default()
+    }
+    pub fn cancel(&self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
