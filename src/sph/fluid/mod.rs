@@ -1,0 +1,374 @@
+//! Weakly-compressible SPH fluid scene: parameters, the problem built from plain arrays, the plan
+//! of terms chosen once before the loop, the step loop with residuals and divergence detection.
+//!
+//! Formulation (see `physics/` for each term with its paper and equation):
+//! - density by summation (ρ_a = m_a Σ_b W_ab, volumes V_a = 1/Σ_b W_ab, Adami et al. 2013) or
+//!   by the continuity equation (optionally with δ-SPH diffusion);
+//! - Tait equation of state;
+//! - momentum: pressure gradient (Hu & Adams inter-particle form or the symmetric form), Morris
+//!   laminar viscosity, Monaghan artificial viscosity, body force, transport-velocity artificial
+//!   stress;
+//! - walls: Adami et al. (2012) dummy particles, or the seed's fixed particles plus reflection;
+//!   periodic axes through [`Periodicity`].
+//!
+//! Particle order inside the scene is fluid first, then walls; `id` maps back to the caller's
+//! order, which snapshots keep.
+
+mod run;
+mod sim;
+
+pub use run::{FluidResiduals, RunControl, RESIDUAL_NAMES};
+pub use sim::FluidSim;
+
+use crate::sph::boundary::seed_reflect::Aabb;
+use crate::sph::integrate::timestep::TimeStepControl;
+use crate::sph::integrate::Integrator;
+use crate::sph::kernel::KernelKind;
+use crate::sph::neighbours::Periodicity;
+use crate::sph::snapshot::ParticleKind;
+
+/// How density is obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DensityMode {
+    /// ρ_a = m_a Σ_b W_ab over fluid and wall neighbours, self included (Adami et al. 2013, Eq. 4).
+    Summation,
+    /// dρ_a/dt = Σ_b m_b v_ab·∇_a W_ab, integrated in time (Monaghan 1992).
+    Continuity,
+}
+
+/// Which discrete pressure gradient the momentum equation uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PressureForm {
+    /// Hu & Adams (2006) volume form with density-weighted inter-particle pressure.
+    HuAdams,
+    /// Monaghan (1992) symmetric form −Σ m_b (p_a/ρ_a² + p_b/ρ_b²)∇W.
+    Symmetric,
+}
+
+/// The wall treatment of the boundary particles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum WallMode {
+    /// Adami, Hu & Adams (2012): extrapolated pressure, no-slip through mirrored velocity.
+    Adami2012,
+    /// The seed's scheme: fixed boundary particles whose density follows the continuity
+    /// equation (so they push back through the EOS) with their prescribed velocity, plus the
+    /// reflection of fluid particles crossing [`FluidProblem::container`] with restitution e.
+    Seed { restitution: f64 },
+}
+
+/// Every tunable of the fluid solver. Units SI; per unit depth in 2D (masses kg/m, volumes m²).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FluidParams {
+    /// Reference density ρ₀, kg/m³. Default 1000.
+    pub rho0: f64,
+    /// Artificial sound speed c₀, m/s. Default 10 (10·U for U = 1 m/s).
+    pub c0: f64,
+    /// Tait exponent γ. Default 7.
+    pub gamma: f64,
+    /// Tait stiffness B, Pa; `None` gives B = ρ₀c₀²/γ. (The seed's B = 85000 is expressible;
+    /// c₀ is then only used for Δt, δ-SPH and artificial viscosity and should match √(γB/ρ₀).)
+    pub eos_b: Option<f64>,
+    /// Kinematic viscosity ν, m²/s. Default 0 (no viscous pass).
+    pub nu: f64,
+    /// Body force per unit mass g, m/s². Default 0.
+    pub gravity: [f64; 2],
+    /// Smoothing kernel. Default quintic spline.
+    pub kernel: KernelKind,
+    /// Smoothing length h, m.
+    pub h: f64,
+    /// Initial particle spacing Δx, m (sets nothing physical; used in checks and messages).
+    pub dx: f64,
+    pub density: DensityMode,
+    pub pressure_form: PressureForm,
+    /// Transport-velocity background pressure p_b, Pa (Adami et al. 2013); `None` = advect with v.
+    pub transport_velocity: Option<f64>,
+    /// Monaghan artificial-viscosity α; 0 = off. Default 0.
+    pub artificial_viscosity: f64,
+    /// δ-SPH coefficient δ (continuity density only); 0 = off. Default 0.
+    pub delta_sph: f64,
+    pub wall: WallMode,
+    pub integrator: Integrator,
+    pub time_step: TimeStepControl,
+    /// Divergence bound on max |ρ/ρ₀ − 1|. Default 0.2.
+    pub max_density_deviation: f64,
+    /// Δt collapse: diverged when Δt < this fraction of the first step's Δt. Default 1e-3.
+    pub min_dt_fraction: f64,
+}
+
+impl Default for FluidParams {
+    fn default() -> Self {
+        Self {
+            rho0: 1000.0,
+            c0: 10.0,
+            gamma: 7.0,
+            eos_b: None,
+            nu: 0.0,
+            gravity: [0.0, 0.0],
+            kernel: KernelKind::Quintic,
+            h: 0.02,
+            dx: 0.02,
+            density: DensityMode::Summation,
+            pressure_form: PressureForm::HuAdams,
+            transport_velocity: None,
+            artificial_viscosity: 0.0,
+            delta_sph: 0.0,
+            wall: WallMode::Adami2012,
+            integrator: Integrator::Symplectic,
+            time_step: TimeStepControl::default(),
+            max_density_deviation: 0.2,
+            min_dt_fraction: 1e-3,
+        }
+    }
+}
+
+/// A parameter or input that cannot run, with the name of the offending field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FluidError {
+    #[error("{field}: {message}")]
+    Invalid {
+        field: &'static str,
+        message: String,
+    },
+}
+
+fn bad(field: &'static str, message: impl Into<String>) -> FluidError {
+    FluidError::Invalid {
+        field,
+        message: message.into(),
+    }
+}
+
+fn positive(field: &'static str, v: f64) -> Result<(), FluidError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(bad(
+            field,
+            format!("must be a positive finite number, got {v}"),
+        ))
+    }
+}
+
+fn non_negative(field: &'static str, v: f64) -> Result<(), FluidError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(bad(field, format!("must be ≥ 0 and finite, got {v}")))
+    }
+}
+
+impl FluidParams {
+    /// Checks every field; the error names the first bad one.
+    pub fn validate(&self) -> Result<(), FluidError> {
+        positive("rho0", self.rho0)?;
+        positive("c0", self.c0)?;
+        positive("gamma", self.gamma)?;
+        if let Some(b) = self.eos_b {
+            positive("eos_b", b)?;
+        }
+        non_negative("nu", self.nu)?;
+        if !self.gravity.iter().all(|g| g.is_finite()) {
+            return Err(bad("gravity", "must be finite"));
+        }
+        positive("h", self.h)?;
+        positive("dx", self.dx)?;
+        if self.h < 0.5 * self.dx || self.h > 4.0 * self.dx {
+            return Err(bad(
+                "h",
+                format!("h/dx = {} outside [0.5, 4]", self.h / self.dx),
+            ));
+        }
+        if let Some(pb) = self.transport_velocity {
+            non_negative("transport_velocity", pb)?;
+            if self.density != DensityMode::Summation {
+                return Err(bad(
+                    "transport_velocity",
+                    "the transport-velocity formulation needs summation density",
+                ));
+            }
+        }
+        non_negative("artificial_viscosity", self.artificial_viscosity)?;
+        non_negative("delta_sph", self.delta_sph)?;
+        if self.delta_sph > 0.0 && self.density != DensityMode::Continuity {
+            return Err(bad("delta_sph", "δ-SPH needs continuity density"));
+        }
+        if let WallMode::Seed { restitution } = self.wall {
+            if !(0.0..=1.0).contains(&restitution) {
+                return Err(bad("wall.restitution", "must lie in [0, 1]"));
+            }
+        }
+        let ts = &self.time_step;
+        positive("time_step.cfl", ts.cfl)?;
+        positive("time_step.viscous", ts.viscous)?;
+        positive("time_step.force", ts.force)?;
+        if let Some(f) = ts.fixed {
+            positive("time_step.fixed", f)?;
+        }
+        positive("max_density_deviation", self.max_density_deviation)?;
+        non_negative("min_dt_fraction", self.min_dt_fraction)?;
+        Ok(())
+    }
+}
+
+/// Which terms a run evaluates, fixed before the first step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plan {
+    pub summation_density: bool,
+    pub viscosity: bool,
+    pub artificial_viscosity: bool,
+    pub delta_sph: bool,
+    pub transport_velocity: bool,
+    pub gravity: bool,
+    pub adami_walls: bool,
+    pub reflect: bool,
+}
+
+impl Plan {
+    pub fn from_params(p: &FluidParams, has_walls: bool, has_container: bool) -> Self {
+        Self {
+            summation_density: p.density == DensityMode::Summation,
+            viscosity: p.nu > 0.0,
+            artificial_viscosity: p.artificial_viscosity > 0.0,
+            delta_sph: p.delta_sph > 0.0 && p.density == DensityMode::Continuity,
+            transport_velocity: p.transport_velocity.is_some(),
+            gravity: p.gravity != [0.0, 0.0],
+            adami_walls: has_walls && p.wall == WallMode::Adami2012,
+            reflect: has_container && matches!(p.wall, WallMode::Seed { .. }),
+        }
+    }
+
+    /// A one-line description for [`RunInfo::method`](crate::sph::observer::RunInfo).
+    pub fn describe(&self, p: &FluidParams) -> String {
+        let mut s = format!(
+            "WCSPH ({}, {}, {} kernel h/dx={:.2}",
+            if self.summation_density {
+                "summation density"
+            } else {
+                "continuity"
+            },
+            p.integrator.name(),
+            p.kernel.name(),
+            p.h / p.dx
+        );
+        if self.transport_velocity {
+            s.push_str(", transport velocity");
+        }
+        if self.delta_sph {
+            s.push_str(", δ-SPH");
+        }
+        if self.artificial_viscosity {
+            s.push_str(", artificial viscosity");
+        }
+        if self.adami_walls {
+            s.push_str(", Adami walls");
+        }
+        if self.reflect {
+            s.push_str(", seed walls with reflection");
+        }
+        s.push(')');
+        s
+    }
+}
+
+/// A fluid scene as plain arrays (caller's order, any mix of fluid and boundary particles).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FluidProblem {
+    /// Positions, m.
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    /// Initial velocities of fluid particles; the prescribed velocity of boundary particles, m/s.
+    pub vx: Vec<f64>,
+    pub vy: Vec<f64>,
+    /// Masses, kg per unit depth (ρ₀·Δx² for a square lattice).
+    pub mass: Vec<f64>,
+    /// Initial densities, kg/m³ (ignored with summation density).
+    pub rho: Vec<f64>,
+    pub kind: Vec<ParticleKind>,
+    pub params: FluidParams,
+    pub periodicity: Periodicity,
+    /// The box fluid particles must stay in: leaving it is a wall crossing (diverged) with
+    /// Adami walls, and triggers the reflection with seed walls. `None` = no check.
+    pub container: Option<Aabb>,
+    /// The box particles must not leave (escape = diverged); non-periodic axes only.
+    /// `None` = the initial bounding box grown by 10 support radii.
+    pub domain: Option<Aabb>,
+}
+
+impl FluidProblem {
+    /// A problem with every particle at rest at density ρ₀ and mass ρ₀·Δx² (Δx = `params.dx`).
+    pub fn lattice(x: Vec<f64>, y: Vec<f64>, kind: Vec<ParticleKind>, params: FluidParams) -> Self {
+        let n = x.len();
+        let m = params.rho0 * params.dx * params.dx;
+        Self {
+            vx: vec![0.0; n],
+            vy: vec![0.0; n],
+            mass: vec![m; n],
+            rho: vec![params.rho0; n],
+            x,
+            y,
+            kind,
+            params,
+            periodicity: Periodicity::NONE,
+            container: None,
+            domain: None,
+        }
+    }
+
+    /// Checks lengths, finiteness and the parameters.
+    pub fn validate(&self) -> Result<(), FluidError> {
+        self.params.validate()?;
+        let n = self.x.len();
+        for (name, len) in [
+            ("y", self.y.len()),
+            ("vx", self.vx.len()),
+            ("vy", self.vy.len()),
+            ("mass", self.mass.len()),
+            ("rho", self.rho.len()),
+            ("kind", self.kind.len()),
+        ] {
+            if len != n {
+                return Err(bad(name, format!("has {len} entries, x has {n}")));
+            }
+        }
+        if !self.kind.contains(&ParticleKind::Fluid) {
+            return Err(bad("kind", "no fluid particle"));
+        }
+        for (name, v) in [
+            ("x", &self.x),
+            ("y", &self.y),
+            ("vx", &self.vx),
+            ("vy", &self.vy),
+        ] {
+            if let Some(i) = v.iter().position(|a| !a.is_finite()) {
+                return Err(bad(name, format!("particle {i} is not finite")));
+            }
+        }
+        if let Some(i) = self.mass.iter().position(|m| !(m.is_finite() && *m > 0.0)) {
+            return Err(bad("mass", format!("particle {i} has a non-positive mass")));
+        }
+        if let Some(i) = self.rho.iter().position(|m| !(m.is_finite() && *m > 0.0)) {
+            return Err(bad(
+                "rho",
+                format!("particle {i} has a non-positive density"),
+            ));
+        }
+        for (axis, p) in [
+            ("periodicity.x", self.periodicity.x),
+            ("periodicity.y", self.periodicity.y),
+        ] {
+            if let Some((m, l)) = p {
+                if !(m.is_finite() && l.is_finite() && l > 0.0) {
+                    return Err(bad(axis, "needs a finite minimum and a positive length"));
+                }
+                let support = self.params.kernel.support() * self.params.h;
+                if l < 2.0 * support {
+                    return Err(bad(
+                        axis,
+                        format!("period {l} m shorter than two kernel supports"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,291 @@
+//! The step loop: Δt choice, integration, divergence detection, residuals, observers and
+//! cancellation.
+
+use super::sim::FluidSim;
+use crate::sph::integrate::timestep::{self, DtLimit};
+use crate::sph::observer::{CancelToken, Observer, RunInfo, Status, StepReport, Termination};
+
+/// Names of the residuals in [`StepReport::residuals`], in order.
+pub const RESIDUAL_NAMES: [&str; 3] = ["velocity_change", "kinetic_energy", "density_deviation"];
+
+/// How long to run and when to record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunControl {
+    /// Case name for [`RunInfo`].
+    pub case: String,
+    /// Simulated end time, s.
+    pub t_end: f64,
+    /// Step budget.
+    pub max_steps: u64,
+    /// Simulated time between residual records (and snapshots), s.
+    pub output_interval: f64,
+    /// Stop as converged when the velocity-change residual (1/s) falls below this.
+    pub steady_tolerance: Option<f64>,
+    /// Do not declare steady state before this time, s.
+    pub steady_after: f64,
+    /// Reference speed U for the velocity residual, m/s.
+    pub u_ref: f64,
+}
+
+impl Default for RunControl {
+    fn default() -> Self {
+        Self {
+            case: String::new(),
+            t_end: 1.0,
+            max_steps: u64::MAX,
+            output_interval: 0.1,
+            steady_tolerance: None,
+            steady_after: 0.0,
+            u_ref: 1.0,
+        }
+    }
+}
+
+/// Convergence residuals of the fluid at one record.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FluidResiduals {
+    /// ‖v − v_prev‖₂ (RMS over fluid particles) / U per unit simulated time since the last
+    /// record, 1/s.
+    pub velocity_change: f64,
+    /// Kinetic energy ½Σ m|v|² of the fluid, J per unit depth.
+    pub kinetic_energy: f64,
+    /// max |ρ/ρ₀ − 1| over fluid particles.
+    pub density_deviation: f64,
+}
+
+impl FluidResiduals {
+    pub fn as_vec(&self) -> Vec<f64> {
+        vec![
+            self.velocity_change,
+            self.kinetic_energy,
+            self.density_deviation,
+        ]
+    }
+}
+
+impl FluidSim {
+    /// Kinetic energy and max density deviation of the current state.
+    pub fn energy_and_density(&self) -> (f64, f64) {
+        let mut ke = 0.0;
+        let mut dev: f64 = 0.0;
+        for a in 0..self.nf {
+            ke += 0.5 * self.mass[a] * (self.vx[a] * self.vx[a] + self.vy[a] * self.vy[a]);
+            dev = dev.max((self.rho[a] / self.params.rho0 - 1.0).abs());
+        }
+        (ke, dev)
+    }
+
+    /// The first unphysical fluid particle, as a reason string (without the step prefix).
+    fn divergence(&self) -> Option<String> {
+        let dom = &self.domain;
+        for a in 0..self.nf {
+            let (x, y, u, v, r) = (self.x[a], self.y[a], self.vx[a], self.vy[a], self.rho[a]);
+            let id = self.id[a];
+            if !(x.is_finite() && y.is_finite() && u.is_finite() && v.is_finite() && r.is_finite())
+            {
+                return Some(format!(
+                    "particle {id}: non-finite state (x={x}, y={y}, vx={u}, vy={v}, rho={r})"
+                ));
+            }
+            let out_x = self.per.x.is_none() && (x < dom.min[0] || x > dom.max[0]);
+            let out_y = self.per.y.is_none() && (y < dom.min[1] || y > dom.max[1]);
+            if out_x || out_y {
+                return Some(format!(
+                    "particle {id}: left the domain at ({x:.6e}, {y:.6e}) m"
+                ));
+            }
+            if let Some(c) = self.container {
+                if self.plan.adami_walls {
+                    let ix = self.per.x.is_some() || (x >= c.min[0] && x <= c.max[0]);
+                    let iy = self.per.y.is_some() || (y >= c.min[1] && y <= c.max[1]);
+                    if !(ix && iy) {
+                        return Some(format!(
+                            "particle {id}: crossed a wall at ({x:.6e}, {y:.6e}) m"
+                        ));
+                    }
+                }
+            }
+            let dev = (r / self.params.rho0 - 1.0).abs();
+            if dev > self.params.max_density_deviation {
+                return Some(format!(
+                    "particle {id}: density deviation |rho/rho0 - 1| = {dev:.3e} above the bound {:.3e}",
+                    self.params.max_density_deviation
+                ));
+            }
+        }
+        None
+    }
+
+    /// The stable Δt now and its limit.
+    pub fn stable_dt(&self) -> (f64, DtLimit) {
+        let (mut vmax, mut amax): (f64, f64) = (0.0, 0.0);
+        for a in 0..self.nf {
+            vmax = vmax.max(self.vx[a].hypot(self.vy[a]));
+            let d = &self.deriv[a];
+            amax = amax.max(d.a[0].hypot(d.a[1]));
+        }
+        let p = &self.params;
+        timestep::choose(&p.time_step, p.h, p.c0, vmax, p.nu, amax)
+    }
+
+    /// Runs to `ctl.t_end`, the step budget, steady state, divergence or cancellation.
+    pub fn run(
+        &mut self,
+        ctl: &RunControl,
+        obs: &mut dyn Observer,
+        cancel: &CancelToken,
+    ) -> Termination {
+        obs.on_start(&RunInfo {
+            case: ctl.case.clone(),
+            fluid_particles: self.nf,
+            boundary_particles: self.boundary_count(),
+            method: self.plan.describe(&self.params),
+            t_end: Some(ctl.t_end),
+            max_steps: ctl.max_steps,
+            residual_names: RESIDUAL_NAMES.iter().map(|s| s.to_string()).collect(),
+        });
+        let nf = self.nf;
+        let mut prev_vx = self.vx[..nf].to_vec();
+        let mut prev_vy = self.vy[..nf].to_vec();
+        let (ke, dev) = self.energy_and_density();
+        let mut res = FluidResiduals {
+            velocity_change: f64::INFINITY,
+            kinetic_energy: ke,
+            density_deviation: dev,
+        };
+        let (mut t, mut step) = (0.0f64, 0u64);
+        let mut t_last_record = 0.0;
+        let interval = if ctl.output_interval > 0.0 {
+            ctl.output_interval
+        } else {
+            ctl.t_end.max(f64::MIN_POSITIVE)
+        };
+        let mut next_out = interval;
+        let mut dt_first: Option<f64> = None;
+        let end = |status, reason: Option<String>, step, t, r: f64| Termination {
+            status,
+            reason,
+            steps: step,
+            time: t,
+            residual: r,
+        };
+        let term = loop {
+            if cancel.is_cancelled() {
+                break end(
+                    Status::Cancelled,
+                    Some(format!("cancelled at step {step}")),
+                    step,
+                    t,
+                    res.velocity_change,
+                );
+            }
+            if t >= ctl.t_end * (1.0 - 1e-12) {
+                break end(Status::Completed, None, step, t, res.velocity_change);
+            }
+            if step >= ctl.max_steps {
+                break end(
+                    Status::Completed,
+                    Some(format!("step budget of {} reached", ctl.max_steps)),
+                    step,
+                    t,
+                    res.velocity_change,
+                );
+            }
+            let (mut dt, mut lim) = self.stable_dt();
+            let first = *dt_first.get_or_insert(dt);
+            if !(dt.is_finite() && dt > self.params.min_dt_fraction * first) {
+                break end(
+                    Status::Diverged,
+                    Some(format!(
+                        "step {step}: time step collapsed to {dt:.3e} s ({} limit; first step {first:.3e} s)",
+                        lim.as_str()
+                    )),
+                    step,
+                    t,
+                    res.velocity_change,
+                );
+            }
+            let target = next_out.min(ctl.t_end);
+            if t + dt >= target * (1.0 - 1e-12) {
+                dt = target - t;
+                lim = if target >= ctl.t_end {
+                    DtLimit::End
+                } else {
+                    DtLimit::Output
+                };
+            } else if t + 1.5 * dt > target {
+                // Avoid a sliver step before the output time: split the remainder evenly.
+                dt = 0.5 * (target - t);
+            }
+            self.params.integrator.step(self, dt);
+            t += dt;
+            step += 1;
+            if let Some(why) = self.divergence() {
+                let term = end(
+                    Status::Diverged,
+                    Some(format!("step {step} (t = {t:.6e} s): {why}")),
+                    step,
+                    t,
+                    res.velocity_change,
+                );
+                obs.on_snapshot(&self.snapshot(step, t));
+                obs.on_end(&term);
+                return term;
+            }
+            let record = t >= next_out * (1.0 - 1e-12) || t >= ctl.t_end * (1.0 - 1e-12);
+            if record {
+                let span = (t - t_last_record).max(f64::MIN_POSITIVE);
+                let mut s2 = 0.0;
+                for a in 0..nf {
+                    let du = self.vx[a] - prev_vx[a];
+                    let dv = self.vy[a] - prev_vy[a];
+                    s2 += du * du + dv * dv;
+                }
+                let rms = (s2 / nf as f64).sqrt();
+                let (ke, dev) = self.energy_and_density();
+                res = FluidResiduals {
+                    velocity_change: rms / ctl.u_ref / span,
+                    kinetic_energy: ke,
+                    density_deviation: dev,
+                };
+                prev_vx.copy_from_slice(&self.vx[..nf]);
+                prev_vy.copy_from_slice(&self.vy[..nf]);
+                t_last_record = t;
+                while next_out <= t * (1.0 + 1e-12) {
+                    next_out += interval;
+                }
+            }
+            obs.on_step(&StepReport {
+                step,
+                time: t,
+                dt,
+                dt_limit: lim.as_str().to_owned(),
+                progress: (t / ctl.t_end).clamp(0.0, 1.0),
+                residuals: res.as_vec(),
+                record,
+            });
+            if record && obs.wants_snapshot() && t < ctl.t_end * (1.0 - 1e-12) {
+                obs.on_snapshot(&self.snapshot(step, t));
+            }
+            if record {
+                if let Some(tol) = ctl.steady_tolerance {
+                    if t >= ctl.steady_after && res.velocity_change < tol {
+                        break end(
+                            Status::Converged,
+                            Some(format!(
+                                "velocity-change residual {:.3e} 1/s below tolerance {tol:.3e} at t = {t:.6e} s",
+                                res.velocity_change
+                            )),
+                            step,
+                            t,
+                            res.velocity_change,
+                        );
+                    }
+                }
+            }
+        };
+        obs.on_snapshot(&self.snapshot(step, t));
+        obs.on_end(&term);
+        term
+    }
+}
