@@ -93,6 +93,16 @@ fn main() {
     let wall = start.elapsed().as_secs_f64();
     let snap = sim.snapshot(term.steps, term.time);
     let (eu, ev) = support::ghia_errors(&snap, dx, 1.0);
+    if std::env::var("CAVITY_POINTS").is_ok() {
+        for &(y, g) in support::GHIA_U_RE100.iter() {
+            let u = support::shepard(&snap, "vx", dx, 0.5, y);
+            println!("u y={y:.4} sph={u:+.5} ghia={g:+.5} d={:+.5}", u - g);
+        }
+        for &(x, g) in support::GHIA_V_RE100.iter() {
+            let v = support::shepard(&snap, "vy", dx, x, 0.5);
+            println!("v x={x:.4} sph={v:+.5} ghia={g:+.5} d={:+.5}", v - g);
+        }
+    }
     println!(
         "n={n} t={:.2} steps={} status={} wall={wall:.1}s u_err={:.3}% v_err={:.3}% {:?}",
         term.time,

@@ -112,3 +112,107 @@ pub fn cavity(n: usize, layers: usize, u: f64, params: FluidParams) -> FluidProb
     });
     p
 }
+
+/// Taylor–Green vortex on the periodic unit square: u = −U cos 2πx sin 2πy,
+/// v = U sin 2πx cos 2πy, p = −ρ₀U²/4 (cos 4πx + cos 4πy), on an n×n lattice.
+pub fn taylor_green(n: usize, u: f64, params: FluidParams) -> FluidProblem {
+    use std::f64::consts::PI;
+    let dx = 1.0 / n as f64;
+    let (mut x, mut y) = (vec![], vec![]);
+    for j in 0..n {
+        for i in 0..n {
+            x.push((i as f64 + 0.5) * dx);
+            y.push((j as f64 + 0.5) * dx);
+        }
+    }
+    let kind = vec![ParticleKind::Fluid; x.len()];
+    let eos = tait::sph::physics::tait_eos::TaitEos::from_sound_speed(
+        params.rho0,
+        params.c0,
+        params.gamma,
+    );
+    let rho0 = params.rho0;
+    let mut p = FluidProblem::lattice(x, y, kind, params);
+    for i in 0..p.x.len() {
+        let (a, b) = (2.0 * PI * p.x[i], 2.0 * PI * p.y[i]);
+        p.vx[i] = -u * a.cos() * b.sin();
+        p.vy[i] = u * a.sin() * b.cos();
+        let pr = -0.25 * rho0 * u * u * ((2.0 * a).cos() + (2.0 * b).cos());
+        p.rho[i] = eos.density(pr);
+    }
+    p.periodicity = tait::sph::neighbours::Periodicity {
+        x: Some((0.0, 1.0)),
+        y: Some((0.0, 1.0)),
+    };
+    p
+}
+
+/// A channel periodic in x between walls at y = 0 and y = `width`, `n` fluid particles across,
+/// `ncol` columns, `layers` wall rows each side; the upper wall moves at `u_top` (Couette) and a
+/// body force may drive the flow (Poiseuille).
+pub fn channel(
+    n: usize,
+    ncol: usize,
+    layers: usize,
+    width: f64,
+    u_top: f64,
+    params: FluidParams,
+) -> FluidProblem {
+    let dx = width / n as f64;
+    let (mut x, mut y, mut kind, mut vx) = (vec![], vec![], vec![], vec![]);
+    let l = layers as isize;
+    for j in -l..(n as isize + l) {
+        for i in 0..ncol {
+            let py = (j as f64 + 0.5) * dx;
+            x.push((i as f64 + 0.5) * dx);
+            y.push(py);
+            let fluid = j >= 0 && j < n as isize;
+            kind.push(if fluid {
+                ParticleKind::Fluid
+            } else {
+                ParticleKind::Boundary
+            });
+            vx.push(if !fluid && py > width { u_top } else { 0.0 });
+        }
+    }
+    let mut p = FluidProblem::lattice(x, y, kind, params);
+    p.vx = vx;
+    p.periodicity = tait::sph::neighbours::Periodicity {
+        x: Some((0.0, ncol as f64 * dx)),
+        y: None,
+    };
+    p.container = Some(tait::sph::boundary::seed_reflect::Aabb {
+        min: [f64::NEG_INFINITY, 0.0],
+        max: [f64::INFINITY, width],
+    });
+    p
+}
+
+/// Morris et al. (1997), Eq. 21: body-force-driven Poiseuille flow between plates at y = 0 and
+/// y = l started from rest, u(y, t), m/s.
+pub fn poiseuille_exact(y: f64, t: f64, f: f64, nu: f64, l: f64) -> f64 {
+    use std::f64::consts::PI;
+    let mut u = f / (2.0 * nu) * y * (l - y);
+    for n in 0..200 {
+        let k = (2 * n + 1) as f64;
+        u -= 4.0 * f * l * l / (nu * PI.powi(3) * k.powi(3))
+            * (PI * y * k / l).sin()
+            * (-k * k * PI * PI * nu * t / (l * l)).exp();
+    }
+    u
+}
+
+/// Morris et al. (1997), Eq. 22: Couette flow, upper plate impulsively moved at u0, u(y, t).
+pub fn couette_exact(y: f64, t: f64, u0: f64, nu: f64, l: f64) -> f64 {
+    use std::f64::consts::PI;
+    let mut u = u0 * y / l;
+    for n in 1..400 {
+        let k = n as f64;
+        let sgn = if n % 2 == 0 { 1.0 } else { -1.0 };
+        u += 2.0 * u0 / (k * PI)
+            * sgn
+            * (k * PI * y / l).sin()
+            * (-nu * k * k * PI * PI * t / (l * l)).exp();
+    }
+    u
+}

@@ -68,6 +68,9 @@ pub struct FluidParams {
     /// Tait stiffness B, Pa; `None` gives B = ρ₀c₀²/γ. (The seed's B = 85000 is expressible;
     /// c₀ is then only used for Δt, δ-SPH and artificial viscosity and should match √(γB/ρ₀).)
     pub eos_b: Option<f64>,
+    /// Background pressure X added to the EOS, Pa. Default 0. (Walls extrapolate the total
+    /// pressure, so X cancels at walls as in the fluid.)
+    pub background_pressure: f64,
     /// Kinematic viscosity ν, m²/s. Default 0 (no viscous pass).
     pub nu: f64,
     /// Body force per unit mass g, m/s². Default 0.
@@ -102,6 +105,7 @@ impl Default for FluidParams {
             c0: 10.0,
             gamma: 7.0,
             eos_b: None,
+            background_pressure: 0.0,
             nu: 0.0,
             gravity: [0.0, 0.0],
             kernel: KernelKind::Quintic,
@@ -166,6 +170,7 @@ impl FluidParams {
         if let Some(b) = self.eos_b {
             positive("eos_b", b)?;
         }
+        non_negative("background_pressure", self.background_pressure)?;
         non_negative("nu", self.nu)?;
         if !self.gravity.iter().all(|g| g.is_finite()) {
             return Err(bad("gravity", "must be finite"));

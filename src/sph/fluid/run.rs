@@ -3,7 +3,10 @@
 
 use super::sim::FluidSim;
 use crate::sph::integrate::timestep::{self, DtLimit};
+use crate::sph::kernel::Kernel;
+use crate::sph::neighbours::{CellGrid, NeighbourList};
 use crate::sph::observer::{CancelToken, Observer, RunInfo, Status, StepReport, Termination};
+use crate::with_kernel;
 
 /// Names of the residuals in [`StepReport::residuals`], in order.
 pub const RESIDUAL_NAMES: [&str; 3] = ["velocity_change", "kinetic_energy", "density_deviation"];
@@ -41,11 +44,99 @@ impl Default for RunControl {
     }
 }
 
+/// Fixed (Eulerian) probe points at which the velocity field is sampled for the steady-state
+/// residual: particles move along streamlines even in a steady flow, so their own velocity
+/// keeps changing; the field at fixed points does not.
+struct Probes {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    /// Sampled velocity at the last record.
+    u: Vec<f64>,
+    v: Vec<f64>,
+    grid: CellGrid,
+    nl: NeighbourList,
+    bx: Vec<f64>,
+    by: Vec<f64>,
+}
+
+impl Probes {
+    fn new(sim: &FluidSim) -> Self {
+        let nf = sim.nf;
+        let mut p = Self {
+            x: sim.x[..nf].to_vec(),
+            y: sim.y[..nf].to_vec(),
+            u: vec![0.0; nf],
+            v: vec![0.0; nf],
+            grid: CellGrid::new(),
+            nl: NeighbourList::default(),
+            bx: Vec::with_capacity(2 * nf),
+            by: Vec::with_capacity(2 * nf),
+        };
+        let (u, v) = p.sample(sim);
+        p.u = u;
+        p.v = v;
+        p
+    }
+
+    /// Shepard-normalised kernel interpolation Σ_f v_f W / Σ_f W of the fluid velocity at the
+    /// probes, with the scene's kernel.
+    fn sample(&mut self, sim: &FluidSim) -> (Vec<f64>, Vec<f64>) {
+        let (kind, h) = (sim.params.kernel, sim.params.h);
+        with_kernel!(kind, h, |k| self.sample_with(&k, sim))
+    }
+
+    fn sample_with<K: Kernel>(&mut self, k: &K, sim: &FluidSim) -> (Vec<f64>, Vec<f64>) {
+        let nf = sim.nf;
+        self.bx.clear();
+        self.by.clear();
+        self.bx.extend_from_slice(&sim.x[..nf]);
+        self.by.extend_from_slice(&sim.y[..nf]);
+        self.bx.extend_from_slice(&self.x);
+        self.by.extend_from_slice(&self.y);
+        self.grid
+            .build(&self.bx, &self.by, k.radius(), &sim.per, &mut self.nl);
+        let np = self.x.len();
+        let (mut u, mut v) = (vec![0.0; np], vec![0.0; np]);
+        for i in 0..np {
+            let q = nf + i;
+            let (mut su, mut sv, mut sw) = (0.0, 0.0, 0.0);
+            for &b in self.nl.of(q) {
+                let b = b as usize;
+                if b >= nf {
+                    continue;
+                }
+                let (dx, dy) = sim.per.delta(self.bx[q] - sim.x[b], self.by[q] - sim.y[b]);
+                let w = k.w((dx * dx + dy * dy).sqrt());
+                su += w * sim.vx[b];
+                sv += w * sim.vy[b];
+                sw += w;
+            }
+            if sw > 0.0 {
+                u[i] = su / sw;
+                v[i] = sv / sw;
+            }
+        }
+        (u, v)
+    }
+
+    /// RMS change of the sampled field since the last call, m/s; remembers the new field.
+    fn change(&mut self, sim: &FluidSim) -> f64 {
+        let (u, v) = self.sample(sim);
+        let mut s2 = 0.0;
+        for i in 0..u.len() {
+            s2 += (u[i] - self.u[i]).powi(2) + (v[i] - self.v[i]).powi(2);
+        }
+        self.u = u;
+        self.v = v;
+        (s2 / self.u.len().max(1) as f64).sqrt()
+    }
+}
+
 /// Convergence residuals of the fluid at one record.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct FluidResiduals {
-    /// ‖v − v_prev‖₂ (RMS over fluid particles) / U per unit simulated time since the last
-    /// record, 1/s.
+    /// ‖v − v_prev‖₂ / U per unit simulated time since the last record, 1/s, with v the velocity
+    /// field sampled at fixed probe points (the initial fluid positions), RMS over the probes.
     pub velocity_change: f64,
     /// Kinetic energy ½Σ m|v|² of the fluid, J per unit depth.
     pub kinetic_energy: f64,
@@ -128,7 +219,7 @@ impl FluidSim {
         timestep::choose(&p.time_step, p.h, p.c0, vmax, p.nu, amax)
     }
 
-    /// Runs to `ctl.t_end`, the step budget, steady state, divergence or cancellation.
+    /// Runs from the current time to `ctl.t_end` (absolute), the step budget (absolute), steady state, divergence or cancellation.
     pub fn run(
         &mut self,
         ctl: &RunControl,
@@ -144,24 +235,21 @@ impl FluidSim {
             max_steps: ctl.max_steps,
             residual_names: RESIDUAL_NAMES.iter().map(|s| s.to_string()).collect(),
         });
-        let nf = self.nf;
-        let mut prev_vx = self.vx[..nf].to_vec();
-        let mut prev_vy = self.vy[..nf].to_vec();
+        let mut probes = Probes::new(self);
         let (ke, dev) = self.energy_and_density();
         let mut res = FluidResiduals {
             velocity_change: f64::INFINITY,
             kinetic_energy: ke,
             density_deviation: dev,
         };
-        let (mut t, mut step) = (0.0f64, 0u64);
-        let mut t_last_record = 0.0;
+        let (mut t, mut step) = (self.time, self.steps);
+        let mut t_last_record = t;
         let interval = if ctl.output_interval > 0.0 {
             ctl.output_interval
         } else {
             ctl.t_end.max(f64::MIN_POSITIVE)
         };
-        let mut next_out = interval;
-        let mut dt_first: Option<f64> = None;
+        let mut next_out = t + interval;
         let end = |status, reason: Option<String>, step, t, r: f64| Termination {
             status,
             reason,
@@ -192,7 +280,7 @@ impl FluidSim {
                 );
             }
             let (mut dt, mut lim) = self.stable_dt();
-            let first = *dt_first.get_or_insert(dt);
+            let first = *self.dt_first.get_or_insert(dt);
             if !(dt.is_finite() && dt > self.params.min_dt_fraction * first) {
                 break end(
                     Status::Diverged,
@@ -220,6 +308,8 @@ impl FluidSim {
             self.params.integrator.step(self, dt);
             t += dt;
             step += 1;
+            self.time = t;
+            self.steps = step;
             if let Some(why) = self.divergence() {
                 let term = end(
                     Status::Diverged,
@@ -235,21 +325,13 @@ impl FluidSim {
             let record = t >= next_out * (1.0 - 1e-12) || t >= ctl.t_end * (1.0 - 1e-12);
             if record {
                 let span = (t - t_last_record).max(f64::MIN_POSITIVE);
-                let mut s2 = 0.0;
-                for a in 0..nf {
-                    let du = self.vx[a] - prev_vx[a];
-                    let dv = self.vy[a] - prev_vy[a];
-                    s2 += du * du + dv * dv;
-                }
-                let rms = (s2 / nf as f64).sqrt();
+                let rms = probes.change(self);
                 let (ke, dev) = self.energy_and_density();
                 res = FluidResiduals {
                     velocity_change: rms / ctl.u_ref / span,
                     kinetic_energy: ke,
                     density_deviation: dev,
                 };
-                prev_vx.copy_from_slice(&self.vx[..nf]);
-                prev_vy.copy_from_slice(&self.vy[..nf]);
                 t_last_record = t;
                 while next_out <= t * (1.0 + 1e-12) {
                     next_out += interval;

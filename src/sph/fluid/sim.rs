@@ -68,6 +68,11 @@ pub struct FluidSim {
     pub(crate) nl: NeighbourList,
     /// Fluid particles put back by the seed's reflection so far.
     pub(crate) reflections: u64,
+    /// Simulated time reached, s, and steps taken (a later `run` continues from here).
+    pub(crate) time: f64,
+    pub(crate) steps: u64,
+    /// Δt of the first step, s (reference for Δt-collapse detection).
+    pub(crate) dt_first: Option<f64>,
 }
 
 impl FluidSim {
@@ -117,14 +122,16 @@ impl FluidSim {
                 max: [hi[0] + g, hi[1] + g],
             }
         });
-        let eos = match params.eos_b {
+        let mut eos = match params.eos_b {
             Some(b) => TaitEos {
                 rho0: params.rho0,
                 b,
                 gamma: params.gamma,
+                background: 0.0,
             },
             None => TaitEos::from_sound_speed(params.rho0, params.c0, params.gamma),
         };
+        eos.background = params.background_pressure;
         let plan = Plan::from_params(&params, n > nf, container.is_some());
         let mut sim = Self {
             plan,
@@ -149,6 +156,9 @@ impl FluidSim {
             grid: CellGrid::new(),
             nl: NeighbourList::default(),
             reflections: 0,
+            time: 0.0,
+            steps: 0,
+            dt_first: None,
             id,
             x,
             y,
@@ -176,6 +186,26 @@ impl FluidSim {
 
     pub fn boundary_count(&self) -> usize {
         self.x.len() - self.nf
+    }
+
+    /// Simulated time reached, s.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Steps taken so far.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Fluid velocities in scene order (fluid particles only), m/s.
+    pub fn fluid_velocity(&self) -> (&[f64], &[f64]) {
+        (&self.vx[..self.nf], &self.vy[..self.nf])
+    }
+
+    /// Fluid positions in scene order, m.
+    pub fn fluid_position(&self) -> (&[f64], &[f64]) {
+        (&self.x[..self.nf], &self.y[..self.nf])
     }
 
     /// Number of seed-mode reflections applied so far.

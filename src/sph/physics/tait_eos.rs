@@ -2,6 +2,9 @@
 //! p = B[(ρ/ρ₀)^γ − 1] (Pa), B = ρ₀c₀²/γ (Pa) from the artificial sound speed c₀ (m/s).
 //!
 //! With γ = 1 this is the linear law p = c₀²(ρ − ρ₀) of Adami, Hu & Adams (2013, Eq. 10).
+//! An optional background pressure X (Pa) is added, p = B[(ρ/ρ₀)^γ − 1] + X (Adami et al.
+//! 2013, Eq. 10; Morris et al. 1997): it keeps pressures positive where a flow has suction and
+//! so suppresses the tensile instability (used for Taylor–Green).
 
 /// The equation of state of one fluid.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -12,6 +15,8 @@ pub struct TaitEos {
     pub b: f64,
     /// Exponent γ (7 for water, 1 for the linear law).
     pub gamma: f64,
+    /// Background pressure X, Pa (0 unless a case asks for it).
+    pub background: f64,
 }
 
 impl TaitEos {
@@ -21,6 +26,7 @@ impl TaitEos {
             rho0,
             b: rho0 * c0 * c0 / gamma,
             gamma,
+            background: 0.0,
         }
     }
 
@@ -28,21 +34,22 @@ impl TaitEos {
     #[inline]
     pub fn pressure(&self, rho: f64) -> f64 {
         let r = rho / self.rho0;
-        if self.gamma == 1.0 {
+        let p = if self.gamma == 1.0 {
             self.b * (r - 1.0)
         } else if self.gamma == 7.0 {
             let r2 = r * r;
             self.b * (r2 * r2 * r2 * r - 1.0)
         } else {
             self.b * (r.powf(self.gamma) - 1.0)
-        }
+        };
+        p + self.background
     }
 
     /// Inverse law ρ(p), kg/m³, used to give wall particles a density (Adami et al. 2012,
     /// Eq. 28). Pressures below −B (tension beyond vacuum) clamp to a small positive density.
     #[inline]
     pub fn density(&self, p: f64) -> f64 {
-        let s = (p / self.b + 1.0).max(1e-6);
+        let s = ((p - self.background) / self.b + 1.0).max(1e-6);
         if self.gamma == 1.0 {
             self.rho0 * s
         } else {

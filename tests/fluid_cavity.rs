@@ -1,0 +1,67 @@
+//! Lid-driven cavity at Re = 100 against Ghia, Ghia & Shin (1982), coarse (25×25, t = 10 s).
+//! The full 50×50 figure is in the report / `tait validate --full`.
+mod fluid_support;
+
+use fluid_support::{cavity, ghia_errors};
+use tait::sph::fluid::{DensityMode, FluidParams, FluidSim, RunControl};
+use tait::sph::kernel::KernelKind;
+use tait::sph::observer::{CancelToken, NoObserver, Status};
+
+fn tvf_cavity_params(n: usize) -> FluidParams {
+    let dx = 1.0 / n as f64;
+    let mut p = FluidParams {
+        rho0: 1.0,
+        c0: 10.0,
+        gamma: 1.0,
+        nu: 0.01,
+        kernel: KernelKind::Quintic,
+        h: dx,
+        dx,
+        density: DensityMode::Summation,
+        transport_velocity: Some(100.0),
+        ..FluidParams::default()
+    };
+    p.time_step.fixed = Some((0.25 * p.h / (p.c0 + 1.0)).min(0.125 * p.h * p.h / p.nu));
+    p
+}
+
+/// 25×25 TVF cavity to t = 10: measured 2.81 % / 1.68 % (PySPH's final state at 25×25: 2.5 % /
+/// 2.7 %). The bound leaves room for platform rounding in a chaotic particle system.
+#[test]
+#[cfg_attr(debug_assertions, ignore)]
+fn cavity_re100_25x25_matches_ghia_within_4_percent() {
+    let n = 25;
+    let mut sim = FluidSim::new(cavity(n, 4, 1.0, tvf_cavity_params(n))).expect("valid");
+    let ctl = RunControl {
+        t_end: 10.0,
+        output_interval: 1.0,
+        ..RunControl::default()
+    };
+    let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+    assert_eq!(term.status, Status::Completed, "{:?}", term.reason);
+    let snap = sim.snapshot(term.steps, term.time);
+    let (eu, ev) = ghia_errors(&snap, 1.0 / n as f64, 1.0);
+    assert!(eu < 0.04 && ev < 0.04, "u {eu}, v {ev}");
+    // No-penetration: every fluid particle is inside the unit square.
+    let (x, y) = sim.fluid_position();
+    assert!(x
+        .iter()
+        .zip(y)
+        .all(|(&a, &b)| (0.0..=1.0).contains(&a) && (0.0..=1.0).contains(&b)));
+}
+
+/// Runs are deterministic: the same case twice gives bit-identical states (gather loops only).
+#[test]
+fn cavity_runs_are_bit_identical() {
+    let n = 12;
+    let run = || {
+        let mut sim = FluidSim::new(cavity(n, 4, 1.0, tvf_cavity_params(n))).expect("valid");
+        let ctl = RunControl {
+            t_end: 0.05,
+            ..RunControl::default()
+        };
+        sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+        sim.snapshot(0, 0.0)
+    };
+    assert_eq!(run(), run());
+}

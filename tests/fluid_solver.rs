@@ -1,0 +1,196 @@
+//! Properties of the fluid solver: rest states stay at rest, conservation, divergence detection,
+//! cancellation, steady-state stop, Poiseuille against Morris et al. (1997).
+mod fluid_support;
+
+use fluid_support::{channel, poiseuille_exact, taylor_green};
+use tait::sph::fluid::{DensityMode, FluidParams, FluidSim, RunControl, WallMode};
+use tait::sph::integrate::Integrator;
+use tait::sph::observer::{CancelToken, NoObserver, Observer, Status, StepReport};
+
+fn tg_params(n: usize) -> FluidParams {
+    let dx = 1.0 / n as f64;
+    FluidParams {
+        rho0: 1.0,
+        c0: 10.0,
+        nu: 0.01,
+        h: dx,
+        dx,
+        ..FluidParams::default()
+    }
+}
+
+#[test]
+fn periodic_fluid_at_rest_stays_at_rest() {
+    let mut sim = FluidSim::new(taylor_green(16, 0.0, tg_params(16))).expect("valid");
+    let ctl = RunControl {
+        t_end: 0.2,
+        ..RunControl::default()
+    };
+    let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+    assert_eq!(term.status, Status::Completed);
+    let (vx, vy) = sim.fluid_velocity();
+    assert!(vx.iter().chain(vy).all(|v| v.abs() < 1e-12));
+}
+
+#[test]
+fn periodic_flow_conserves_momentum_and_mass_for_both_integrators() {
+    for (integrator, density) in [
+        (Integrator::Symplectic, DensityMode::Summation),
+        (Integrator::PredictorCorrector, DensityMode::Continuity),
+    ] {
+        let p = FluidParams {
+            integrator,
+            density,
+            ..tg_params(16)
+        };
+        let mut sim = FluidSim::new(taylor_green(16, 1.0, p)).expect("valid");
+        let ctl = RunControl {
+            t_end: 0.05,
+            ..RunControl::default()
+        };
+        sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+        let (vx, vy) = sim.fluid_velocity();
+        let (px, py): (f64, f64) = (vx.iter().sum(), vy.iter().sum());
+        // Equal masses: Σv is the momentum; pairwise-antisymmetric forces keep it at round-off.
+        assert!(px.abs() < 1e-10 && py.abs() < 1e-10, "{px} {py}");
+        let (ke, _) = sim.energy_and_density();
+        // Viscous decay over 0.05 s: exp(-16π²ν t) = 0.924 of 0.25 J/m; dissipation only.
+        assert!(ke < 0.25 && ke > 0.2, "{ke}");
+    }
+}
+
+/// Poiseuille at 20 particles across (Morris et al. 1997 parameters): the transient and the
+/// steady profile within 1.5 % of u_max (measured 0.67 % and 1.03 %).
+#[test]
+#[cfg_attr(debug_assertions, ignore)]
+fn poiseuille_follows_the_transient_series() {
+    let (l, nu, f) = (1e-3, 1e-6, 2e-4);
+    let umax = f * l * l / (8.0 * nu);
+    let n = 20;
+    let dx = l / n as f64;
+    let p = FluidParams {
+        rho0: 1000.0,
+        c0: 10.0 * umax,
+        nu,
+        h: dx,
+        dx,
+        gravity: [f, 0.0],
+        ..FluidParams::default()
+    };
+    let mut sim = FluidSim::new(channel(n, 8, 4, l, 0.0, p)).expect("valid");
+    for t in [0.0225, 0.225, 1.0] {
+        let ctl = RunControl {
+            t_end: t,
+            output_interval: t,
+            ..RunControl::default()
+        };
+        let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+        assert_eq!(term.status, Status::Completed);
+        let (_, y) = sim.fluid_position();
+        let (vx, _) = sim.fluid_velocity();
+        let e = vx
+            .iter()
+            .zip(y)
+            .map(|(&u, &y)| (u - poiseuille_exact(y, t, f, nu, l)).abs() / umax)
+            .fold(0.0, f64::max);
+        assert!(e < 0.015, "t = {t}: {e}");
+    }
+}
+
+#[test]
+fn a_nan_is_reported_as_divergence_naming_the_particle() {
+    let mut prob = taylor_green(12, 1.0, tg_params(12));
+    // An absurd body force at a fixed step overflows the state within a few steps.
+    prob.params.gravity = [1e300, 0.0];
+    prob.params.time_step.fixed = Some(1e-3);
+    let mut sim = FluidSim::new(prob).expect("valid");
+    let ctl = RunControl {
+        t_end: 1.0,
+        ..RunControl::default()
+    };
+    let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+    assert_eq!(term.status, Status::Diverged);
+    let why = term.reason.unwrap_or_default();
+    assert!(why.contains("step") && why.contains("particle"), "{why}");
+    assert!(term.steps < 10);
+}
+
+#[test]
+fn density_blow_up_is_reported_with_step_and_particle() {
+    let mut prob = taylor_green(12, 1.0, tg_params(12));
+    prob.params.max_density_deviation = 1e-4;
+    let mut sim = FluidSim::new(prob).expect("valid");
+    let ctl = RunControl {
+        t_end: 1.0,
+        ..RunControl::default()
+    };
+    let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+    assert_eq!(term.status, Status::Diverged);
+    let why = term.reason.unwrap_or_default();
+    assert!(why.contains("particle") && why.contains("density"), "{why}");
+}
+
+struct CancelAfter(u64, CancelToken);
+impl Observer for CancelAfter {
+    fn on_step(&mut self, r: &StepReport) {
+        if r.step >= self.0 {
+            self.1.cancel();
+        }
+    }
+}
+
+#[test]
+fn cancellation_stops_the_run_at_the_next_step() {
+    let mut sim = FluidSim::new(taylor_green(12, 1.0, tg_params(12))).expect("valid");
+    let token = CancelToken::new();
+    let mut obs = CancelAfter(5, token.clone());
+    let ctl = RunControl {
+        t_end: 10.0,
+        ..RunControl::default()
+    };
+    let term = sim.run(&ctl, &mut obs, &token);
+    assert_eq!(term.status, Status::Cancelled);
+    assert_eq!(term.steps, 5);
+}
+
+#[test]
+fn steady_couette_converges_by_the_eulerian_residual() {
+    let (l, nu, u0) = (1e-3, 1e-6, 2.5e-5);
+    let n = 10;
+    let dx = l / n as f64;
+    let p = FluidParams {
+        rho0: 1000.0,
+        c0: 10.0 * u0,
+        nu,
+        h: dx,
+        dx,
+        ..FluidParams::default()
+    };
+    let mut sim = FluidSim::new(channel(n, 8, 4, l, u0, p)).expect("valid");
+    let ctl = RunControl {
+        t_end: 10.0,
+        output_interval: 0.05,
+        steady_tolerance: Some(1e-3),
+        u_ref: u0,
+        ..RunControl::default()
+    };
+    let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+    assert_eq!(term.status, Status::Converged, "{:?}", term.reason);
+    assert!(term.time < 10.0);
+}
+
+#[test]
+fn invalid_parameters_name_the_field() {
+    let mut p = tg_params(12);
+    p.nu = -1.0;
+    let err = FluidSim::new(taylor_green(12, 1.0, p))
+        .err()
+        .expect("rejected");
+    assert!(err.to_string().starts_with("nu"), "{err}");
+    let mut p = tg_params(12);
+    p.wall = WallMode::Seed { restitution: 2.0 };
+    let err = FluidSim::new(taylor_green(12, 1.0, p))
+        .err()
+        .expect("rejected");
+    assert!(err.to_string().contains("restitution"), "{err}");
+}
