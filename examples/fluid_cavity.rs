@@ -9,12 +9,10 @@ use tait::sph::integrate::Integrator;
 use tait::sph::kernel::KernelKind;
 use tait::sph::observer::{CancelToken, Observer, StepReport};
 
-struct Log {
-    every: u64,
-}
+struct Log;
 impl Observer for Log {
     fn on_step(&mut self, r: &StepReport) {
-        if r.record && r.step % self.every == 0 || r.record {
+        if r.record {
             eprintln!(
                 "t={:.3} step={} dt={:.2e}({}) dv={:.3e} ke={:.5e} drho={:.3e}",
                 r.time, r.step, r.dt, r.dt_limit, r.residuals[0], r.residuals[1], r.residuals[2]
@@ -89,7 +87,7 @@ fn main() {
         ..RunControl::default()
     };
     let start = Instant::now();
-    let term = sim.run(&ctl, &mut Log { every: 1 }, &CancelToken::new());
+    let term = sim.run(&ctl, &mut Log, &CancelToken::new());
     let wall = start.elapsed().as_secs_f64();
     let snap = sim.snapshot(term.steps, term.time);
     let (eu, ev) = support::ghia_errors(&snap, dx, 1.0);

@@ -29,7 +29,6 @@ fn main() {
                 c0: get("c0", 10.0),
                 gamma: get("gamma", 7.0),
                 nu: u / re,
-                kernel: KernelKind::Quintic,
                 h: get("hdx", 1.0) * dx,
                 dx,
                 density: if get("cont", 0.0) > 0.0 {
@@ -40,6 +39,21 @@ fn main() {
                 delta_sph: get("delta", 0.0),
                 artificial_viscosity: get("alpha", 0.0),
                 background_pressure: get("xb", 0.0),
+                pressure_form: if get("sym", 0.0) > 0.0 {
+                    tait::sph::fluid::PressureForm::Symmetric
+                } else {
+                    tait::sph::fluid::PressureForm::HuAdams
+                },
+                integrator: if get("pc", 0.0) > 0.0 {
+                    tait::sph::integrate::Integrator::PredictorCorrector
+                } else {
+                    tait::sph::integrate::Integrator::Symplectic
+                },
+                kernel: match get("kernel", 0.0) as i32 {
+                    1 => KernelKind::CubicSpline,
+                    2 => KernelKind::WendlandC2,
+                    _ => KernelKind::Quintic,
+                },
                 ..FluidParams::default()
             };
             let pb = get("pb", 0.0);
@@ -150,6 +164,52 @@ fn main() {
                 start.elapsed().as_secs_f64(),
                 100.0 * worst_t,
                 100.0 * last
+            );
+        }
+        "seed" => {
+            // The seed's cavity: side 0.1 m, water (ρ₀ = 1000, ν = 1e-6), U = 1 mm/s → Re = 100.
+            let (l, u, nu) = (0.1, 1e-3, 1e-6);
+            let dx = l / 20.0;
+            let p = FluidParams {
+                rho0: 1000.0,
+                c0: get("c0", 10.0) * u,
+                gamma: 7.0,
+                nu,
+                kernel: KernelKind::CubicSpline,
+                h: get("hdx", 1.3) * dx,
+                dx,
+                density: DensityMode::Continuity,
+                pressure_form: tait::sph::fluid::PressureForm::Symmetric,
+                delta_sph: get("delta", 0.0),
+                artificial_viscosity: get("alpha", 0.0),
+                wall: tait::sph::fluid::WallMode::Seed {
+                    restitution: get("e", 1.0),
+                },
+                ..FluidParams::default()
+            };
+            let mut sim = FluidSim::new(support::seed_cavity(l, u, p)).expect("valid");
+            let t_end = get("t", 2000.0);
+            let ctl = RunControl {
+                t_end,
+                output_interval: 50.0,
+                steady_tolerance: Some(get("tol", 1e-5)),
+                steady_after: 200.0,
+                u_ref: u,
+                ..RunControl::default()
+            };
+            let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+            let snap = sim.snapshot(term.steps, term.time);
+            let (eu, ev) = support::ghia_errors_scaled(&snap, dx, u, l);
+            println!(
+                "seed cavity steps={} t={:.0}s status={} reflections={} wall={:.1}s u_err={:.2}% v_err={:.2}% {:?}",
+                term.steps,
+                term.time,
+                term.status,
+                sim.reflections(),
+                start.elapsed().as_secs_f64(),
+                100.0 * eu,
+                100.0 * ev,
+                term.reason
             );
         }
         _ => panic!("unknown case"),

@@ -6,6 +6,7 @@ use fluid_support::{channel, poiseuille_exact, taylor_green};
 use tait::sph::fluid::{DensityMode, FluidParams, FluidSim, RunControl, WallMode};
 use tait::sph::integrate::Integrator;
 use tait::sph::observer::{CancelToken, NoObserver, Observer, Status, StepReport};
+use tait::sph::snapshot::ParticleKind;
 
 fn tg_params(n: usize) -> FluidParams {
     let dx = 1.0 / n as f64;
@@ -193,4 +194,78 @@ fn invalid_parameters_name_the_field() {
         .err()
         .expect("rejected");
     assert!(err.to_string().contains("restitution"), "{err}");
+}
+
+/// A standing acoustic wave in a periodic box at rest: with no viscosity the density
+/// perturbation oscillates and must not grow (linear stability of pressure + continuity).
+#[test]
+fn acoustic_wave_at_rest_does_not_grow() {
+    let n = 24;
+    let mut prob = taylor_green(n, 0.0, tg_params(n));
+    prob.params.nu = 0.0;
+    prob.params.density = DensityMode::Continuity;
+    for i in 0..prob.x.len() {
+        prob.rho[i] = 1.0 + 1e-3 * (2.0 * std::f64::consts::PI * prob.x[i]).cos();
+    }
+    let mut sim = FluidSim::new(prob).expect("valid");
+    let mut worst: f64 = 0.0;
+    for k in 1..=20 {
+        let ctl = RunControl {
+            t_end: 0.05 * k as f64,
+            ..RunControl::default()
+        };
+        sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+        worst = worst.max(sim.energy_and_density().1);
+    }
+    // Measured 9.9e-4 (the initial 1e-3 amplitude); before ρ moved into the drift it was 2.3e-2.
+    assert!(worst < 1.1e-3, "{worst}");
+}
+
+/// The seed's cavity (20×20 inner + 160 fixed boundary particles, side 0.1 m, water, U = 1 mm/s,
+/// Re = 100, c₀ = 10U, cubic spline h = 1.3Δx, continuity + δ-SPH 0.1 + α = 0.1, reflection)
+/// runs stably to t = 2000 s = 20 L/U with no particle lost; its Ghia errors were 17.2 % / 5.9 %.
+#[test]
+#[cfg_attr(debug_assertions, ignore)]
+fn seed_cavity_runs_stably_to_steady_state() {
+    let (l, u, nu) = (0.1, 1e-3, 1e-6);
+    let dx = l / 20.0;
+    let p = FluidParams {
+        rho0: 1000.0,
+        c0: 10.0 * u,
+        nu,
+        kernel: tait::sph::kernel::KernelKind::CubicSpline,
+        h: 1.3 * dx,
+        dx,
+        density: DensityMode::Continuity,
+        pressure_form: tait::sph::fluid::PressureForm::Symmetric,
+        delta_sph: 0.1,
+        artificial_viscosity: 0.1,
+        wall: WallMode::Seed { restitution: 1.0 },
+        ..FluidParams::default()
+    };
+    let prob = fluid_support::seed_cavity(l, u, p);
+    assert_eq!(
+        prob.kind
+            .iter()
+            .filter(|k| **k == ParticleKind::Boundary)
+            .count(),
+        160
+    );
+    let mut sim = FluidSim::new(prob).expect("valid");
+    let ctl = RunControl {
+        t_end: 2000.0,
+        output_interval: 50.0,
+        u_ref: u,
+        ..RunControl::default()
+    };
+    let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+    assert_eq!(term.status, Status::Completed, "{:?}", term.reason);
+    let snap = sim.snapshot(term.steps, term.time);
+    let (eu, ev) = fluid_support::ghia_errors_scaled(&snap, dx, u, l);
+    assert!(eu < 0.25 && ev < 0.10, "{eu} {ev}");
+    let (x, y) = sim.fluid_position();
+    assert!(x
+        .iter()
+        .zip(y)
+        .all(|(&a, &b)| (0.0..=l).contains(&a) && (0.0..=l).contains(&b)));
 }

@@ -47,16 +47,20 @@ pub const GHIA_V_RE100: [(f64, f64); 15] = [
 /// Shepard-normalised cubic-spline interpolation of field `name` over fluid particles,
 /// h = 1.3·dx: f(p) = Σ_f f_f W(p − x_f) / Σ_f W(p − x_f).
 pub fn shepard(snap: &Snapshot, name: &str, dx: f64, px: f64, py: f64) -> f64 {
-    let k = CubicSpline::new(1.3 * dx);
+    shepard_h(snap, name, 1.3 * dx, px, py)
+}
+
+pub fn shepard_h(snap: &Snapshot, name: &str, h: f64, px: f64, py: f64) -> f64 {
+    let k = CubicSpline::new(h);
     let vals = &snap.field(name).expect("field").values;
     let (mut s, mut w) = (0.0, 0.0);
-    for i in 0..snap.len() {
+    for (i, val) in vals.iter().enumerate() {
         if snap.kind[i] != ParticleKind::Fluid {
             continue;
         }
         let r = (snap.x[i] - px).hypot(snap.y[i] - py);
         let wi = k.w(r);
-        s += vals[i] * wi;
+        s += val * wi;
         w += wi;
     }
     if w > 0.0 {
@@ -69,14 +73,19 @@ pub fn shepard(snap: &Snapshot, name: &str, dx: f64, px: f64, py: f64) -> f64 {
 /// RMS error of u(y) on x = 0.5 and v(x) on y = 0.5 against Ghia at the 15 interior points,
 /// divided by U (fractions, not %).
 pub fn ghia_errors(snap: &Snapshot, dx: f64, u: f64) -> (f64, f64) {
+    ghia_errors_scaled(snap, dx, u, 1.0)
+}
+
+/// As [`ghia_errors`] for a cavity of side `l` (m) with lid speed `u` (m/s).
+pub fn ghia_errors_scaled(snap: &Snapshot, dx: f64, u: f64, l: f64) -> (f64, f64) {
     let eu = GHIA_U_RE100
         .iter()
-        .map(|&(y, g)| (shepard(snap, "vx", dx, 0.5, y) / u - g).powi(2))
+        .map(|&(y, g)| (shepard(snap, "vx", dx, 0.5 * l, y * l) / u - g).powi(2))
         .sum::<f64>()
         / 15.0;
     let ev = GHIA_V_RE100
         .iter()
-        .map(|&(x, g)| (shepard(snap, "vy", dx, x, 0.5) / u - g).powi(2))
+        .map(|&(x, g)| (shepard(snap, "vy", dx, x * l, 0.5 * l) / u - g).powi(2))
         .sum::<f64>()
         / 15.0;
     (eu.sqrt(), ev.sqrt())
@@ -215,4 +224,44 @@ pub fn couette_exact(y: f64, t: f64, u0: f64, nu: f64, l: f64) -> f64 {
             * (-nu * k * k * PI * PI * t / (l * l)).exp();
     }
     u
+}
+
+/// The seed's cavity (§4): 20×20 inner particles in a square of side `l`, two rows of fixed
+/// boundary particles along each side without corners (2·4·20 = 160), the top rows moving at U.
+pub fn seed_cavity(l: f64, u: f64, params: FluidParams) -> FluidProblem {
+    let n = 20usize;
+    let dx = l / n as f64;
+    let (mut x, mut y, mut kind, mut vx) = (vec![], vec![], vec![], vec![]);
+    for j in 0..n {
+        for i in 0..n {
+            x.push((i as f64 + 0.5) * dx);
+            y.push((j as f64 + 0.5) * dx);
+            kind.push(ParticleKind::Fluid);
+            vx.push(0.0);
+        }
+    }
+    for layer in 0..2 {
+        let off = (layer as f64 + 0.5) * dx;
+        for i in 0..n {
+            let s = (i as f64 + 0.5) * dx;
+            for (px, py, top) in [
+                (-off, s, false),
+                (l + off, s, false),
+                (s, -off, false),
+                (s, l + off, true),
+            ] {
+                x.push(px);
+                y.push(py);
+                kind.push(ParticleKind::Boundary);
+                vx.push(if top { u } else { 0.0 });
+            }
+        }
+    }
+    let mut p = FluidProblem::lattice(x, y, kind, params);
+    p.vx = vx;
+    p.container = Some(tait::sph::boundary::seed_reflect::Aabb {
+        min: [0.0, 0.0],
+        max: [l, l],
+    });
+    p
 }

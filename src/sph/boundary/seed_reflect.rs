@@ -26,13 +26,13 @@ pub fn reflect(walls: &Aabb, restitution: f64, pos: &mut [f64; 2], vel: &mut [f6
         if pos[axis] < lo {
             pos[axis] = (2.0 * lo - pos[axis]).min(hi);
             if vel[axis] < 0.0 {
-                vel[axis] = -restitution * vel[axis];
+                vel[axis] *= -restitution;
             }
             crossed = true;
         } else if pos[axis] > hi {
             pos[axis] = (2.0 * hi - pos[axis]).max(lo);
             if vel[axis] > 0.0 {
-                vel[axis] = -restitution * vel[axis];
+                vel[axis] *= -restitution;
             }
             crossed = true;
         }

@@ -191,6 +191,12 @@ impl FluidParams {
                     "the transport-velocity formulation needs summation density",
                 ));
             }
+            if self.integrator != Integrator::Symplectic {
+                return Err(bad(
+                    "transport_velocity",
+                    "the transport-velocity formulation needs the symplectic integrator",
+                ));
+            }
         }
         non_negative("artificial_viscosity", self.artificial_viscosity)?;
         non_negative("delta_sph", self.delta_sph)?;

@@ -338,7 +338,6 @@ impl FluidSim {
         let pb = prm.transport_velocity.unwrap_or(0.0);
         let g_body = if plan.gravity { prm.gravity } else { [0.0; 2] };
         let alpha = prm.artificial_viscosity;
-        let delta_hc = prm.delta_sph * prm.h * prm.c0;
         let symmetric = prm.pressure_form == PressureForm::Symmetric;
         let (vx, vy, tx, ty) = (&self.vx, &self.vy, &self.tx, &self.ty);
         let (mass, rho, p, vol, walls) = (&self.mass, &self.rho, &self.p, &self.vol, &self.walls);
@@ -355,7 +354,7 @@ impl FluidSim {
             } else {
                 [0.0; 4]
             };
-            let (mut acc, mut ab, mut drho) = ([0.0f64; 2], [0.0f64; 2], 0.0f64);
+            let (mut acc, mut ab) = ([0.0f64; 2], [0.0f64; 2]);
             for &bb in nl.of(a) {
                 let b = bb as usize;
                 let (dx, dy) = per.delta(x[a] - x[b], y[a] - y[b]);
@@ -414,26 +413,66 @@ impl FluidSim {
                     acc[0] += c * g[0];
                     acc[1] += c * g[1];
                 }
-                if !plan.summation_density {
-                    drho += continuity::pair(mass[b], vab[0] * g[0] + vab[1] * g[1]);
-                    if plan.delta_sph && !wall {
-                        drho += delta_sph::pair(delta_hc, vol_b, rho_a, rho_b, f_ab, r2 + eps2);
-                    }
-                }
             }
             d.a = [acc[0] + g_body[0], acc[1] + g_body[1]];
             d.ab = ab;
+        });
+    }
+
+    /// dρ/dt of every fluid particle (continuity + δ-SPH) and of seed-mode boundary particles at
+    /// the current positions and velocities, on the neighbour list of the last evaluation.
+    ///
+    /// Kept out of the momentum loop on purpose: the symplectic scheme advances ρ with the
+    /// half-step velocity in the drift (ρ is a position-like variable). Kicking ρ with the
+    /// end-of-step rate instead makes kick–drift–kick unconditionally unstable for acoustics
+    /// (amplification (1 + ωΔt/2)² per step), see `acoustic_wave_at_rest_does_not_grow`.
+    fn density_rate(&mut self) {
+        let (kind, h) = (self.params.kernel, self.params.h);
+        with_kernel!(kind, h, |k| self.density_rate_with(&k));
+    }
+
+    fn density_rate_with<K: Kernel>(&mut self, k: &K) {
+        let n = self.x.len();
+        let nf = self.nf;
+        let per = self.per;
+        let nl = &self.nl;
+        let (x, y, vx, vy) = (&self.x, &self.y, &self.vx, &self.vy);
+        let (mass, rho, vol) = (&self.mass, &self.rho, &self.vol);
+        let prm = &self.params;
+        let eps2 = 0.01 * prm.h * prm.h;
+        let delta_hc = prm.delta_sph * prm.h * prm.c0;
+        let delta = self.plan.delta_sph;
+        self.deriv.par_iter_mut().enumerate().for_each(|(a, d)| {
+            let (rho_a, va) = (rho[a], [vx[a], vy[a]]);
+            let mut drho = 0.0;
+            for &bb in nl.of(a) {
+                let b = bb as usize;
+                let (dx, dy) = per.delta(x[a] - x[b], y[a] - y[b]);
+                let r2 = dx * dx + dy * dy;
+                let fw = k.dw_over_r(r2.sqrt());
+                let g = [fw * dx, fw * dy];
+                let wall = b >= nf;
+                // Wall particles never move: their prescribed velocity is a no-slip datum
+                // (viscous term), not a displacement, so it does not compress the fluid.
+                let vk = if wall {
+                    va
+                } else {
+                    [va[0] - vx[b], va[1] - vy[b]]
+                };
+                drho += continuity::pair(mass[b], vk[0] * g[0] + vk[1] * g[1]);
+                if delta && !wall {
+                    drho += delta_sph::pair(delta_hc, vol[b], rho_a, rho[b], fw * r2, r2 + eps2);
+                }
+            }
             d.drho = drho;
         });
-
         // Seed walls: boundary densities follow the continuity equation from fluid neighbours.
-        if !self.plan.adami_walls && !self.plan.summation_density && nf < n {
+        if !self.plan.adami_walls && nf < n {
             self.wall_drho
                 .par_iter_mut()
                 .enumerate()
                 .for_each(|(iw, r)| {
                     let w = nf + iw;
-                    let vw = wall_v[iw];
                     let mut s = 0.0;
                     for &bb in nl.of(w) {
                         let b = bb as usize;
@@ -442,10 +481,34 @@ impl FluidSim {
                         }
                         let (dx, dy) = per.delta(x[w] - x[b], y[w] - y[b]);
                         let g = k.grad(dx, dy);
-                        s += mass[b] * ((vw[0] - vx[b]) * g[0] + (vw[1] - vy[b]) * g[1]);
+                        s -= mass[b] * (vx[b] * g[0] + vy[b] * g[1]);
                     }
                     *r = s;
                 });
+        }
+    }
+
+    /// ρ += Δt·dρ/dt for fluid and seed-mode boundary particles (boundary particles never drop
+    /// below ρ₀: no wall suction).
+    fn advance_density(&mut self, dt: f64, from_saved: bool) {
+        let nf = self.nf;
+        for a in 0..nf {
+            let base = if from_saved {
+                self.rho0[a]
+            } else {
+                self.rho[a]
+            };
+            self.rho[a] = base + dt * self.deriv[a].drho;
+        }
+        if !self.plan.adami_walls {
+            for i in nf..self.x.len() {
+                let base = if from_saved {
+                    self.rho0[i]
+                } else {
+                    self.rho[i]
+                };
+                self.rho[i] = (base + dt * self.wall_drho[i - nf]).max(self.params.rho0);
+            }
         }
     }
 
@@ -485,21 +548,13 @@ impl System for FluidSim {
                 *vx += dt * d.a[0];
                 *vy += dt * d.a[1];
             });
-        if !self.plan.summation_density {
-            for (r, d) in self.rho[..nf].iter_mut().zip(deriv) {
-                *r += dt * d.drho;
-            }
-            if !self.plan.adami_walls {
-                let n = self.x.len();
-                for i in nf..n {
-                    // Fixed boundary particles never drop below ρ₀ (no wall suction).
-                    self.rho[i] = (self.rho[i] + dt * self.wall_drho[i - nf]).max(self.params.rho0);
-                }
-            }
-        }
     }
 
     fn drift(&mut self, dt: f64) {
+        if !self.plan.summation_density {
+            self.density_rate();
+            self.advance_density(dt, false);
+        }
         let nf = self.nf;
         let tv = self.plan.transport_velocity;
         for a in 0..nf {
@@ -533,8 +588,15 @@ impl System for FluidSim {
     }
 
     fn midpoint(&mut self, dt: f64) {
+        if !self.plan.summation_density {
+            self.density_rate();
+            self.advance_density(dt, true);
+        }
         let nf = self.nf;
         for a in 0..nf {
+            // The midpoint velocity advects (no transport velocity with this scheme).
+            self.tx[a] = self.vx[a];
+            self.ty[a] = self.vy[a];
             let (nx, ny) = self
                 .per
                 .wrap(self.x0[a] + dt * self.tx[a], self.y0[a] + dt * self.ty[a]);
@@ -543,14 +605,6 @@ impl System for FluidSim {
             let d = self.deriv[a];
             self.vx[a] = self.vx0[a] + dt * d.a[0];
             self.vy[a] = self.vy0[a] + dt * d.a[1];
-            if !self.plan.summation_density {
-                self.rho[a] = self.rho0[a] + dt * d.drho;
-            }
-        }
-        if !self.plan.summation_density && !self.plan.adami_walls {
-            for i in nf..self.x.len() {
-                self.rho[i] = (self.rho0[i] + dt * self.wall_drho[i - nf]).max(self.params.rho0);
-            }
         }
         if self.plan.reflect {
             self.reflect_all();
