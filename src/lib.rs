@@ -4,5 +4,6 @@
 //! `sph` (numerics) ← `io` (files) ← `cases` (case format) ← `run` (case → results folder)
 //! ← `cli` / `service`.
 
+pub mod cases;
 pub mod io;
 pub mod sph;

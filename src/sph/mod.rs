@@ -1,7 +1,11 @@
 //! SPH numerics: particles, kernels, neighbour search, physics terms, boundaries, integrators and
 //! the run loop. Nothing here knows of async, HTTP or files.
 
+pub mod boundary;
+pub mod heat;
 pub mod kernel;
 pub mod neighbours;
 pub mod observer;
+pub mod physics;
+pub mod runner;
 pub mod snapshot;

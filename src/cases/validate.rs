@@ -1,0 +1,210 @@
+//! Validation of parsed cases. Every problem is reported with the JSON path of the field and the
+//! reason (`physics.material.conductivity: must be > 0, got -1`), all at once, before anything
+//! runs.
+
+use super::fluid::FluidSpec;
+use super::heat::{HeatEdge, HeatSpec, WallTreatment};
+use super::model::{Case, Physics, StopRule};
+use serde::Serialize;
+
+/// One invalid field.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct FieldError {
+    /// JSON path, dot-separated with `[i]` for array items.
+    pub path: String,
+    /// What is wrong, with the offending value.
+    pub message: String,
+}
+
+impl std::fmt::Display for FieldError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.path, self.message)
+    }
+}
+
+/// Collects field errors while walking a case.
+#[derive(Debug, Default)]
+pub struct Checker {
+    pub errors: Vec<FieldError>,
+}
+
+impl Checker {
+    pub fn fail(&mut self, path: impl Into<String>, message: impl Into<String>) {
+        self.errors.push(FieldError {
+            path: path.into(),
+            message: message.into(),
+        });
+    }
+
+    /// `v` must be finite and > 0.
+    pub fn positive(&mut self, path: &str, v: f64) {
+        if !v.is_finite() || v <= 0.0 {
+            self.fail(path, format!("must be > 0, got {v}"));
+        }
+    }
+
+    /// `v` must be finite and ≥ 0.
+    pub fn non_negative(&mut self, path: &str, v: f64) {
+        if !v.is_finite() || v < 0.0 {
+            self.fail(path, format!("must be ≥ 0, got {v}"));
+        }
+    }
+
+    /// `v` must be finite.
+    pub fn finite(&mut self, path: &str, v: f64) {
+        if !v.is_finite() {
+            self.fail(path, format!("must be a finite number, got {v}"));
+        }
+    }
+
+    /// `lo ≤ v ≤ hi`.
+    pub fn within(&mut self, path: &str, v: f64, lo: f64, hi: f64) {
+        if !(v.is_finite() && v >= lo && v <= hi) {
+            self.fail(path, format!("must be within [{lo}, {hi}], got {v}"));
+        }
+    }
+}
+
+/// Largest particle count a single case may ask for (the service may set a lower limit).
+pub const MAX_PARTICLES: u64 = 20_000_000;
+
+/// Checks everything that does not need the particles laid out.
+pub fn validate(case: &Case) -> Vec<FieldError> {
+    let mut c = Checker::default();
+    if case.name.is_empty()
+        || case.name.len() > 64
+        || !case
+            .name
+            .chars()
+            .all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '-')
+    {
+        c.fail(
+            "name",
+            format!(
+                "must be 1–64 letters, digits, '_' or '-', got {:?}",
+                case.name
+            ),
+        );
+    }
+    let d = &case.domain;
+    for (i, v) in d.min.iter().chain(d.max.iter()).enumerate() {
+        let field = if i < 2 { "min" } else { "max" };
+        c.finite(&format!("domain.{field}[{}]", i % 2), *v);
+    }
+    let (w, hgt) = (d.width(), d.height());
+    if !(w > 0.0) {
+        c.fail("domain.max[0]", format!("must exceed domain.min[0] = {}, got {}", d.min[0], d.max[0]));
+    }
+    if !(hgt > 0.0) {
+        c.fail("domain.max[1]", format!("must exceed domain.min[1] = {}, got {}", d.min[1], d.max[1]));
+    }
+    match (case.resolution.nx, case.resolution.dx) {
+        (Some(_), Some(_)) => c.fail("resolution", "give exactly one of nx or dx, got both"),
+        (None, None) => c.fail("resolution", "give exactly one of nx or dx, got neither"),
+        (Some(n), None) => {
+            if n < 2 {
+                c.fail("resolution.nx", format!("must be ≥ 2, got {n}"));
+            }
+        }
+        (None, Some(dx)) => {
+            c.positive("resolution.dx", dx);
+        }
+    }
+    let dx = case.resolution.spacing(w);
+    if dx.is_finite() && dx > 0.0 && w > 0.0 && hgt > 0.0 {
+        for (path, len) in [("domain width", w), ("domain height", hgt)] {
+            let n = len / dx;
+            if (n - n.round()).abs() > 1e-6 * n.max(1.0) {
+                c.fail(
+                    "resolution",
+                    format!("spacing {dx} m must divide the {path} {len} m into whole particles, got {n:.6}"),
+                );
+            }
+        }
+        let count = (w / dx).round() * (hgt / dx).round();
+        if count > MAX_PARTICLES as f64 {
+            c.fail(
+                "resolution",
+                format!("asks for {count:.0} particles, more than the limit {MAX_PARTICLES}"),
+            );
+        }
+    }
+    c.within("kernel.h_over_dx", case.kernel.h_over_dx, 0.5, 4.0);
+
+    let run = &case.run;
+    match run.stop {
+        StopRule::Time => match run.t_end {
+            None => c.fail("run.t_end", "is required when run.stop = \"time\""),
+            Some(t) => c.positive("run.t_end", t),
+        },
+        StopRule::Steady => {
+            if let Some(t) = run.t_end {
+                c.positive("run.t_end", t);
+            }
+            c.positive("run.steady_tolerance", run.steady_tolerance);
+        }
+    }
+    if run.max_steps == 0 {
+        c.fail("run.max_steps", "must be ≥ 1, got 0");
+    }
+    if !(run.dt_factor > 0.0 && run.dt_factor <= 1.0) {
+        c.fail("run.dt_factor", format!("must be within (0, 1], got {}", run.dt_factor));
+    }
+    if let Some(s) = case.output.snapshot_interval {
+        c.positive("output.snapshot_interval", s);
+    }
+    if case.output.residual_every == 0 {
+        c.fail("output.residual_every", "must be ≥ 1, got 0");
+    }
+
+    match &case.physics {
+        Physics::Heat(h) => validate_heat(h, case, &mut c),
+        Physics::Fluid(f) => validate_fluid(f, &mut c),
+    }
+    c.errors
+}
+
+fn validate_heat(h: &HeatSpec, case: &Case, c: &mut Checker) {
+    let m = &h.material;
+    c.positive("physics.material.density", m.density);
+    c.positive("physics.material.specific_heat", m.specific_heat);
+    c.positive("physics.material.conductivity", m.conductivity);
+    c.finite("physics.initial_temperature", h.initial_temperature);
+    for (i, r) in h.regions.iter().enumerate() {
+        c.positive(&format!("physics.regions[{i}].conductivity"), r.conductivity);
+        for ax in 0..2 {
+            if !(r.max[ax] > r.min[ax]) {
+                c.fail(
+                    format!("physics.regions[{i}].max[{ax}]"),
+                    format!("must exceed min[{ax}] = {}, got {}", r.min[ax], r.max[ax]),
+                );
+            }
+        }
+    }
+    for e in super::model::Edge::ALL {
+        match h.edges.get(e) {
+            HeatEdge::Temperature { value } => {
+                c.finite(&format!("physics.edges.{}.value", e.as_str()), *value)
+            }
+            HeatEdge::Insulated => {
+                if h.walls == WallTreatment::Seed {
+                    c.fail(
+                        format!("physics.edges.{}", e.as_str()),
+                        "the seed wall treatment supports only fixed temperatures",
+                    );
+                }
+            }
+        }
+    }
+    if h.walls == WallTreatment::Seed && case.resolution.dx.is_some() {
+        c.fail(
+            "resolution",
+            "the seed wall treatment lays n inner particles at spacing L/(n+1): give nx, not dx",
+        );
+    }
+}
+
+fn validate_fluid(f: &FluidSpec, c: &mut Checker) {
+    c.positive("physics.density", f.density);
+    c.non_negative("physics.viscosity", f.viscosity);
+}

@@ -1,0 +1,3 @@
+//! Boundary treatments.
+
+pub mod antisymmetric_ghosts;

@@ -1,0 +1,533 @@
+//! Heat conduction in a solid: particles do not move, so the SPH conduction operator is assembled
+//! once into a sparse matrix and the scene needs nothing else (no density, pressure or
+//! neighbour rebuilds):
+//!
+//! dT/dt = A·T + b,
+//!
+//! over the inner particles, with wall ghosts and fixed boundary particles folded into A and b.
+//! Time marching is explicit Euler at a step derived from A's Gershgorin bound; a steady state can
+//! instead be solved directly (preconditioned conjugate gradient on −A·T = b, which is the same
+//! discrete system: the converged march and the direct solve agree to the solver tolerance).
+
+use super::boundary::antisymmetric_ghosts::Ghost;
+use super::kernel::KernelKind;
+use super::neighbours::{CellGrid, NeighbourList, Periodicity};
+use super::observer::{CancelToken, Observer, RunInfo, Status, StepReport, Termination};
+use super::physics::cleary1999_conduction as cond;
+use super::runner::Scheme;
+use super::snapshot::{Field, ParticleKind, Snapshot};
+use crate::with_kernel;
+use rayon::prelude::*;
+
+/// Which SPH conduction operator (see [`cond`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ConductionForm {
+    Brookshaw,
+    ClearyMonaghan,
+}
+
+/// A boundary particle held at a fixed temperature (the seed's wall particles).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixedParticle {
+    pub x: f64,
+    pub y: f64,
+    /// Volume (area per unit depth), m².
+    pub volume: f64,
+    /// Temperature, °C.
+    pub temperature: f64,
+    /// Conductivity, W/(m·K).
+    pub conductivity: f64,
+}
+
+/// Everything the heat scene needs, as plain arrays. Units SI, temperatures °C.
+#[derive(Debug, Clone)]
+pub struct HeatSetup {
+    /// Inner (unknown-temperature) particles: positions, m.
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    /// Volumes, m² (per unit depth).
+    pub volume: Vec<f64>,
+    /// Density ρ, kg/m³.
+    pub density: Vec<f64>,
+    /// Specific heat c, J/(kg·K).
+    pub specific_heat: Vec<f64>,
+    /// Conductivity k, W/(m·K).
+    pub conductivity: Vec<f64>,
+    /// Initial temperature, °C.
+    pub temperature: Vec<f64>,
+    /// Mirror ghosts (antisymmetric walls).
+    pub ghosts: Vec<Ghost>,
+    /// Fixed-temperature boundary particles (seed walls).
+    pub fixed: Vec<FixedParticle>,
+    pub kernel: KernelKind,
+    /// Smoothing length, m.
+    pub h: f64,
+    pub form: ConductionForm,
+    /// Length scale L of the dimensionless residual, m.
+    pub length_scale: f64,
+    /// Temperature scale ΔT of the residual, K (> 0).
+    pub temperature_scale: f64,
+}
+
+/// Errors building the heat scene.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum HeatError {
+    #[error("array {0} has {1} entries, expected {2}")]
+    Length(&'static str, usize, usize),
+    #[error("no inner particles")]
+    Empty,
+    #[error("particle {0}: {1} must be > 0")]
+    NonPositive(usize, &'static str),
+}
+
+/// The assembled scene: dT/dt = diag⊙T + offdiag·T + b.
+#[derive(Debug, Clone)]
+pub struct HeatProblem {
+    setup: HeatSetup,
+    /// Row-wise off-diagonal entries (1/s), CSR over inner particles.
+    row_start: Vec<u32>,
+    cols: Vec<u32>,
+    vals: Vec<f64>,
+    /// Diagonal (1/s, ≤ 0).
+    diag: Vec<f64>,
+    /// Constant source from fixed walls (K/s).
+    b: Vec<f64>,
+    /// Current temperatures, °C.
+    t: Vec<f64>,
+    /// dT/dt at the current state, K/s.
+    rate: Vec<f64>,
+    /// Largest stable explicit-Euler step, s (2 / Gershgorin bound of A).
+    dt_stable: f64,
+    dt_factor: f64,
+    /// Scale turning max|dT/dt| into the dimensionless residual: L²/(α ΔT), s/K.
+    residual_scale: f64,
+    /// Whether diag(ρcV)·(−A) is symmetric, so conjugate gradient applies.
+    symmetric: bool,
+}
+
+impl HeatProblem {
+    /// Assembles the conduction operator. `dt_factor` is the fraction of the stability limit each
+    /// explicit step takes.
+    pub fn new(setup: HeatSetup, dt_factor: f64) -> Result<Self, HeatError> {
+        let n = setup.x.len();
+        if n == 0 {
+            return Err(HeatError::Empty);
+        }
+        for (name, len) in [
+            ("y", setup.y.len()),
+            ("volume", setup.volume.len()),
+            ("density", setup.density.len()),
+            ("specific_heat", setup.specific_heat.len()),
+            ("conductivity", setup.conductivity.len()),
+            ("temperature", setup.temperature.len()),
+        ] {
+            if len != n {
+                return Err(HeatError::Length(name, len, n));
+            }
+        }
+        for i in 0..n {
+            for (name, v) in [
+                ("volume", setup.volume[i]),
+                ("density", setup.density[i]),
+                ("specific_heat", setup.specific_heat[i]),
+                ("conductivity", setup.conductivity[i]),
+            ] {
+                if !(v > 0.0 && v.is_finite()) {
+                    return Err(HeatError::NonPositive(i, name));
+                }
+            }
+        }
+        // All points: inner, then ghosts, then fixed particles.
+        let ng = setup.ghosts.len();
+        let mut px = setup.x.clone();
+        let mut py = setup.y.clone();
+        px.extend(setup.ghosts.iter().map(|g| g.x));
+        py.extend(setup.ghosts.iter().map(|g| g.y));
+        px.extend(setup.fixed.iter().map(|f| f.x));
+        py.extend(setup.fixed.iter().map(|f| f.y));
+
+        let mut grid = CellGrid::new();
+        let mut nl = NeighbourList::default();
+        let radius = setup.kernel.support() * setup.h;
+        grid.build(&px, &py, radius, &Periodicity::NONE, &mut nl);
+
+        let s = &setup;
+        // Per inner row: (column, coefficient) pairs merged by column, plus diag and b.
+        let rows: Vec<(Vec<(u32, f64)>, f64, f64)> = with_kernel!(s.kernel, s.h, |k| {
+            (0..n)
+                .into_par_iter()
+                .map(|a| {
+                    let mut entries: Vec<(u32, f64)> = Vec::new();
+                    let (mut diag, mut b) = (0.0, 0.0);
+                    for &j in nl.of(a) {
+                        let j = j as usize;
+                        if j >= n + ng && a >= n {
+                            continue;
+                        }
+                        let (dx, dy) = (px[a] - px[j], py[a] - py[j]);
+                        let r = (dx * dx + dy * dy).sqrt();
+                        let f = cond::pair_factor(&k, r);
+                        // Properties of the neighbour (ghosts carry their source's).
+                        let (vb, kb) = if j < n {
+                            (s.volume[j], s.conductivity[j])
+                        } else if j < n + ng {
+                            let src = s.ghosts[j - n].source as usize;
+                            (s.volume[src], s.conductivity[src])
+                        } else {
+                            let fp = &s.fixed[j - n - ng];
+                            (fp.volume, fp.conductivity)
+                        };
+                        let c = match s.form {
+                            ConductionForm::Brookshaw => cond::brookshaw(
+                                s.conductivity[a] / (s.density[a] * s.specific_heat[a]),
+                                vb,
+                                f,
+                            ),
+                            ConductionForm::ClearyMonaghan => cond::cleary_monaghan(
+                                s.density[a],
+                                s.specific_heat[a],
+                                s.conductivity[a],
+                                kb,
+                                vb,
+                                f,
+                            ),
+                        };
+                        // c·(T_j − T_a), with T_j expressed in the unknowns.
+                        diag -= c;
+                        if j < n {
+                            entries.push((j as u32, c));
+                        } else if j < n + ng {
+                            let g = &s.ghosts[j - n];
+                            b += c * g.alpha;
+                            if g.source as usize == a {
+                                diag += c * g.beta;
+                            } else {
+                                entries.push((g.source, c * g.beta));
+                            }
+                        } else {
+                            b += c * s.fixed[j - n - ng].temperature;
+                        }
+                    }
+                    entries.sort_by_key(|e| e.0);
+                    let mut merged: Vec<(u32, f64)> = Vec::with_capacity(entries.len());
+                    for (col, v) in entries {
+                        match merged.last_mut() {
+                            Some(last) if last.0 == col => last.1 += v,
+                            _ => merged.push((col, v)),
+                        }
+                    }
+                    (merged, diag, b)
+                })
+                .collect()
+        });
+
+        let mut row_start = Vec::with_capacity(n + 1);
+        row_start.push(0u32);
+        let (mut cols, mut vals) = (Vec::new(), Vec::new());
+        let (mut diag, mut b) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        let mut gersh = 0.0f64;
+        for (entries, d, bb) in rows {
+            let off: f64 = entries.iter().map(|e| e.1.abs()).sum();
+            gersh = gersh.max(d.abs() + off);
+            for (c, v) in entries {
+                cols.push(c);
+                vals.push(v);
+            }
+            row_start.push(cols.len() as u32);
+            diag.push(d);
+            b.push(bb);
+        }
+        // Symmetry of the energy-weighted operator diag(ρcV)·A (see module docs).
+        let w: Vec<f64> = (0..n)
+            .map(|i| setup.density[i] * setup.specific_heat[i] * setup.volume[i])
+            .collect();
+        let mut max_entry = 0.0f64;
+        let mut max_asym = 0.0f64;
+        let lookup = |row: usize, col: u32| -> f64 {
+            let (s0, s1) = (row_start[row] as usize, row_start[row + 1] as usize);
+            match cols[s0..s1].binary_search(&col) {
+                Ok(p) => vals[s0 + p],
+                Err(_) => 0.0,
+            }
+        };
+        for a in 0..n {
+            for p in row_start[a] as usize..row_start[a + 1] as usize {
+                let col = cols[p] as usize;
+                let kab = w[a] * vals[p];
+                let kba = w[col] * lookup(col, a as u32);
+                max_entry = max_entry.max(kab.abs());
+                max_asym = max_asym.max((kab - kba).abs());
+            }
+        }
+        let symmetric = max_asym <= 1e-10 * max_entry;
+
+        let alpha_ref = (0..n)
+            .map(|i| setup.conductivity[i] / (setup.density[i] * setup.specific_heat[i]))
+            .fold(0.0f64, f64::max);
+        let residual_scale =
+            setup.length_scale * setup.length_scale / (alpha_ref * setup.temperature_scale);
+        let t = setup.temperature.clone();
+        let mut p = Self {
+            setup,
+            row_start,
+            cols,
+            vals,
+            diag,
+            b,
+            rate: vec![0.0; t.len()],
+            t,
+            dt_stable: 2.0 / gersh,
+            dt_factor,
+            residual_scale,
+            symmetric,
+        };
+        p.update_rate();
+        Ok(p)
+    }
+
+    /// Number of inner particles.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
+
+    /// Number of ghost plus fixed boundary particles.
+    pub fn boundary_len(&self) -> usize {
+        self.setup.ghosts.len() + self.setup.fixed.len()
+    }
+
+    /// Largest stable explicit step, s.
+    pub fn dt_stable(&self) -> f64 {
+        self.dt_stable
+    }
+
+    /// The step each explicit step takes, s.
+    pub fn dt(&self) -> f64 {
+        self.dt_factor * self.dt_stable
+    }
+
+    /// Whether the direct (conjugate gradient) steady solver applies.
+    pub fn is_symmetric(&self) -> bool {
+        self.symmetric
+    }
+
+    /// Temperatures of the inner particles, °C.
+    pub fn temperatures(&self) -> &[f64] {
+        &self.t
+    }
+
+    /// max|dT/dt|·L²/(α ΔT): dimensionless steady-state residual of the current state.
+    pub fn residual(&self) -> f64 {
+        self.rate.iter().fold(0.0f64, |m, r| m.max(r.abs())) * self.residual_scale
+    }
+
+    /// y = A·x + b·beta.
+    fn apply(&self, x: &[f64], beta: f64, y: &mut [f64]) {
+        y.par_iter_mut().enumerate().for_each(|(a, ya)| {
+            let (s0, s1) = (self.row_start[a] as usize, self.row_start[a + 1] as usize);
+            let mut acc = self.diag[a] * x[a] + beta * self.b[a];
+            for p in s0..s1 {
+                acc += self.vals[p] * x[self.cols[p] as usize];
+            }
+            *ya = acc;
+        });
+    }
+
+    fn update_rate(&mut self) {
+        let mut rate = std::mem::take(&mut self.rate);
+        self.apply(&self.t, 1.0, &mut rate);
+        self.rate = rate;
+    }
+
+    /// Solves the steady system −A·T = b by Jacobi-preconditioned conjugate gradient on the
+    /// energy-weighted (symmetric positive definite) form, reporting each iteration as a step
+    /// whose residual is the same dimensionless max|dT/dt| measure the march uses.
+    pub fn solve_steady(
+        &mut self,
+        info: &RunInfo,
+        tolerance: f64,
+        max_iter: u64,
+        residual_every: u64,
+        obs: &mut dyn Observer,
+        cancel: &CancelToken,
+    ) -> (Termination, Snapshot) {
+        obs.on_start(info);
+        let mut s0 = self.snapshot();
+        s0.step = 0;
+        obs.on_snapshot(&s0);
+        let n = self.len();
+        let w: Vec<f64> = (0..n)
+            .map(|i| {
+                self.setup.density[i] * self.setup.specific_heat[i] * self.setup.volume[i]
+            })
+            .collect();
+        // K = −diag(w)·A (SPD), f = diag(w)·b; r = f − K·T = diag(w)·(A·T + b) = w ⊙ rate.
+        let mut r: Vec<f64> = (0..n).map(|i| w[i] * self.rate[i]).collect();
+        let minv: Vec<f64> = (0..n).map(|i| 1.0 / (-w[i] * self.diag[i])).collect();
+        let mut z: Vec<f64> = (0..n).map(|i| minv[i] * r[i]).collect();
+        let mut p = z.clone();
+        let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
+        let mut ap = vec![0.0; n];
+        let mut it = 0u64;
+        let mut residual = self.residual();
+        let term = loop {
+            if residual < tolerance {
+                break Termination {
+                    status: Status::Converged,
+                    reason: Some(format!(
+                        "residual {residual:.3e} below tolerance {tolerance:e} after {it} conjugate-gradient iterations"
+                    )),
+                    steps: it,
+                    time: f64::INFINITY,
+                    residual,
+                };
+            }
+            if cancel.is_cancelled() {
+                break Termination {
+                    status: Status::Cancelled,
+                    reason: Some(format!("cancelled at iteration {it}")),
+                    steps: it,
+                    time: 0.0,
+                    residual,
+                };
+            }
+            if it >= max_iter {
+                break Termination {
+                    status: Status::Completed,
+                    reason: Some(format!(
+                        "iteration budget of {max_iter} reached (residual {residual:.3e})"
+                    )),
+                    steps: it,
+                    time: 0.0,
+                    residual,
+                };
+            }
+            // ap = K·p = −w ⊙ (A·p)
+            self.apply(&p, 0.0, &mut ap);
+            ap.iter_mut().zip(&w).for_each(|(v, wi)| *v *= -wi);
+            let pap: f64 = p.iter().zip(&ap).map(|(a, b)| a * b).sum();
+            if !(pap > 0.0) {
+                break Termination {
+                    status: Status::Diverged,
+                    reason: Some(format!(
+                        "diverged at iteration {}: conjugate gradient broke down (pᵀKp = {pap:e}; operator not positive definite)",
+                        it + 1
+                    )),
+                    steps: it,
+                    time: 0.0,
+                    residual,
+                };
+            }
+            let alpha = rz / pap;
+            self.t.iter_mut().zip(&p).for_each(|(t, pi)| *t += alpha * pi);
+            r.iter_mut().zip(&ap).for_each(|(ri, a)| *ri -= alpha * a);
+            z.iter_mut()
+                .zip(r.iter().zip(&minv))
+                .for_each(|(zi, (ri, mi))| *zi = ri * mi);
+            let rz_new: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
+            let beta = rz_new / rz;
+            rz = rz_new;
+            p.iter_mut().zip(&z).for_each(|(pi, zi)| *pi = zi + beta * *pi);
+            it += 1;
+            // The recursive residual drifts from the true one; the reported residual is the true
+            // max|dT/dt| measure, recomputed from r = w ⊙ rate.
+            self.rate.iter_mut().zip(r.iter().zip(&w)).for_each(|(q, (ri, wi))| *q = ri / wi);
+            residual = self.residual();
+            if !residual.is_finite() {
+                break Termination {
+                    status: Status::Diverged,
+                    reason: Some(format!("diverged at iteration {it}: residual is {residual}")),
+                    steps: it,
+                    time: 0.0,
+                    residual,
+                };
+            }
+            obs.on_step(&StepReport {
+                step: it,
+                time: 0.0,
+                dt: 0.0,
+                dt_limit: "steady".to_owned(),
+                progress: 0.0,
+                residuals: vec![residual],
+                record: it % residual_every == 0,
+            });
+        };
+        // Make rate exact for the final state (the reported final residual is the true one).
+        self.update_rate();
+        let residual = self.residual();
+        let term = Termination {
+            residual,
+            time: if term.status == Status::Converged { f64::INFINITY } else { 0.0 },
+            ..term
+        };
+        let mut snap = self.snapshot();
+        snap.step = term.steps;
+        snap.time = term.time;
+        obs.on_snapshot(&snap);
+        obs.on_end(&term);
+        (term, snap)
+    }
+}
+
+impl Scheme for HeatProblem {
+    fn stable_dt(&mut self) -> (f64, &'static str) {
+        (self.dt(), "conduction")
+    }
+
+    /// Explicit Euler: T ← T + Δt·(A·T + b). The rate is kept for the residual.
+    fn advance(&mut self, dt: f64) -> Result<(), String> {
+        self.t
+            .par_iter_mut()
+            .zip(self.rate.par_iter())
+            .for_each(|(t, r)| *t += dt * r);
+        self.update_rate();
+        if let Some(i) = self.t.iter().position(|t| !t.is_finite()) {
+            return Err(format!(
+                "temperature of particle {i} at ({}, {}) is {}",
+                self.setup.x[i], self.setup.y[i], self.t[i]
+            ));
+        }
+        Ok(())
+    }
+
+    fn residuals(&mut self) -> Vec<f64> {
+        vec![self.residual()]
+    }
+
+    fn snapshot(&self) -> Snapshot {
+        let s = &self.setup;
+        let n = self.len();
+        let nb = self.boundary_len();
+        let mut x = Vec::with_capacity(n + nb);
+        let mut y = Vec::with_capacity(n + nb);
+        let mut t = Vec::with_capacity(n + nb);
+        let mut kind = Vec::with_capacity(n + nb);
+        x.extend_from_slice(&s.x);
+        y.extend_from_slice(&s.y);
+        t.extend_from_slice(&self.t);
+        kind.resize(n, ParticleKind::Fluid);
+        for g in &s.ghosts {
+            x.push(g.x);
+            y.push(g.y);
+            t.push(g.alpha + g.beta * self.t[g.source as usize]);
+            kind.push(ParticleKind::Boundary);
+        }
+        for f in &s.fixed {
+            x.push(f.x);
+            y.push(f.y);
+            t.push(f.temperature);
+            kind.push(ParticleKind::Boundary);
+        }
+        Snapshot {
+            step: 0,
+            time: 0.0,
+            x,
+            y,
+            kind,
+            fields: vec![Field::new("T", "degC", t)],
+        }
+    }
+}
