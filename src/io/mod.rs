@@ -1,1 +1,91 @@
 //! Result files: VTK XML (`.vtu` + `.pvd`), JSON and CSV. Reads nothing of the service.
+//!
+//! Every finished file is written through [`atomic::write_atomic`] (or its streaming sibling
+//! [`atomic::write_atomic_with`]): the bytes go to a hidden temporary file in the target's
+//! directory, are fsynced, and are then renamed over the target. A reader (or a crash) therefore
+//! sees either the old file or the complete new one, never a half-written file under the final
+//! name. The one exception is [`csv::CsvAppender`], which grows a log file (e.g. `residuals.csv`)
+//! in place during a run.
+//!
+//! - [`vtk`]: `.vtu` particle snapshots (base64 binary, Float64) and the `.pvd` time collection.
+//! - [`json`]: the `final.json` results contract and pretty JSON for anything serialisable.
+//! - [`csv`]: small CSV tables (`profiles.csv`, …) and the appending residual log.
+//!
+//! Layer rule: this module may use `crate::sph` data types and nothing above it.
+
+use std::path::PathBuf;
+
+pub mod atomic;
+pub mod csv;
+pub mod json;
+pub mod vtk;
+
+/// What went wrong while writing or reading a result file, always naming the path concerned.
+#[derive(Debug, thiserror::Error)]
+pub enum IoError {
+    /// The directory that should hold a file could not be created.
+    #[error("cannot create directory {path}: {source}")]
+    CreateDir {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Creating, writing, flushing or syncing a file failed.
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// Renaming the finished temporary file over its target failed.
+    #[error("cannot rename {from} to {to}: {source}")]
+    Rename {
+        from: PathBuf,
+        to: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A file could not be opened or read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A file was read but is not well-formed (bad JSON, bad CSV quoting, …).
+    #[error("cannot parse {path}: {message}")]
+    Parse { path: PathBuf, message: String },
+    /// The data to write, or the data read, does not fit the expected shape (mismatched
+    /// lengths, clashing names, non-finite time, …).
+    #[error("invalid content for {path}: {message}")]
+    Invalid { path: PathBuf, message: String },
+}
+
+impl IoError {
+    /// Shorthand for an [`IoError::Invalid`] about `path`.
+    pub(crate) fn invalid(path: &std::path::Path, message: impl Into<String>) -> Self {
+        IoError::Invalid {
+            path: path.to_path_buf(),
+            message: message.into(),
+        }
+    }
+
+    /// Shorthand for an [`IoError::Parse`] about `path`.
+    pub(crate) fn parse(path: &std::path::Path, message: impl Into<String>) -> Self {
+        IoError::Parse {
+            path: path.to_path_buf(),
+            message: message.into(),
+        }
+    }
+
+    /// Shorthand for an [`IoError::Read`] about `path`.
+    pub(crate) fn read(path: &std::path::Path, source: std::io::Error) -> Self {
+        IoError::Read {
+            path: path.to_path_buf(),
+            source,
+        }
+    }
+}
+
+/// Result of the file functions in [`crate::io`].
+pub type Result<T> = std::result::Result<T, IoError>;

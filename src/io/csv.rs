@@ -1,0 +1,276 @@
+//! Small CSV tables: one header line, then rows of numbers (optionally after one text label
+//! column, as in `profiles.csv`: `u_vs_y,0.5,-0.2,…`).
+//!
+//! Numbers are written with the shortest text that parses back to the same `f64` (plain
+//! notation for magnitudes in `[1e-5, 1e16)`, exponent notation otherwise, e.g. `1e-7`);
+//! non-finite values are written `NaN`, `inf`, `-inf`. Text cells are quoted (RFC 4180) only when
+//! they contain a comma, quote or line break. Lines end with `\n`.
+//!
+//! Whole tables are written atomically ([`write_csv`], [`write_csv_labeled`]); a log that grows
+//! during a run (`residuals.csv`) uses [`CsvAppender`].
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use super::atomic::{create_dir, parent_dir, write_atomic_with};
+use super::vtk::fmt_f64;
+use super::{IoError, Result};
+
+/// Writes a numeric table to `path`, atomically. Every row must have `header.len()` values,
+/// else [`IoError::Invalid`] (and the target is left untouched).
+pub fn write_csv(
+    path: &Path,
+    header: &[&str],
+    rows: impl IntoIterator<Item = Vec<f64>>,
+) -> Result<()> {
+    let cols = header.len();
+    let mut bad: Option<(usize, usize)> = None;
+    let res = write_atomic_with(path, |w| {
+        write_text_row(w, header.iter().copied())?;
+        for (i, row) in rows.into_iter().enumerate() {
+            if row.len() != cols {
+                bad = Some((i, row.len()));
+                return Err(std::io::Error::other("row length mismatch"));
+            }
+            write_number_row(w, None, &row)?;
+        }
+        Ok(())
+    });
+    row_error(path, res, bad, cols)
+}
+
+/// Writes a table whose first column is a text label and the rest numbers, atomically.
+/// `header` names all columns including the label column, so every row needs
+/// `header.len() - 1` values, else [`IoError::Invalid`].
+pub fn write_csv_labeled<L: AsRef<str>>(
+    path: &Path,
+    header: &[&str],
+    rows: impl IntoIterator<Item = (L, Vec<f64>)>,
+) -> Result<()> {
+    if header.is_empty() {
+        return Err(IoError::invalid(
+            path,
+            "a labeled table needs a label column",
+        ));
+    }
+    let cols = header.len() - 1;
+    let mut bad: Option<(usize, usize)> = None;
+    let res = write_atomic_with(path, |w| {
+        write_text_row(w, header.iter().copied())?;
+        for (i, (label, row)) in rows.into_iter().enumerate() {
+            if row.len() != cols {
+                bad = Some((i, row.len()));
+                return Err(std::io::Error::other("row length mismatch"));
+            }
+            write_number_row(w, Some(label.as_ref()), &row)?;
+        }
+        Ok(())
+    });
+    row_error(path, res, bad, cols)
+}
+
+/// Turns the abort caused by a bad row into an [`IoError::Invalid`].
+fn row_error(path: &Path, res: Result<()>, bad: Option<(usize, usize)>, cols: usize) -> Result<()> {
+    match bad {
+        Some((i, len)) => Err(IoError::invalid(
+            path,
+            format!("row {i} has {len} values, expected {cols}"),
+        )),
+        None => res,
+    }
+}
+
+/// Reads a CSV file into its header and rows of text cells (RFC 4180 quoting understood).
+/// An empty file gives an empty header and no rows.
+pub fn read_csv(path: &Path) -> Result<(Vec<String>, Vec<Vec<String>>)> {
+    let text = std::fs::read_to_string(path).map_err(|e| IoError::read(path, e))?;
+    let mut records = parse_records(&text).map_err(|m| IoError::parse(path, m))?;
+    if records.is_empty() {
+        return Ok((Vec::new(), Vec::new()));
+    }
+    let header = records.remove(0);
+    Ok((header, records))
+}
+
+/// Splits CSV text into records of cells.
+fn parse_records(text: &str) -> std::result::Result<Vec<Vec<String>>, String> {
+    let mut records = Vec::new();
+    let mut record = Vec::new();
+    let mut cell = String::new();
+    let mut chars = text.chars().peekable();
+    let mut line = 1usize;
+    // Whether the current record has any content yet (so a final newline adds no record).
+    let mut started = false;
+    while let Some(c) = chars.next() {
+        match c {
+            '"' if cell.is_empty() => {
+                started = true;
+                loop {
+                    match chars.next() {
+                        Some('"') if chars.peek() == Some(&'"') => {
+                            chars.next();
+                            cell.push('"');
+                        }
+                        Some('"') => break,
+                        Some(c) => {
+                            if c == '\n' {
+                                line += 1;
+                            }
+                            cell.push(c);
+                        }
+                        None => return Err(format!("unterminated quote starting on line {line}")),
+                    }
+                }
+                if !matches!(chars.peek(), None | Some(',') | Some('\n') | Some('\r')) {
+                    return Err(format!("text after a closing quote on line {line}"));
+                }
+            }
+            ',' => {
+                started = true;
+                record.push(std::mem::take(&mut cell));
+            }
+            '\r' if chars.peek() == Some(&'\n') => {}
+            '\n' => {
+                line += 1;
+                if started {
+                    record.push(std::mem::take(&mut cell));
+                    records.push(std::mem::take(&mut record));
+                }
+                started = false;
+            }
+            c => {
+                started = true;
+                cell.push(c);
+            }
+        }
+    }
+    if started {
+        record.push(cell);
+        records.push(record);
+    }
+    Ok(records)
+}
+
+/// Quotes a text cell if needed.
+fn push_text_cell(out: &mut String, s: &str) {
+    if s.contains([',', '"', '\n', '\r']) {
+        out.push('"');
+        out.push_str(&s.replace('"', "\"\""));
+        out.push('"');
+    } else {
+        out.push_str(s);
+    }
+}
+
+/// Writes one line of text cells.
+fn write_text_row<'a, W: Write>(
+    w: &mut W,
+    cells: impl IntoIterator<Item = &'a str>,
+) -> std::io::Result<()> {
+    let mut line = String::new();
+    for (i, c) in cells.into_iter().enumerate() {
+        if i > 0 {
+            line.push(',');
+        }
+        push_text_cell(&mut line, c);
+    }
+    line.push('\n');
+    w.write_all(line.as_bytes())
+}
+
+/// Writes one line: the optional label, then the numbers.
+fn write_number_row<W: Write>(w: &mut W, label: Option<&str>, row: &[f64]) -> std::io::Result<()> {
+    let mut line = String::with_capacity(24 * (row.len() + 1));
+    let mut first = true;
+    if let Some(l) = label {
+        push_text_cell(&mut line, l);
+        first = false;
+    }
+    for &v in row {
+        if !first {
+            line.push(',');
+        }
+        first = false;
+        line.push_str(&fmt_f64(v));
+    }
+    line.push('\n');
+    w.write_all(line.as_bytes())
+}
+
+/// A CSV log grown row by row during a run (e.g. `residuals.csv`).
+///
+/// [`CsvAppender::create`] truncates the file and writes the header; [`CsvAppender::append`]
+/// buffers a row; [`CsvAppender::flush`] pushes buffered rows to the OS so a live reader sees
+/// them. Rows still buffered are flushed when the appender is dropped (errors then are lost:
+/// call `flush` to see them). The file is not written atomically: a crash may cut the last row.
+#[derive(Debug)]
+pub struct CsvAppender {
+    path: PathBuf,
+    cols: usize,
+    out: BufWriter<File>,
+}
+
+impl CsvAppender {
+    /// Creates (or truncates) `path`, creating missing parent directories, and writes and
+    /// flushes the header line.
+    pub fn create(path: &Path, header: &[&str]) -> Result<Self> {
+        create_dir(&parent_dir(path))?;
+        let file = File::create(path).map_err(|e| write_error(path, e))?;
+        let mut me = Self {
+            path: path.to_path_buf(),
+            cols: header.len(),
+            out: BufWriter::new(file),
+        };
+        write_text_row(&mut me.out, header.iter().copied()).map_err(|e| write_error(path, e))?;
+        me.flush()?;
+        Ok(me)
+    }
+
+    /// Appends one row of numbers; it must have as many values as the header has columns.
+    pub fn append(&mut self, row: &[f64]) -> Result<()> {
+        if row.len() != self.cols {
+            return Err(IoError::invalid(
+                &self.path,
+                format!("row has {} values, expected {}", row.len(), self.cols),
+            ));
+        }
+        write_number_row(&mut self.out, None, row).map_err(|e| write_error(&self.path, e))
+    }
+
+    /// Pushes buffered rows to the file.
+    pub fn flush(&mut self) -> Result<()> {
+        self.out.flush().map_err(|e| write_error(&self.path, e))
+    }
+
+    /// The file being written.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+fn write_error(path: &Path, source: std::io::Error) -> IoError {
+    IoError::Write {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_records;
+
+    #[test]
+    fn parses_quotes_and_line_endings() {
+        let r = parse_records("a,\"b,\"\"c\"\"\"\r\n1,\n\n").unwrap();
+        assert_eq!(
+            r,
+            vec![
+                vec!["a".to_string(), "b,\"c\"".to_string()],
+                vec!["1".to_string(), String::new()],
+            ]
+        );
+        assert!(parse_records("\"open").is_err());
+        assert!(parse_records("\"a\"b").is_err());
+    }
+}
