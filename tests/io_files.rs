@@ -212,6 +212,12 @@ fn vtu_rejects_inconsistent_snapshots_without_touching_the_target() {
         Err(IoError::Invalid { .. })
     ));
     let mut snap = snapshot(10);
+    snap.fields.push(snap.fields[0].clone());
+    assert!(matches!(
+        write_vtu(&path, &snap),
+        Err(IoError::Invalid { .. })
+    ));
+    let mut snap = snapshot(10);
     snap.time = f64::NAN;
     assert!(matches!(
         write_vtu(&path, &snap),

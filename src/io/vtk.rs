@@ -32,7 +32,9 @@
 //! stream on a single line, uncompressed. This is what VTK/ParaView, meshio and vtkio 0.7 all
 //! read (vtkio decodes header+data as one base64 block, so the header must not be padded
 //! separately; raw `appended` data is not readable by vtkio without its non-default `binary`
-//! feature). Values are stored as Float64, so a read-back is bit-exact.
+//! feature). Values are stored as Float64, so a read-back is bit-exact. The test suite reads the
+//! files back with vtkio; VTK 9.7's `vtkXMLUnstructuredGridReader` (what ParaView uses) and
+//! meshio 5.3 were checked by hand to read the same files, FieldData included.
 //!
 //! # Units
 //!
@@ -54,8 +56,8 @@ use super::{IoError, Result};
 
 /// Writes `snap` as a VTK XML UnstructuredGrid (`.vtu`) to `path`, atomically.
 ///
-/// Fails with [`IoError::Invalid`] when array lengths disagree, the time is not finite, or a
-/// field is called `kind` (reserved for the particle kind array). A field called `velocity`
+/// Fails with [`IoError::Invalid`] when array lengths disagree, the time is not finite, two
+/// fields share a name, or a field is called `kind` (reserved for the particle kind array). A field called `velocity`
 /// suppresses the derived velocity vector.
 pub fn write_vtu(path: &Path, snap: &Snapshot) -> Result<()> {
     validate(path, snap)?;
@@ -86,6 +88,14 @@ fn validate(path: &Path, snap: &Snapshot) -> Result<()> {
                 n
             ),
         ));
+    }
+    for (i, f) in snap.fields.iter().enumerate() {
+        if snap.fields[..i].iter().any(|g| g.name == f.name) {
+            return Err(IoError::invalid(
+                path,
+                format!("field {:?} appears twice", f.name),
+            ));
+        }
     }
     if snap.fields.iter().any(|f| f.name == "kind") {
         return Err(IoError::invalid(
