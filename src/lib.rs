@@ -6,4 +6,5 @@
 
 pub mod cases;
 pub mod io;
+pub mod run;
 pub mod sph;

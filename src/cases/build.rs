@@ -115,7 +115,9 @@ fn seed_lattice(
 ) -> (Vec<f64>, Vec<f64>, f64, Vec<FixedParticle>) {
     let n = n as usize;
     let dx = d.width() / (n as f64 + 1.0);
-    let m = ((d.height() / dx).round() as usize).saturating_sub(1).max(1);
+    let m = ((d.height() / dx).round() as usize)
+        .saturating_sub(1)
+        .max(1);
     let (mut x, mut y) = (Vec::with_capacity(n * m), Vec::with_capacity(n * m));
     for j in 1..=m {
         for i in 1..=n {

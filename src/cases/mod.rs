@@ -6,6 +6,7 @@ pub mod fluid;
 pub mod heat;
 pub mod model;
 pub mod reference;
+pub mod shipped;
 pub mod validate;
 
 pub use model::Case;
@@ -53,7 +54,11 @@ pub fn parse_case(json: &str) -> Result<Case, CaseError> {
             inner.to_string()
         };
         CaseError::Parse {
-            path: if path == "." { "(root)".to_owned() } else { path },
+            path: if path == "." {
+                "(root)".to_owned()
+            } else {
+                path
+            },
             message,
         }
     })?;

@@ -93,10 +93,16 @@ pub fn validate(case: &Case) -> Vec<FieldError> {
     }
     let (w, hgt) = (d.width(), d.height());
     if !(w > 0.0) {
-        c.fail("domain.max[0]", format!("must exceed domain.min[0] = {}, got {}", d.min[0], d.max[0]));
+        c.fail(
+            "domain.max[0]",
+            format!("must exceed domain.min[0] = {}, got {}", d.min[0], d.max[0]),
+        );
     }
     if !(hgt > 0.0) {
-        c.fail("domain.max[1]", format!("must exceed domain.min[1] = {}, got {}", d.min[1], d.max[1]));
+        c.fail(
+            "domain.max[1]",
+            format!("must exceed domain.min[1] = {}, got {}", d.min[1], d.max[1]),
+        );
     }
     match (case.resolution.nx, case.resolution.dx) {
         (Some(_), Some(_)) => c.fail("resolution", "give exactly one of nx or dx, got both"),
@@ -148,7 +154,10 @@ pub fn validate(case: &Case) -> Vec<FieldError> {
         c.fail("run.max_steps", "must be ≥ 1, got 0");
     }
     if !(run.dt_factor > 0.0 && run.dt_factor <= 1.0) {
-        c.fail("run.dt_factor", format!("must be within (0, 1], got {}", run.dt_factor));
+        c.fail(
+            "run.dt_factor",
+            format!("must be within (0, 1], got {}", run.dt_factor),
+        );
     }
     if let Some(s) = case.output.snapshot_interval {
         c.positive("output.snapshot_interval", s);
@@ -171,7 +180,10 @@ fn validate_heat(h: &HeatSpec, case: &Case, c: &mut Checker) {
     c.positive("physics.material.conductivity", m.conductivity);
     c.finite("physics.initial_temperature", h.initial_temperature);
     for (i, r) in h.regions.iter().enumerate() {
-        c.positive(&format!("physics.regions[{i}].conductivity"), r.conductivity);
+        c.positive(
+            &format!("physics.regions[{i}].conductivity"),
+            r.conductivity,
+        );
         for ax in 0..2 {
             if !(r.max[ax] > r.min[ax]) {
                 c.fail(

@@ -360,9 +360,7 @@ impl HeatProblem {
         obs.on_snapshot(&s0);
         let n = self.len();
         let w: Vec<f64> = (0..n)
-            .map(|i| {
-                self.setup.density[i] * self.setup.specific_heat[i] * self.setup.volume[i]
-            })
+            .map(|i| self.setup.density[i] * self.setup.specific_heat[i] * self.setup.volume[i])
             .collect();
         // K = −diag(w)·A (SPD), f = diag(w)·b; r = f − K·T = diag(w)·(A·T + b) = w ⊙ rate.
         let mut r: Vec<f64> = (0..n).map(|i| w[i] * self.rate[i]).collect();
@@ -381,7 +379,7 @@ impl HeatProblem {
                         "residual {residual:.3e} below tolerance {tolerance:e} after {it} conjugate-gradient iterations"
                     )),
                     steps: it,
-                    time: f64::INFINITY,
+                    time: 0.0,
                     residual,
                 };
             }
@@ -422,7 +420,10 @@ impl HeatProblem {
                 };
             }
             let alpha = rz / pap;
-            self.t.iter_mut().zip(&p).for_each(|(t, pi)| *t += alpha * pi);
+            self.t
+                .iter_mut()
+                .zip(&p)
+                .for_each(|(t, pi)| *t += alpha * pi);
             r.iter_mut().zip(&ap).for_each(|(ri, a)| *ri -= alpha * a);
             z.iter_mut()
                 .zip(r.iter().zip(&minv))
@@ -430,16 +431,23 @@ impl HeatProblem {
             let rz_new: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
             let beta = rz_new / rz;
             rz = rz_new;
-            p.iter_mut().zip(&z).for_each(|(pi, zi)| *pi = zi + beta * *pi);
+            p.iter_mut()
+                .zip(&z)
+                .for_each(|(pi, zi)| *pi = zi + beta * *pi);
             it += 1;
             // The recursive residual drifts from the true one; the reported residual is the true
             // max|dT/dt| measure, recomputed from r = w ⊙ rate.
-            self.rate.iter_mut().zip(r.iter().zip(&w)).for_each(|(q, (ri, wi))| *q = ri / wi);
+            self.rate
+                .iter_mut()
+                .zip(r.iter().zip(&w))
+                .for_each(|(q, (ri, wi))| *q = ri / wi);
             residual = self.residual();
             if !residual.is_finite() {
                 break Termination {
                     status: Status::Diverged,
-                    reason: Some(format!("diverged at iteration {it}: residual is {residual}")),
+                    reason: Some(format!(
+                        "diverged at iteration {it}: residual is {residual}"
+                    )),
                     steps: it,
                     time: 0.0,
                     residual,
@@ -460,7 +468,7 @@ impl HeatProblem {
         let residual = self.residual();
         let term = Termination {
             residual,
-            time: if term.status == Status::Converged { f64::INFINITY } else { 0.0 },
+            time: 0.0,
             ..term
         };
         let mut snap = self.snapshot();

@@ -152,7 +152,11 @@ impl PlateReference {
 }
 
 /// RMS and max of (SPH − exact) over the scored inner particles.
-fn rms_max(snap: &Snapshot, exact: impl Fn(f64, f64) -> f64, keep: impl Fn(f64, f64) -> bool) -> Option<(f64, f64)> {
+fn rms_max(
+    snap: &Snapshot,
+    exact: impl Fn(f64, f64) -> f64,
+    keep: impl Fn(f64, f64) -> bool,
+) -> Option<(f64, f64)> {
     let t = snap.field("T")?;
     let (mut s2, mut mx, mut n) = (0.0, 0.0f64, 0usize);
     for i in 0..snap.len() {
@@ -170,7 +174,13 @@ fn rms_max(snap: &Snapshot, exact: impl Fn(f64, f64) -> f64, keep: impl Fn(f64, 
 /// Errors of a heat run's final state against the exact solution, °C, keyed by name:
 /// `rms_T`, `max_T` (scored particles: all inner particles except near the hot edge's ends), and
 /// for transient runs `rms_T_centre_line` (inner particles within one spacing of the centre line).
-pub fn score(case: &Case, spec: &HeatSpec, snap: &Snapshot, steady: bool, dx: f64) -> BTreeMap<String, f64> {
+pub fn score(
+    case: &Case,
+    spec: &HeatSpec,
+    snap: &Snapshot,
+    steady: bool,
+    dx: f64,
+) -> BTreeMap<String, f64> {
     let mut out = BTreeMap::new();
     let Some(r) = PlateReference::from_case(case, spec) else {
         return out;

@@ -85,16 +85,34 @@ pub fn mirror_ghosts(x: &[f64], y: &[f64], walls: &Walls, depth: f64) -> Vec<Gho
         }
         let src = i as u32;
         for &(gy, (a, b)) in &ys {
-            out.push(Ghost { x: px, y: gy, source: src, alpha: a, beta: b });
+            out.push(Ghost {
+                x: px,
+                y: gy,
+                source: src,
+                alpha: a,
+                beta: b,
+            });
         }
         for &(gx, (a, b)) in &xs {
-            out.push(Ghost { x: gx, y: py, source: src, alpha: a, beta: b });
+            out.push(Ghost {
+                x: gx,
+                y: py,
+                source: src,
+                alpha: a,
+                beta: b,
+            });
         }
         for &(gy, (ay, by)) in &ys {
             for &(gx, (ax, bx)) in &xs {
                 // Mean of the two composition orders (see module docs).
                 let alpha = 0.5 * ((ax + bx * ay) + (ay + by * ax));
-                out.push(Ghost { x: gx, y: gy, source: src, alpha, beta: bx * by });
+                out.push(Ghost {
+                    x: gx,
+                    y: gy,
+                    source: src,
+                    alpha,
+                    beta: bx * by,
+                });
             }
         }
     }

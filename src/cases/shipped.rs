@@ -1,0 +1,16 @@
+//! The cases shipped with Tait (the files under `cases/`), compiled in so the CLI and the service
+//! offer them wherever they run.
+
+/// `(name, JSON text)` of every shipped case, in listing order.
+pub const SHIPPED: &[(&str, &str)] = &[
+    ("heat_plate", include_str!("../../cases/heat_plate.json")),
+    (
+        "heat_plate_seed",
+        include_str!("../../cases/heat_plate_seed.json"),
+    ),
+];
+
+/// The JSON text of the shipped case `name`.
+pub fn shipped(name: &str) -> Option<&'static str> {
+    SHIPPED.iter().find(|(n, _)| *n == name).map(|(_, j)| *j)
+}

@@ -1,0 +1,152 @@
+//! Heat cases: build the conduction scene, choose how to solve it, score it.
+//!
+//! The plan is chosen once, before any step: a case that asks only for the steady state is solved
+//! directly (conjugate gradient on the assembled SPH operator) unless it says `"march"` or its
+//! operator is not symmetric (Brookshaw's form with non-uniform conductivity), in which case it is
+//! marched with explicit Euler until the residual falls below the tolerance.
+
+use super::{CheckReport, Outcome, ParticleCounts, RunError};
+use crate::cases::build::{heat_setup, spacing};
+use crate::cases::heat::HeatSpec;
+use crate::cases::model::{Case, SteadySolver, StopRule};
+use crate::cases::reference::heat_plate;
+use crate::sph::heat::HeatProblem;
+use crate::sph::observer::{CancelToken, Observer, RunInfo};
+use crate::sph::runner::{self, Control};
+use std::f64::consts::PI;
+use std::path::Path;
+
+/// Measured throughput of the explicit conduction step (one sparse mat-vec) on the 2-core
+/// reference machine, particle-steps/s, used only for `check`'s time estimate.
+const MARCH_THROUGHPUT: f64 = 4e7;
+
+/// Steps `check` assumes for a conjugate-gradient solve: CG needs ~√κ·ln(2/tol) iterations;
+/// the SPH Laplacian's condition number grows like (L/dx)².
+fn cg_iterations(n_across: f64, tol: f64) -> u64 {
+    (n_across * (2.0 / tol).ln() / 2.0).ceil() as u64
+}
+
+fn build(case: &Case, spec: &HeatSpec) -> Result<HeatProblem, RunError> {
+    HeatProblem::new(heat_setup(case, spec), case.run.dt_factor)
+        .map_err(|e| RunError::Setup(e.to_string()))
+}
+
+fn direct(case: &Case, p: &HeatProblem) -> bool {
+    case.run.stop == StopRule::Steady
+        && case.run.steady_solver == SteadySolver::Direct
+        && p.is_symmetric()
+}
+
+fn method(case: &Case, spec: &HeatSpec, p: &HeatProblem) -> String {
+    let op = format!(
+        "SPH conduction ({:?}, {:?} walls, {} h/dx={})",
+        spec.laplacian,
+        spec.walls,
+        case.kernel.kind.name(),
+        case.kernel.h_over_dx
+    );
+    if direct(case, p) {
+        format!("steady heat: conjugate gradient on the {op}")
+    } else {
+        format!("heat: explicit Euler on the {op}")
+    }
+}
+
+pub fn check(case: &Case, spec: &HeatSpec) -> Result<CheckReport, RunError> {
+    let p = build(case, spec)?;
+    let n = p.len();
+    let across = case.domain.length_scale() / spacing(case);
+    let alpha = spec.material.diffusivity();
+    let steps = if direct(case, &p) {
+        cg_iterations(across, case.run.steady_tolerance)
+    } else {
+        let t = match (case.run.stop, case.run.t_end) {
+            (StopRule::Time, Some(t)) => t,
+            (StopRule::Steady, te) => {
+                // The slowest mode decays like exp(−απ²(1/a² + 1/b²)t).
+                let (a, b) = (case.domain.width(), case.domain.height());
+                let lambda = alpha * PI * PI * (1.0 / (a * a) + 1.0 / (b * b));
+                let t = (1.0 / case.run.steady_tolerance).ln() / lambda;
+                te.map_or(t, |te| te.min(t))
+            }
+            (StopRule::Time, None) => 0.0,
+        };
+        ((t / p.dt()).ceil() as u64).min(case.run.max_steps)
+    };
+    let ps = n as f64 * steps as f64;
+    Ok(CheckReport {
+        case: case.name.clone(),
+        method: method(case, spec, &p),
+        particles: ParticleCounts {
+            fluid: n,
+            boundary: p.boundary_len(),
+        },
+        dt: if direct(case, &p) { 0.0 } else { p.dt() },
+        dt_limit: if direct(case, &p) {
+            "steady"
+        } else {
+            "conduction"
+        }
+        .to_owned(),
+        estimated_steps: steps,
+        estimated_particle_steps: ps,
+        estimated_seconds: ps / MARCH_THROUGHPUT,
+    })
+}
+
+pub fn run(
+    case: &Case,
+    spec: &HeatSpec,
+    _dir: &Path,
+    obs: &mut dyn Observer,
+    cancel: &CancelToken,
+) -> Result<Outcome, RunError> {
+    let mut p = build(case, spec)?;
+    let particles = ParticleCounts {
+        fluid: p.len(),
+        boundary: p.boundary_len(),
+    };
+    let method = method(case, spec, &p);
+    let info = RunInfo {
+        case: case.name.clone(),
+        fluid_particles: particles.fluid,
+        boundary_particles: particles.boundary,
+        method: method.clone(),
+        t_end: case.run.t_end,
+        max_steps: case.run.max_steps,
+        residual_names: vec!["dTdt_max".to_owned()],
+    };
+    if !p.is_symmetric() && case.run.stop == StopRule::Steady {
+        obs.on_log("operator is not symmetric (non-uniform conductivity with Brookshaw's form): marching to steady state instead of conjugate gradient");
+    }
+    let steady = case.run.stop == StopRule::Steady;
+    let (termination, last) = if direct(case, &p) {
+        p.solve_steady(
+            &info,
+            case.run.steady_tolerance,
+            case.run.max_steps,
+            case.output.residual_every,
+            obs,
+            cancel,
+        )
+    } else {
+        let ctl = Control {
+            t_end: case.run.t_end,
+            steady_tolerance: steady.then_some(case.run.steady_tolerance),
+            max_steps: case.run.max_steps,
+            snapshot_interval: case.output.snapshot_interval,
+            snapshot_every: case.output.snapshot_every,
+            residual_every: case.output.residual_every,
+            ..Control::default()
+        };
+        runner::run(&mut p, &info, &ctl, obs, cancel)
+    };
+    let errors = heat_plate::score(case, spec, &last, steady, spacing(case));
+    Ok(Outcome {
+        termination,
+        last,
+        particles,
+        method,
+        errors,
+    })
+}
