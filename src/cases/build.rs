@@ -58,7 +58,7 @@ pub fn heat_setup(case: &Case, spec: &HeatSpec) -> HeatSetup {
     let ghosts = match spec.walls {
         WallTreatment::AntisymmetricGhosts => {
             let value = |e: Edge| match spec.edges.get(e) {
-                HeatEdge::Temperature { value } => Some(WallValue::Dirichlet(*value)),
+                HeatEdge::Temperature(value) => Some(WallValue::Dirichlet(*value)),
                 HeatEdge::Insulated => Some(WallValue::Neumann),
             };
             let walls = Walls {
@@ -76,7 +76,7 @@ pub fn heat_setup(case: &Case, spec: &HeatSpec) -> HeatSetup {
     let temps: Vec<f64> = Edge::ALL
         .iter()
         .filter_map(|e| match spec.edges.get(*e) {
-            HeatEdge::Temperature { value } => Some(*value),
+            HeatEdge::Temperature(value) => Some(*value),
             HeatEdge::Insulated => None,
         })
         .chain(std::iter::once(spec.initial_temperature))
@@ -126,7 +126,7 @@ fn seed_lattice(
         }
     }
     let temp = |e: Edge| match spec.edges.get(e) {
-        HeatEdge::Temperature { value } => *value,
+        HeatEdge::Temperature(value) => *value,
         // Rejected by validation for the seed treatment; the initial value is a safe fallback.
         HeatEdge::Insulated => spec.initial_temperature,
     };

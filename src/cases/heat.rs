@@ -57,12 +57,12 @@ pub struct ConductivityRegion {
     pub conductivity: f64,
 }
 
-/// A thermal edge condition.
+/// A thermal edge condition: `{"temperature": 100.0}` or `"insulated"`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum HeatEdge {
     /// Fixed temperature (Dirichlet), °C.
-    Temperature { value: f64 },
+    Temperature(f64),
     /// Zero heat flux (Neumann).
     Insulated,
 }

@@ -110,9 +110,10 @@ impl Default for KernelSpec {
     }
 }
 
-/// The physics of the case.
+/// The physics of the case, as a one-key object: `{"heat": {...}}` or `{"fluid": {...}}`.
+/// (Externally tagged, so a parse error inside it keeps its full field path.)
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(tag = "type", rename_all = "snake_case")]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum Physics {
     /// Heat conduction in a solid (no flow).
     Heat(HeatSpec),

@@ -175,19 +175,19 @@ pub fn validate(case: &Case) -> Vec<FieldError> {
 
 fn validate_heat(h: &HeatSpec, case: &Case, c: &mut Checker) {
     let m = &h.material;
-    c.positive("physics.material.density", m.density);
-    c.positive("physics.material.specific_heat", m.specific_heat);
-    c.positive("physics.material.conductivity", m.conductivity);
-    c.finite("physics.initial_temperature", h.initial_temperature);
+    c.positive("physics.heat.material.density", m.density);
+    c.positive("physics.heat.material.specific_heat", m.specific_heat);
+    c.positive("physics.heat.material.conductivity", m.conductivity);
+    c.finite("physics.heat.initial_temperature", h.initial_temperature);
     for (i, r) in h.regions.iter().enumerate() {
         c.positive(
-            &format!("physics.regions[{i}].conductivity"),
+            &format!("physics.heat.regions[{i}].conductivity"),
             r.conductivity,
         );
         for ax in 0..2 {
             if !(r.max[ax] > r.min[ax]) {
                 c.fail(
-                    format!("physics.regions[{i}].max[{ax}]"),
+                    format!("physics.heat.regions[{i}].max[{ax}]"),
                     format!("must exceed min[{ax}] = {}, got {}", r.min[ax], r.max[ax]),
                 );
             }
@@ -195,13 +195,14 @@ fn validate_heat(h: &HeatSpec, case: &Case, c: &mut Checker) {
     }
     for e in super::model::Edge::ALL {
         match h.edges.get(e) {
-            HeatEdge::Temperature { value } => {
-                c.finite(&format!("physics.edges.{}.value", e.as_str()), *value)
-            }
+            HeatEdge::Temperature(value) => c.finite(
+                &format!("physics.heat.edges.{}.temperature", e.as_str()),
+                *value,
+            ),
             HeatEdge::Insulated => {
                 if h.walls == WallTreatment::Seed {
                     c.fail(
-                        format!("physics.edges.{}", e.as_str()),
+                        format!("physics.heat.edges.{}", e.as_str()),
                         "the seed wall treatment supports only fixed temperatures",
                     );
                 }
@@ -217,6 +218,6 @@ fn validate_heat(h: &HeatSpec, case: &Case, c: &mut Checker) {
 }
 
 fn validate_fluid(f: &FluidSpec, c: &mut Checker) {
-    c.positive("physics.density", f.density);
-    c.non_negative("physics.viscosity", f.viscosity);
+    c.positive("physics.fluid.density", f.density);
+    c.non_negative("physics.fluid.viscosity", f.viscosity);
 }

@@ -44,7 +44,7 @@ impl PlateReference {
         let mut temps = Vec::new();
         for e in Edge::ALL {
             match spec.edges.get(e) {
-                HeatEdge::Temperature { value } => temps.push((e, *value)),
+                HeatEdge::Temperature(value) => temps.push((e, *value)),
                 HeatEdge::Insulated => return None,
             }
         }

@@ -1,0 +1,178 @@
+//! The case format: shipped cases parse, bad cases are rejected with the field's path, the
+//! checked-in JSON Schema is the one the types generate.
+
+use proptest::prelude::*;
+use tait::cases::{case_schema, parse_case, shipped::SHIPPED, CaseError};
+
+fn errors(json: &str) -> Vec<String> {
+    match parse_case(json) {
+        Ok(_) => vec![],
+        Err(e) => e.field_errors().iter().map(|f| f.to_string()).collect(),
+    }
+}
+
+const GOOD: &str = include_str!("../cases/heat_plate.json");
+
+fn edit(f: impl FnOnce(&mut serde_json::Value)) -> String {
+    let mut v: serde_json::Value = serde_json::from_str(GOOD).unwrap();
+    f(&mut v);
+    v.to_string()
+}
+
+#[test]
+fn every_file_in_cases_is_shipped_and_valid() {
+    let mut files: Vec<String> = std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/cases"))
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.ok()?.path();
+            (p.extension()? == "json").then(|| p.file_stem()?.to_str().map(str::to_owned))?
+        })
+        .collect();
+    files.sort();
+    let mut shipped: Vec<String> = SHIPPED.iter().map(|(n, _)| n.to_string()).collect();
+    shipped.sort();
+    assert_eq!(files, shipped, "cases/ and the shipped list differ");
+    for (name, json) in SHIPPED {
+        let c = parse_case(json).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(&c.name, name, "a case's name is its file name");
+    }
+}
+
+#[test]
+fn checked_in_schema_is_current() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/api/case.schema.json");
+    let want = serde_json::to_string_pretty(&case_schema()).unwrap() + "\n";
+    if std::env::var_os("TAIT_BLESS").is_some() {
+        std::fs::write(path, &want).unwrap();
+    }
+    let have = std::fs::read_to_string(path).unwrap_or_default();
+    assert!(
+        have == want,
+        "api/case.schema.json is stale: regenerate with `TAIT_BLESS=1 cargo test --release --test cases`"
+    );
+}
+
+#[test]
+fn negative_conductivity_is_named_with_its_path() {
+    let e = errors(&edit(|v| {
+        v["physics"]["heat"]["material"]["conductivity"] = (-1.0).into()
+    }));
+    assert_eq!(
+        e,
+        vec!["physics.heat.material.conductivity: must be > 0, got -1"]
+    );
+}
+
+#[test]
+fn all_invalid_fields_are_reported_at_once() {
+    let e = errors(&edit(|v| {
+        v["physics"]["heat"]["material"]["density"] = 0.0.into();
+        v["run"]["dt_factor"] = 1.5.into();
+        v["kernel"]["h_over_dx"] = 9.0.into();
+    }));
+    assert_eq!(e.len(), 3, "{e:?}");
+    assert!(e
+        .iter()
+        .any(|m| m.starts_with("physics.heat.material.density:")));
+    assert!(e.iter().any(|m| m.starts_with("run.dt_factor:")));
+    assert!(e.iter().any(|m| m.starts_with("kernel.h_over_dx:")));
+}
+
+#[test]
+fn unknown_fields_and_wrong_types_name_their_path() {
+    let e = errors(&edit(|v| {
+        v["physics"]["heat"]["material"]["colour"] = "red".into()
+    }));
+    assert_eq!(e.len(), 1);
+    assert!(e[0].starts_with("physics.heat.material.colour:"), "{e:?}");
+    assert!(e[0].contains("colour"), "{e:?}");
+
+    let e = errors(&edit(|v| v["resolution"]["nx"] = "twenty".into()));
+    assert!(e[0].starts_with("resolution.nx:"), "{e:?}");
+
+    let e = errors(&edit(|v| {
+        v["physics"]["heat"]["edges"]
+            .as_object_mut()
+            .unwrap()
+            .remove("top");
+    }));
+    assert!(
+        e[0].starts_with("physics.heat.edges:") && e[0].contains("top"),
+        "{e:?}"
+    );
+
+    let e = errors(&edit(|v| v["physics"] = serde_json::json!({"plasma": {}})));
+    assert!(e[0].starts_with("physics"), "{e:?}");
+    assert!(e[0].contains("plasma"), "{e:?}");
+
+    let e = errors(&edit(|v| {
+        v["physics"]["heat"]["edges"]["top"]["temperature"] = "hot".into()
+    }));
+    assert!(
+        e[0].starts_with("physics.heat.edges.top.temperature:"),
+        "{e:?}"
+    );
+}
+
+#[test]
+fn malformed_json_is_a_syntax_error() {
+    let err = parse_case("{\"name\": \"x\",").unwrap_err();
+    assert!(err.is_syntax(), "{err}");
+    let err = parse_case(&edit(|v| {
+        v["physics"]["heat"]["material"]["density"] = (-3.0).into()
+    }))
+    .unwrap_err();
+    assert!(!err.is_syntax());
+    assert!(matches!(err, CaseError::Invalid(_)));
+}
+
+#[test]
+fn resolution_must_be_exactly_one_of_nx_or_dx_and_divide_the_domain() {
+    let e = errors(&edit(|v| {
+        v["resolution"] = serde_json::json!({"nx": 10, "dx": 0.1})
+    }));
+    assert_eq!(
+        e,
+        vec!["resolution: give exactly one of nx or dx, got both"]
+    );
+    let e = errors(&edit(|v| v["resolution"] = serde_json::json!({"dx": 0.3})));
+    assert!(e.iter().any(|m| m.contains("whole particles")), "{e:?}");
+    let e = errors(&edit(|v| {
+        v["resolution"] = serde_json::json!({"nx": 1000000})
+    }));
+    assert!(e.iter().any(|m| m.contains("more than the limit")), "{e:?}");
+    let e = errors(&edit(|v| v["run"]["stop"] = "time".into()));
+    assert_eq!(e, vec!["run.t_end: is required when run.stop = \"time\""]);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    /// Any numbers in any numeric field: the parser/validator answers, never panics, and what
+    /// it accepts has the properties validation promises.
+    #[test]
+    fn arbitrary_numbers_never_panic(
+        k in prop::num::f64::ANY, rho in prop::num::f64::ANY, nx in 0u64..5000,
+        h in prop::num::f64::ANY, tol in prop::num::f64::ANY, x0 in -10.0f64..10.0,
+    ) {
+        let json = edit(|v| {
+            v["physics"]["heat"]["material"]["conductivity"] = serde_json::json!(k);
+            v["physics"]["heat"]["material"]["density"] = serde_json::json!(rho);
+            v["resolution"]["nx"] = nx.into();
+            v["kernel"]["h_over_dx"] = serde_json::json!(h);
+            v["run"]["steady_tolerance"] = serde_json::json!(tol);
+            v["domain"]["min"][0] = serde_json::json!(x0);
+        });
+        if let Ok(c) = parse_case(&json) {
+            let tait::cases::model::Physics::Heat(s) = &c.physics else { unreachable!() };
+            prop_assert!(s.material.conductivity > 0.0 && s.material.density > 0.0);
+            prop_assert!(c.kernel.h_over_dx >= 0.5 && c.domain.width() > 0.0);
+        }
+    }
+
+    /// Arbitrary text never panics the parser.
+    #[test]
+    fn arbitrary_text_never_panics(s in ".{0,200}") {
+        let _ = parse_case(&s);
+    }
+}
