@@ -5,6 +5,8 @@
 //! ← `cli` / `service`.
 
 pub mod cases;
+#[cfg(feature = "cli")]
+pub mod cli;
 pub mod io;
 pub mod run;
 pub mod sph;

@@ -92,13 +92,13 @@ pub fn validate(case: &Case) -> Vec<FieldError> {
         c.finite(&format!("domain.{field}[{}]", i % 2), *v);
     }
     let (w, hgt) = (d.width(), d.height());
-    if !(w > 0.0) {
+    if w.is_nan() || w <= 0.0 {
         c.fail(
             "domain.max[0]",
             format!("must exceed domain.min[0] = {}, got {}", d.min[0], d.max[0]),
         );
     }
-    if !(hgt > 0.0) {
+    if hgt.is_nan() || hgt <= 0.0 {
         c.fail(
             "domain.max[1]",
             format!("must exceed domain.min[1] = {}, got {}", d.min[1], d.max[1]),
@@ -185,7 +185,7 @@ fn validate_heat(h: &HeatSpec, case: &Case, c: &mut Checker) {
             r.conductivity,
         );
         for ax in 0..2 {
-            if !(r.max[ax] > r.min[ax]) {
+            if r.max[ax].is_nan() || r.max[ax] <= r.min[ax] {
                 c.fail(
                     format!("physics.heat.regions[{i}].max[{ax}]"),
                     format!("must exceed min[{ax}] = {}, got {}", r.min[ax], r.max[ax]),

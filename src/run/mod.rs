@@ -10,8 +10,10 @@
 //!
 //! Used by the CLI and the service alike.
 
+pub mod bench;
 pub mod fluid;
 pub mod heat;
+pub mod validate;
 
 use crate::cases::model::Physics;
 use crate::cases::Case;

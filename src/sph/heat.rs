@@ -80,6 +80,9 @@ pub enum HeatError {
     NonPositive(usize, &'static str),
 }
 
+/// One assembled operator row: merged off-diagonal (column, coefficient) pairs, diagonal, source.
+type Row = (Vec<(u32, f64)>, f64, f64);
+
 /// The assembled scene: dT/dt = diag⊙T + offdiag·T + b.
 #[derive(Debug, Clone)]
 pub struct HeatProblem {
@@ -153,7 +156,7 @@ impl HeatProblem {
 
         let s = &setup;
         // Per inner row: (column, coefficient) pairs merged by column, plus diag and b.
-        let rows: Vec<(Vec<(u32, f64)>, f64, f64)> = with_kernel!(s.kernel, s.h, |k| {
+        let rows: Vec<Row> = with_kernel!(s.kernel, s.h, |k| {
             (0..n)
                 .into_par_iter()
                 .map(|a| {
@@ -407,7 +410,7 @@ impl HeatProblem {
             self.apply(&p, 0.0, &mut ap);
             ap.iter_mut().zip(&w).for_each(|(v, wi)| *v *= -wi);
             let pap: f64 = p.iter().zip(&ap).map(|(a, b)| a * b).sum();
-            if !(pap > 0.0) {
+            if pap.is_nan() || pap <= 0.0 {
                 break Termination {
                     status: Status::Diverged,
                     reason: Some(format!(

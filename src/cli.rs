@@ -1,0 +1,386 @@
+//! The `tait` command line: run, check, list and validate cases; serve the HTTP API.
+
+use crate::cases::{parse_case, shipped, Case};
+use crate::run::{self, RunOptions};
+use crate::sph::observer::{CancelToken, Observer, RunInfo, StepReport, Termination};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+#[derive(Parser)]
+#[command(
+    name = "tait",
+    version,
+    about = "Smoothed Particle Hydrodynamics simulations as a service"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a case and write its results folder.
+    Run {
+        /// Case file, or the name of a shipped case (see `tait cases`).
+        case: String,
+        /// Results folder (created; existing files are replaced).
+        #[arg(long, short)]
+        out: PathBuf,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+    },
+    /// Validate a case and print what it will cost, without running it.
+    Check {
+        /// Case file, or the name of a shipped case.
+        case: String,
+    },
+    /// List the shipped cases, or print one as JSON.
+    Cases {
+        /// Print this case's JSON.
+        name: Option<String>,
+    },
+    /// Run the validation suite and print errors against the references.
+    Validate {
+        /// Full resolution (slow) instead of the coarse suite.
+        #[arg(long)]
+        full: bool,
+        /// Only entries whose label or case name contains this.
+        #[arg(long)]
+        only: Option<String>,
+        /// Where the runs' results go.
+        #[arg(long, default_value = "runs/validate")]
+        out: PathBuf,
+    },
+    /// Print the JSON Schema of case files.
+    Schema,
+    /// Measurements: medians of repeated runs, side by side.
+    Bench {
+        #[command(subcommand)]
+        what: BenchCommand,
+    },
+    /// Serve the REST + WebSocket API.
+    #[cfg(feature = "service")]
+    Serve(crate::service::ServeArgs),
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// The heat plate's steady state solved directly (conjugate gradient) vs time-marched.
+    SteadyHeat {
+        /// Particles across the plate.
+        #[arg(long, value_delimiter = ',', default_value = "20,40,80")]
+        nx: Vec<u32>,
+        /// Runs of each variant (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        repeat: usize,
+        #[arg(long, default_value = "runs/bench")]
+        out: PathBuf,
+    },
+}
+
+/// Entry point of the `tait` binary.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run { case, out, threads } => cmd_run(&case, &out, threads),
+        Command::Check { case } => cmd_check(&case),
+        Command::Cases { name } => cmd_cases(name.as_deref()),
+        Command::Validate { full, only, out } => cmd_validate(full, only.as_deref(), &out),
+        Command::Bench { what } => cmd_bench(what),
+        Command::Schema => {
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&crate::cases::case_schema()).unwrap_or_default()
+            );
+            ExitCode::SUCCESS
+        }
+        #[cfg(feature = "service")]
+        Command::Serve(args) => crate::service::serve_main(args),
+    }
+}
+
+fn cmd_bench(what: BenchCommand) -> ExitCode {
+    match what {
+        BenchCommand::SteadyHeat { nx, repeat, out } => {
+            match run::bench::steady_heat(&nx, repeat, &out) {
+                Err(e) => fail(e),
+                Ok(rows) => {
+                    println!("| nx | inner particles | CG iterations | CG median s | march steps | march median s | speed-up | max |T_CG − T_march| °C | RMS error CG / march °C |");
+                    println!("|---|---|---|---|---|---|---|---|---|");
+                    for r in rows {
+                        println!(
+                            "| {} | {} | {} | {:.4} | {} | {:.4} | {:.0}× | {:.1e} | {:.2e} / {:.2e} |",
+                            r.nx,
+                            r.particles,
+                            r.direct_iterations,
+                            r.direct_seconds,
+                            r.march_steps,
+                            r.march_seconds,
+                            r.march_seconds / r.direct_seconds,
+                            r.max_difference,
+                            r.rms_error_direct,
+                            r.rms_error_march
+                        );
+                    }
+                    ExitCode::SUCCESS
+                }
+            }
+        }
+    }
+}
+
+/// Prints a one-line error and returns exit code 2 (bad input).
+fn fail(msg: impl std::fmt::Display) -> ExitCode {
+    eprintln!("error: {msg}");
+    ExitCode::from(2)
+}
+
+/// Loads a case from a file path, or a shipped case by name.
+fn load(arg: &str) -> Result<Case, String> {
+    let text = if Path::new(arg).exists() {
+        std::fs::read_to_string(arg).map_err(|e| format!("cannot read {arg}: {e}"))?
+    } else if let Some(j) = shipped::shipped(arg) {
+        j.to_owned()
+    } else {
+        return Err(format!(
+            "{arg}: no such file, and no shipped case of that name (see `tait cases`)"
+        ));
+    };
+    parse_case(&text).map_err(|e| format!("{arg}: {e}"))
+}
+
+fn cmd_run(arg: &str, out: &Path, threads: Option<usize>) -> ExitCode {
+    let case = match load(arg) {
+        Ok(c) => c,
+        Err(e) => return fail(e),
+    };
+    if let Some(n) = threads {
+        if let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+        {
+            return fail(format!("--threads: {e}"));
+        }
+    }
+    let mut progress = Progress::new();
+    let result = run::run_case(
+        &case,
+        &RunOptions {
+            out_dir: out.to_owned(),
+        },
+        &mut progress,
+        &CancelToken::new(),
+    );
+    progress.finish();
+    match result {
+        Err(e) => fail(e),
+        Ok(s) => {
+            println!(
+                "{}: {}{} after {} steps, t = {:.6e} s, {:.3} s wall, {:.3e} particle-steps/s",
+                s.case,
+                s.status,
+                s.reason
+                    .as_deref()
+                    .map(|r| format!(" ({r})"))
+                    .unwrap_or_default(),
+                s.steps,
+                s.simulated_time,
+                s.wall_seconds,
+                s.particle_steps_per_second
+            );
+            for (k, v) in &s.errors {
+                println!("  error {k} = {v:.6e}");
+            }
+            println!("results in {}", out.display());
+            if matches!(s.status.as_str(), "converged" | "completed") {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}
+
+fn cmd_check(arg: &str) -> ExitCode {
+    let case = match load(arg) {
+        Ok(c) => c,
+        Err(e) => return fail(e),
+    };
+    match run::check(&case) {
+        Err(e) => fail(format!("{arg}: {e}")),
+        Ok(r) => {
+            println!("case       {}", r.case);
+            println!("method     {}", r.method);
+            println!(
+                "particles  {} fluid/inner + {} boundary",
+                r.particles.fluid, r.particles.boundary
+            );
+            println!("time step  {:.6e} s ({} limit)", r.dt, r.dt_limit);
+            println!("steps      ~{}", r.estimated_steps);
+            println!(
+                "cost       ~{:.3e} particle-steps, ~{:.1} s on 2 cores",
+                r.estimated_particle_steps, r.estimated_seconds
+            );
+            ExitCode::SUCCESS
+        }
+    }
+}
+
+fn cmd_cases(name: Option<&str>) -> ExitCode {
+    match name {
+        Some(n) => match shipped::shipped(n) {
+            Some(j) => {
+                print!("{j}");
+                ExitCode::SUCCESS
+            }
+            None => fail(format!("no shipped case {n:?} (see `tait cases`)")),
+        },
+        None => {
+            for (n, j) in shipped::SHIPPED {
+                let desc = parse_case(j)
+                    .ok()
+                    .and_then(|c| c.description)
+                    .unwrap_or_default();
+                let short: String = desc
+                    .split(". ")
+                    .next()
+                    .unwrap_or("")
+                    .chars()
+                    .take(100)
+                    .collect();
+                println!("{n:<28} {short}");
+            }
+            ExitCode::SUCCESS
+        }
+    }
+}
+
+fn cmd_validate(full: bool, only: Option<&str>, out: &Path) -> ExitCode {
+    println!(
+        "| case | particles | steps | wall s | status | error | value | tolerance | pass |\n|---|---|---|---|---|---|---|---|---|"
+    );
+    let rows = run::validate::run_suite(full, only, out, |r| {
+        let s = &r.summary;
+        for (name, v, tol, pass) in &r.checks {
+            println!(
+                "| {} | {} + {} | {} | {:.2} | {} | {} | {:.4e} | {:.4e} | {} |",
+                r.label,
+                s.particles.fluid,
+                s.particles.boundary,
+                s.steps,
+                s.wall_seconds,
+                s.status,
+                name,
+                v,
+                tol,
+                if *pass { "yes" } else { "NO" }
+            );
+        }
+    });
+    match rows {
+        Err(e) => fail(e),
+        Ok(rows) => {
+            // Observed order of the heat-plate refinement, when its three rows ran.
+            let heat: Vec<f64> = rows
+                .iter()
+                .filter(|r| r.summary.case == "heat_plate")
+                .filter_map(|r| r.summary.errors.get("rms_T").copied())
+                .collect();
+            if heat.len() == 3 {
+                println!(
+                    "\nheat plate observed order: {:.2} (20→40), {:.2} (40→80)",
+                    (heat[0] / heat[1]).log2(),
+                    (heat[1] / heat[2]).log2()
+                );
+            }
+            let failed = rows.iter().filter(|r| !r.passed()).count();
+            println!("\n{} passed, {} failed", rows.len() - failed, failed);
+            if failed == 0 {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}
+
+/// Terminal progress bar (indicatif) or plain log lines every few seconds when not a terminal.
+struct Progress {
+    bar: Option<ProgressBar>,
+    last_log: Instant,
+    names: Vec<String>,
+}
+
+impl Progress {
+    fn new() -> Self {
+        Self {
+            bar: None,
+            last_log: Instant::now(),
+            names: Vec::new(),
+        }
+    }
+
+    fn finish(&mut self) {
+        if let Some(b) = self.bar.take() {
+            b.finish_and_clear();
+        }
+    }
+}
+
+impl Observer for Progress {
+    fn on_start(&mut self, info: &RunInfo) {
+        self.names = info.residual_names.clone();
+        eprintln!(
+            "{}: {} ({} + {} particles)",
+            info.case, info.method, info.fluid_particles, info.boundary_particles
+        );
+        if std::io::stderr().is_terminal() {
+            let bar = ProgressBar::new(1000);
+            bar.set_style(
+                ProgressStyle::with_template("{bar:30} {percent:>3}% | {msg} | ETA {eta}")
+                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            );
+            bar.enable_steady_tick(Duration::from_millis(250));
+            self.bar = Some(bar);
+        }
+    }
+
+    fn on_step(&mut self, r: &StepReport) {
+        let res = r.residuals.first().copied().unwrap_or(f64::NAN);
+        let msg = format!(
+            "step {} t={:.4e}s dt={:.2e}s ({}) residual {:.3e}",
+            r.step, r.time, r.dt, r.dt_limit, res
+        );
+        if let Some(b) = &self.bar {
+            b.set_position((r.progress * 1000.0) as u64);
+            b.set_message(msg);
+        } else if self.last_log.elapsed() > Duration::from_secs(2) {
+            self.last_log = Instant::now();
+            eprintln!("{:5.1}% {msg}", r.progress * 100.0);
+        }
+    }
+
+    fn on_log(&mut self, message: &str) {
+        match &self.bar {
+            Some(b) => b.println(message),
+            None => eprintln!("{message}"),
+        }
+    }
+
+    fn on_end(&mut self, end: &Termination) {
+        self.finish();
+        eprintln!(
+            "{}{}",
+            end.status,
+            end.reason
+                .as_deref()
+                .map(|r| format!(": {r}"))
+                .unwrap_or_default()
+        );
+    }
+}

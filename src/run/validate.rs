@@ -1,0 +1,129 @@
+//! The validation suite behind `tait validate`: shipped cases run against their reference
+//! solutions, each error compared with a stated tolerance. Coarse by default (minutes), full
+//! resolution with `--full`.
+
+use super::{run_case, RunOptions, Summary};
+use crate::cases::{parse_case, shipped::shipped, Case};
+use crate::sph::observer::{CancelToken, NoObserver};
+use std::path::Path;
+
+/// One validation run.
+pub struct Entry {
+    /// Row label.
+    pub label: &'static str,
+    /// Shipped case it starts from.
+    pub case: &'static str,
+    /// Edits for the coarse and the full variant.
+    pub coarse: fn(&mut Case),
+    pub full: fn(&mut Case),
+    /// (error name in `summary.errors`, tolerance) pairs; pass when error ≤ tolerance.
+    pub limits: &'static [(&'static str, f64)],
+}
+
+fn nx(c: &mut Case, n: u32) {
+    c.resolution.nx = Some(n);
+    c.resolution.dx = None;
+}
+
+/// The suite. Fluid entries join as the fluid solver lands.
+pub fn entries() -> Vec<Entry> {
+    vec![
+        Entry {
+            label: "heat plate 20×20 (steady, CG)",
+            case: "heat_plate",
+            coarse: |_| {},
+            full: |_| {},
+            // Issue target: ≤ 0.05 °C RMS at 20×20.
+            limits: &[("rms_T", 0.05)],
+        },
+        Entry {
+            label: "heat plate 40×40",
+            case: "heat_plate",
+            coarse: |c| nx(c, 40),
+            full: |c| nx(c, 40),
+            // Second order from 0.05 °C at 20×20: 0.05/4.
+            limits: &[("rms_T", 0.0125)],
+        },
+        Entry {
+            label: "heat plate 80×80",
+            case: "heat_plate",
+            coarse: |c| nx(c, 80),
+            full: |c| nx(c, 80),
+            limits: &[("rms_T", 0.003125)],
+        },
+        Entry {
+            label: "heat plate, seed set-up (400 + 80)",
+            case: "heat_plate_seed",
+            coarse: |_| {},
+            full: |_| {},
+            // Report only: first order, the seed's level of error (no target but "it runs").
+            limits: &[("rms_T", 1.0)],
+        },
+    ]
+}
+
+/// One row of the validation table.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Row {
+    pub label: String,
+    pub summary: Summary,
+    /// (error name, value, tolerance, pass).
+    pub checks: Vec<(String, f64, f64, bool)>,
+}
+
+impl Row {
+    pub fn passed(&self) -> bool {
+        matches!(self.summary.status.as_str(), "converged" | "completed")
+            && self.checks.iter().all(|c| c.3)
+    }
+}
+
+/// Runs the suite (entries whose label or case contains `filter`), writing each run's results
+/// under `out/`.
+pub fn run_suite(
+    full: bool,
+    filter: Option<&str>,
+    out: &Path,
+    mut on_row: impl FnMut(&Row),
+) -> Result<Vec<Row>, String> {
+    let mut rows = Vec::new();
+    for (i, e) in entries().into_iter().enumerate() {
+        if let Some(f) = filter {
+            if !e.label.contains(f) && !e.case.contains(f) {
+                continue;
+            }
+        }
+        let json = shipped(e.case).ok_or_else(|| format!("no shipped case {}", e.case))?;
+        let mut case = parse_case(json).map_err(|err| format!("{}: {err}", e.case))?;
+        if full {
+            (e.full)(&mut case);
+        } else {
+            (e.coarse)(&mut case);
+        }
+        case.output.vtk = false;
+        let dir = out.join(format!("{i:02}_{}", case.name));
+        let summary = run_case(
+            &case,
+            &RunOptions { out_dir: dir },
+            &mut NoObserver,
+            &CancelToken::new(),
+        )
+        .map_err(|err| format!("{}: {err}", e.label))?;
+        let checks = e
+            .limits
+            .iter()
+            .map(|(name, tol)| {
+                let v = summary.errors.get(*name).copied().unwrap_or(f64::NAN);
+                (name.to_string(), v, *tol, v <= *tol)
+            })
+            .collect();
+        let row = Row {
+            label: e.label.to_owned(),
+            summary,
+            checks,
+        };
+        on_row(&row);
+        rows.push(row);
+    }
+    Ok(rows)
+}
