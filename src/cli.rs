@@ -63,9 +63,6 @@ enum Command {
         #[command(subcommand)]
         what: BenchCommand,
     },
-    /// Serve the REST + WebSocket API.
-    #[cfg(feature = "service")]
-    Serve(crate::service::ServeArgs),
 }
 
 #[derive(Subcommand)]
@@ -99,8 +96,6 @@ pub fn main() -> ExitCode {
             );
             ExitCode::SUCCESS
         }
-        #[cfg(feature = "service")]
-        Command::Serve(args) => crate::service::serve_main(args),
     }
 }
 

@@ -29,11 +29,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// The heat plate solved directly (CG) and by marching to the same tolerance, at each `nx`,
 /// `repeat` times each (interleaved), reporting medians.
-pub fn steady_heat(
-    sizes: &[u32],
-    repeat: usize,
-    out: &Path,
-) -> Result<Vec<SteadyHeatRow>, String> {
+pub fn steady_heat(sizes: &[u32], repeat: usize, out: &Path) -> Result<Vec<SteadyHeatRow>, String> {
     let json = shipped("heat_plate").ok_or("heat_plate is not shipped")?;
     let mut rows = Vec::new();
     for &nx in sizes {
@@ -66,7 +62,8 @@ pub fn steady_heat(
         let Some((d, m)) = last else { continue };
         let read = |sub: &str| {
             crate::io::json::read_final_json(
-                &out.join(format!("heat_plate_{nx}_{sub}")).join("final.json"),
+                &out.join(format!("heat_plate_{nx}_{sub}"))
+                    .join("final.json"),
             )
             .map_err(|e| e.to_string())
         };
