@@ -1,0 +1,101 @@
+//! The `tait` binary as a user runs it: exit codes, one-line errors, the results folder.
+
+use std::process::Command;
+
+fn tait() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_tait"))
+}
+
+#[test]
+fn run_writes_the_results_contract_and_readable_vtk() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = tait()
+        .args(["run", "heat_plate", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "case",
+        "status",
+        "reason",
+        "steps",
+        "simulated_time",
+        "wall_seconds",
+        "particles",
+        "residual",
+        "errors",
+        "particle_steps_per_second",
+    ] {
+        assert!(summary.get(key).is_some(), "summary.json lacks {key}");
+    }
+    assert_eq!(summary["status"], "converged");
+    assert_eq!(summary["particles"]["fluid"], 400);
+    let fin = tait::io::json::read_final_json(&dir.path().join("final.json")).unwrap();
+    // The last .vtu in the .pvd holds the same particles as final.json.
+    let pvd = std::fs::read_to_string(dir.path().join("heat_plate.pvd")).unwrap();
+    let last = pvd
+        .split("file=\"")
+        .last()
+        .and_then(|s| s.split('"').next())
+        .unwrap()
+        .to_owned();
+    let vtk = vtkio::Vtk::import(dir.path().join(&last)).expect("vtkio reads the snapshot");
+    let vtkio::model::DataSet::UnstructuredGrid { pieces, .. } = vtk.data else {
+        panic!("not an UnstructuredGrid")
+    };
+    let vtkio::model::Piece::Inline(piece) = &pieces[0] else {
+        panic!("not inline")
+    };
+    assert_eq!(piece.points.len(), 3 * fin.len());
+    for c in ["summary.json", "final.json", "residuals.csv", "case.json"] {
+        assert!(dir.path().join(c).exists(), "{c} missing");
+    }
+}
+
+#[test]
+fn a_bad_case_fails_with_one_line_and_nonzero_exit() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.json");
+    let text = include_str!("../cases/heat_plate.json").replace("237.0", "-1");
+    std::fs::write(&bad, text).unwrap();
+    for args in [
+        vec!["run", bad.to_str().unwrap(), "--out", "x"],
+        vec!["check", bad.to_str().unwrap()],
+    ] {
+        let out = tait().args(&args).output().unwrap();
+        assert_eq!(out.status.code(), Some(2));
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+        assert!(
+            err.contains("physics.heat.material.conductivity: must be > 0, got -1"),
+            "{err}"
+        );
+    }
+    let out = tait()
+        .args(["run", "no_such_case", "--out", "x"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let out = tait().args(["frobnicate"]).output().unwrap();
+    assert_ne!(out.status.code(), Some(0));
+}
+
+#[test]
+fn check_reports_counts_and_cases_lists_the_shipped_cases() {
+    let out = tait().args(["check", "heat_plate_seed"]).output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("400 fluid/inner + 80 boundary"), "{text}");
+    let out = tait().args(["cases"]).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    for (name, _) in tait::cases::shipped::SHIPPED {
+        assert!(text.contains(name), "{name} not listed");
+    }
+}
