@@ -78,6 +78,15 @@ enum BenchCommand {
         #[arg(long, default_value = "runs/bench")]
         out: PathBuf,
     },
+    /// Run time against error: each reference case over a resolution sweep; writes
+    /// accuracy.csv / .json / .svg.
+    Accuracy {
+        /// Only cases whose name contains this.
+        #[arg(long)]
+        only: Option<String>,
+        #[arg(long, default_value = "docs/benchmarks")]
+        out: PathBuf,
+    },
 }
 
 /// Entry point of the `tait` binary.
@@ -101,6 +110,36 @@ pub fn main() -> ExitCode {
 
 fn cmd_bench(what: BenchCommand) -> ExitCode {
     match what {
+        BenchCommand::Accuracy { only, out } => {
+            println!(
+                "| case | n | particles | steps | wall s | particle-steps/s | error | status |"
+            );
+            println!("|---|---|---|---|---|---|---|---|");
+            let runs = Path::new("runs/bench_accuracy");
+            let sweeps = run::bench::default_sweeps();
+            let r = run::bench::accuracy(&sweeps, only.as_deref(), &out, runs, |r| {
+                println!(
+                    "| {} | {} | {} + {} | {} | {:.3} | {:.3e} | {} = {:.3e} | {} |",
+                    r.case,
+                    r.n,
+                    r.fluid_particles,
+                    r.boundary_particles,
+                    r.steps,
+                    r.wall_seconds,
+                    r.particle_steps_per_second,
+                    r.error_name,
+                    r.error,
+                    r.status
+                );
+            });
+            match r {
+                Ok(_) => {
+                    println!("wrote {}/accuracy.{{csv,json,svg}}", out.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(e),
+            }
+        }
         BenchCommand::SteadyHeat { nx, repeat, out } => {
             match run::bench::steady_heat(&nx, repeat, &out) {
                 Err(e) => fail(e),

@@ -18,6 +18,7 @@ use std::path::PathBuf;
 pub mod atomic;
 pub mod csv;
 pub mod json;
+pub mod plot;
 pub mod vtk;
 
 /// What went wrong while writing or reading a result file, always naming the path concerned.

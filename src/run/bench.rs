@@ -89,3 +89,134 @@ pub fn steady_heat(sizes: &[u32], repeat: usize, out: &Path) -> Result<Vec<Stead
     }
     Ok(rows)
 }
+
+/// One point of the run-time-against-error sweep.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct AccuracyRow {
+    pub case: String,
+    /// Particles across the domain.
+    pub n: u32,
+    pub fluid_particles: usize,
+    pub boundary_particles: usize,
+    pub steps: u64,
+    pub wall_seconds: f64,
+    pub particle_steps_per_second: f64,
+    /// Name of the error in `summary.errors`.
+    pub error_name: String,
+    pub error: f64,
+    pub status: String,
+}
+
+/// A case swept over resolutions, scored by one of its errors.
+pub struct Sweep {
+    pub case: &'static str,
+    pub error: &'static str,
+    pub sizes: &'static [u32],
+}
+
+/// The default sweep: every case with a reference solution. Fluid cases join as they land.
+pub fn default_sweeps() -> Vec<Sweep> {
+    vec![Sweep {
+        case: "heat_plate",
+        error: "rms_T",
+        sizes: &[25, 50, 100, 200],
+    }]
+}
+
+/// Runs each sweep (optionally only those whose case contains `only`), reporting each row as it
+/// finishes, and writes `accuracy.csv`, `accuracy.json` and `accuracy.svg` under `out`; the runs'
+/// results folders go under `runs`.
+pub fn accuracy(
+    sweeps: &[Sweep],
+    only: Option<&str>,
+    out: &Path,
+    runs: &Path,
+    mut on_row: impl FnMut(&AccuracyRow),
+) -> Result<Vec<AccuracyRow>, String> {
+    let mut rows = Vec::new();
+    for sw in sweeps {
+        if only.is_some_and(|o| !sw.case.contains(o)) {
+            continue;
+        }
+        let json = shipped(sw.case).ok_or_else(|| format!("no shipped case {}", sw.case))?;
+        for &n in sw.sizes {
+            let mut c = parse_case(json).map_err(|e| e.to_string())?;
+            c.resolution.nx = Some(n);
+            c.resolution.dx = None;
+            c.output.vtk = false;
+            let s = run_case(
+                &c,
+                &RunOptions {
+                    out_dir: runs.join(format!("{}_{n}", c.name)),
+                },
+                &mut NoObserver,
+                &CancelToken::new(),
+            )
+            .map_err(|e| e.to_string())?;
+            let row = AccuracyRow {
+                case: sw.case.to_owned(),
+                n,
+                fluid_particles: s.particles.fluid,
+                boundary_particles: s.particles.boundary,
+                steps: s.steps,
+                wall_seconds: s.wall_seconds,
+                particle_steps_per_second: s.particle_steps_per_second,
+                error_name: sw.error.to_owned(),
+                error: s.errors.get(sw.error).copied().unwrap_or(f64::NAN),
+                status: s.status.clone(),
+            };
+            on_row(&row);
+            rows.push(row);
+        }
+    }
+    let io = |e: crate::io::IoError| e.to_string();
+    crate::io::csv::write_csv_labeled(
+        &out.join("accuracy.csv"),
+        &[
+            "case",
+            "n",
+            "fluid_particles",
+            "boundary_particles",
+            "steps",
+            "wall_seconds",
+            "particle_steps_per_second",
+            "error",
+        ],
+        rows.iter().map(|r| {
+            (
+                r.case.clone(),
+                vec![
+                    r.n as f64,
+                    r.fluid_particles as f64,
+                    r.boundary_particles as f64,
+                    r.steps as f64,
+                    r.wall_seconds,
+                    r.particle_steps_per_second,
+                    r.error,
+                ],
+            )
+        }),
+    )
+    .map_err(io)?;
+    crate::io::json::write_json(&out.join("accuracy.json"), &rows).map_err(io)?;
+    let mut series: Vec<crate::io::plot::Series> = Vec::new();
+    for r in &rows {
+        let label = format!("Tait {} ({})", r.case, r.error_name);
+        match series.iter_mut().find(|s| s.label == label) {
+            Some(s) => s.points.push((r.wall_seconds, r.error)),
+            None => series.push(crate::io::plot::Series {
+                label,
+                points: vec![(r.wall_seconds, r.error)],
+            }),
+        }
+    }
+    crate::io::plot::write_loglog_svg(
+        &out.join("accuracy.svg"),
+        "Run time against error",
+        "wall time, s (2 cores)",
+        "error (case's measure)",
+        &series,
+    )
+    .map_err(io)?;
+    Ok(rows)
+}
