@@ -90,3 +90,21 @@ pub enum Laplacian {
     /// Brookshaw (1985), the seed's Eq. 5, with the particle's own diffusivity.
     Brookshaw,
 }
+
+impl WallTreatment {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            WallTreatment::AntisymmetricGhosts => "antisymmetric_ghosts",
+            WallTreatment::Seed => "seed",
+        }
+    }
+}
+
+impl Laplacian {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Laplacian::ClearyMonaghan => "cleary_monaghan",
+            Laplacian::Brookshaw => "brookshaw",
+        }
+    }
+}

@@ -39,9 +39,9 @@ fn direct(case: &Case, p: &HeatProblem) -> bool {
 
 fn method(case: &Case, spec: &HeatSpec, p: &HeatProblem) -> String {
     let op = format!(
-        "SPH conduction ({:?}, {:?} walls, {} h/dx={})",
-        spec.laplacian,
-        spec.walls,
+        "SPH conduction ({}, {} walls, {} h/dx={})",
+        spec.laplacian.as_str(),
+        spec.walls.as_str(),
         case.kernel.kind.name(),
         case.kernel.h_over_dx
     );
