@@ -4,5 +4,9 @@
 //! `sph` (numerics) ← `io` (files) ← `cases` (case format) ← `run` (case → results folder)
 //! ← `cli` / `service`.
 
+pub mod cases;
+#[cfg(feature = "cli")]
+pub mod cli;
 pub mod io;
+pub mod run;
 pub mod sph;

@@ -3,9 +3,11 @@
 
 pub mod boundary;
 pub mod fluid;
+pub mod heat;
 pub mod integrate;
 pub mod kernel;
 pub mod neighbours;
 pub mod observer;
 pub mod physics;
+pub mod runner;
 pub mod snapshot;

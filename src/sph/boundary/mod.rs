@@ -1,5 +1,6 @@
-//! Boundary conditions: wall particles and their treatments, periodic handling through
+//! Boundary treatments. Periodic axes are handled through
 //! [`Periodicity`](crate::sph::neighbours::Periodicity).
 
 pub mod adami2012_wall;
+pub mod antisymmetric_ghosts;
 pub mod seed_reflect;

@@ -1,8 +1,7 @@
-//! Physics terms, one file per method and paper. Each file holds the pair (or per-particle)
-//! formula as small `#[inline]` functions; the scene's fused gather loop calls the ones its plan
-//! selects.
+//! Physics terms, one file per term, each citing the paper and equation it implements.
 
 pub mod adami2013_transport_velocity;
+pub mod cleary1999_conduction;
 pub mod continuity;
 pub mod delta_sph;
 pub mod monaghan_artificial_viscosity;

@@ -1,0 +1,222 @@
+//! Measurements kept in the repository (`tait bench …`): medians of repeated runs, side by side
+//! in one process, so ratios are meaningful on a noisy machine.
+
+use super::{run_case, RunOptions, Summary};
+use crate::cases::model::SteadySolver;
+use crate::cases::{parse_case, shipped::shipped};
+use crate::sph::observer::{CancelToken, NoObserver};
+use std::path::Path;
+
+/// One line of the steady-heat comparison.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SteadyHeatRow {
+    pub nx: u32,
+    pub particles: usize,
+    pub direct_seconds: f64,
+    pub direct_iterations: u64,
+    pub march_seconds: f64,
+    pub march_steps: u64,
+    /// max |T_direct − T_march| over inner particles, °C.
+    pub max_difference: f64,
+    pub rms_error_direct: f64,
+    pub rms_error_march: f64,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// The heat plate solved directly (CG) and by marching to the same tolerance, at each `nx`,
+/// `repeat` times each (interleaved), reporting medians.
+pub fn steady_heat(sizes: &[u32], repeat: usize, out: &Path) -> Result<Vec<SteadyHeatRow>, String> {
+    let json = shipped("heat_plate").ok_or("heat_plate is not shipped")?;
+    let mut rows = Vec::new();
+    for &nx in sizes {
+        let mut base = parse_case(json).map_err(|e| e.to_string())?;
+        base.resolution.nx = Some(nx);
+        base.output.vtk = false;
+        base.output.residual_every = 1000;
+        let mut march = base.clone();
+        march.run.steady_solver = SteadySolver::March;
+        let (mut td, mut tm) = (Vec::new(), Vec::new());
+        let mut last: Option<(Summary, Summary)> = None;
+        for _ in 0..repeat.max(1) {
+            let go = |c: &crate::cases::Case, sub: &str| {
+                run_case(
+                    c,
+                    &RunOptions {
+                        out_dir: out.join(format!("{}_{nx}_{sub}", c.name)),
+                    },
+                    &mut NoObserver,
+                    &CancelToken::new(),
+                )
+                .map_err(|e| e.to_string())
+            };
+            let d = go(&base, "direct")?;
+            let m = go(&march, "march")?;
+            td.push(d.wall_seconds);
+            tm.push(m.wall_seconds);
+            last = Some((d, m));
+        }
+        let Some((d, m)) = last else { continue };
+        let read = |sub: &str| {
+            crate::io::json::read_final_json(
+                &out.join(format!("heat_plate_{nx}_{sub}"))
+                    .join("final.json"),
+            )
+            .map_err(|e| e.to_string())
+        };
+        let (fd, fm) = (read("direct")?, read("march")?);
+        let (a, b) = (
+            fd.field("T").ok_or("no T")?.values.clone(),
+            fm.field("T").ok_or("no T")?.values.clone(),
+        );
+        let max_difference = (0..d.particles.fluid)
+            .map(|i| (a[i] - b[i]).abs())
+            .fold(0.0, f64::max);
+        rows.push(SteadyHeatRow {
+            nx,
+            particles: d.particles.fluid,
+            direct_seconds: median(td),
+            direct_iterations: d.steps,
+            march_seconds: median(tm),
+            march_steps: m.steps,
+            max_difference,
+            rms_error_direct: d.errors.get("rms_T").copied().unwrap_or(f64::NAN),
+            rms_error_march: m.errors.get("rms_T").copied().unwrap_or(f64::NAN),
+        });
+    }
+    Ok(rows)
+}
+
+/// One point of the run-time-against-error sweep.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct AccuracyRow {
+    pub case: String,
+    /// Particles across the domain.
+    pub n: u32,
+    pub fluid_particles: usize,
+    pub boundary_particles: usize,
+    pub steps: u64,
+    pub wall_seconds: f64,
+    pub particle_steps_per_second: f64,
+    /// Name of the error in `summary.errors`.
+    pub error_name: String,
+    pub error: f64,
+    pub status: String,
+}
+
+/// A case swept over resolutions, scored by one of its errors.
+pub struct Sweep {
+    pub case: &'static str,
+    pub error: &'static str,
+    pub sizes: &'static [u32],
+}
+
+/// The default sweep: every case with a reference solution. Fluid cases join as they land.
+pub fn default_sweeps() -> Vec<Sweep> {
+    vec![Sweep {
+        case: "heat_plate",
+        error: "rms_T",
+        sizes: &[25, 50, 100, 200],
+    }]
+}
+
+/// Runs each sweep (optionally only those whose case contains `only`), reporting each row as it
+/// finishes, and writes `accuracy.csv`, `accuracy.json` and `accuracy.svg` under `out`; the runs'
+/// results folders go under `runs`.
+pub fn accuracy(
+    sweeps: &[Sweep],
+    only: Option<&str>,
+    out: &Path,
+    runs: &Path,
+    mut on_row: impl FnMut(&AccuracyRow),
+) -> Result<Vec<AccuracyRow>, String> {
+    let mut rows = Vec::new();
+    for sw in sweeps {
+        if only.is_some_and(|o| !sw.case.contains(o)) {
+            continue;
+        }
+        let json = shipped(sw.case).ok_or_else(|| format!("no shipped case {}", sw.case))?;
+        for &n in sw.sizes {
+            let mut c = parse_case(json).map_err(|e| e.to_string())?;
+            c.resolution.nx = Some(n);
+            c.resolution.dx = None;
+            c.output.vtk = false;
+            let s = run_case(
+                &c,
+                &RunOptions {
+                    out_dir: runs.join(format!("{}_{n}", c.name)),
+                },
+                &mut NoObserver,
+                &CancelToken::new(),
+            )
+            .map_err(|e| e.to_string())?;
+            let row = AccuracyRow {
+                case: sw.case.to_owned(),
+                n,
+                fluid_particles: s.particles.fluid,
+                boundary_particles: s.particles.boundary,
+                steps: s.steps,
+                wall_seconds: s.wall_seconds,
+                particle_steps_per_second: s.particle_steps_per_second,
+                error_name: sw.error.to_owned(),
+                error: s.errors.get(sw.error).copied().unwrap_or(f64::NAN),
+                status: s.status.clone(),
+            };
+            on_row(&row);
+            rows.push(row);
+        }
+    }
+    let io = |e: crate::io::IoError| e.to_string();
+    crate::io::csv::write_csv_labeled(
+        &out.join("accuracy.csv"),
+        &[
+            "case",
+            "n",
+            "fluid_particles",
+            "boundary_particles",
+            "steps",
+            "wall_seconds",
+            "particle_steps_per_second",
+            "error",
+        ],
+        rows.iter().map(|r| {
+            (
+                r.case.clone(),
+                vec![
+                    r.n as f64,
+                    r.fluid_particles as f64,
+                    r.boundary_particles as f64,
+                    r.steps as f64,
+                    r.wall_seconds,
+                    r.particle_steps_per_second,
+                    r.error,
+                ],
+            )
+        }),
+    )
+    .map_err(io)?;
+    crate::io::json::write_json(&out.join("accuracy.json"), &rows).map_err(io)?;
+    let mut series: Vec<crate::io::plot::Series> = Vec::new();
+    for r in &rows {
+        let label = format!("Tait {} ({})", r.case, r.error_name);
+        match series.iter_mut().find(|s| s.label == label) {
+            Some(s) => s.points.push((r.wall_seconds, r.error)),
+            None => series.push(crate::io::plot::Series {
+                label,
+                points: vec![(r.wall_seconds, r.error)],
+            }),
+        }
+    }
+    crate::io::plot::write_loglog_svg(
+        &out.join("accuracy.svg"),
+        "Run time against error",
+        "wall time, s (2 cores)",
+        "error (case's measure)",
+        &series,
+    )
+    .map_err(io)?;
+    Ok(rows)
+}
