@@ -1,9 +1,19 @@
-//! Fluid cases (weakly-compressible SPH). Placeholder: the fluid solver's engineer owns this file.
+//! Fluid cases (weakly-compressible SPH): the serde `FluidSpec` and the geometry builder that
+//! turns a case into a [`FluidProblem`] (fluid lattice filling the domain, wall layers outside
+//! each wall edge, periodic axes).
 
+use super::model::{Case, Edge, Edges};
+use crate::sph::boundary::seed_reflect::Aabb;
+use crate::sph::fluid::{DensityMode, FluidParams, FluidProblem, PressureForm, WallMode};
+use crate::sph::integrate::Integrator;
+use crate::sph::neighbours::Periodicity;
+use crate::sph::physics::tait_eos::TaitEos;
+use crate::sph::snapshot::ParticleKind;
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
 
-/// A weakly-compressible fluid case.
+/// A weakly-compressible fluid case. Units SI.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FluidSpec {
@@ -11,4 +21,308 @@ pub struct FluidSpec {
     pub density: f64,
     /// Kinematic viscosity ν, m²/s.
     pub viscosity: f64,
+    /// Reference speed U (lid speed, peak velocity), m/s: sets the default sound speed and the
+    /// velocity residual's scale.
+    pub reference_velocity: f64,
+    /// Artificial sound speed c₀, m/s. Default 10·U.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sound_speed: Option<f64>,
+    /// Tait exponent γ. Default 7 (1 = the linear law of the transport-velocity scheme).
+    #[serde(default = "default_gamma")]
+    pub gamma: f64,
+    /// Tait stiffness B, Pa (e.g. the seed's 85000). Default ρ₀c₀²/γ.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eos_stiffness: Option<f64>,
+    /// Body force per unit mass, m/s². Default 0.
+    #[serde(default)]
+    pub gravity: [f64; 2],
+    /// What each edge of the domain is.
+    pub edges: Edges<FluidEdge>,
+    /// Wall treatment. Default `adami2012`.
+    #[serde(default)]
+    pub walls: FluidWalls,
+    /// Restitution coefficient of the seed's reflection (1 elastic). Default 1.
+    #[serde(default = "default_one")]
+    pub restitution: f64,
+    /// Density by summation or by the continuity equation. Default `summation`.
+    #[serde(default)]
+    pub density_form: DensityForm,
+    /// Transport-velocity formulation (Adami et al. 2013). Default false.
+    #[serde(default)]
+    pub transport_velocity: bool,
+    /// Transport-velocity background pressure p_b, Pa. Default ρ₀c₀².
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub background_pressure: Option<f64>,
+    /// Background pressure added to the equation of state, Pa. Default 0.
+    #[serde(default)]
+    pub eos_background_pressure: f64,
+    /// Monaghan artificial-viscosity α. Default 0.
+    #[serde(default)]
+    pub artificial_viscosity: f64,
+    /// δ-SPH density-diffusion δ (continuity only). Default 0.
+    #[serde(default)]
+    pub delta_sph: f64,
+    /// Pressure-gradient form. Default `hu_adams`.
+    #[serde(default)]
+    pub pressure_gradient: PressureGradient,
+    /// Time integrator. Default `symplectic`.
+    #[serde(default)]
+    pub integrator: FluidIntegrator,
+    /// Fixed Δt = min(0.25h/(c₀+U), 0.125h²/ν) (as PySPH's cavity) instead of adaptive.
+    #[serde(default)]
+    pub fixed_time_step: bool,
+    /// Initial flow. Default `rest`.
+    #[serde(default)]
+    pub initial: FluidInitial,
+    /// Reference solution the run is scored against. Default `none`.
+    #[serde(default)]
+    pub reference: FluidReference,
+}
+
+fn default_gamma() -> f64 {
+    7.0
+}
+fn default_one() -> f64 {
+    1.0
+}
+
+/// One edge of a fluid domain.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum FluidEdge {
+    /// A fixed no-slip wall.
+    Wall,
+    /// A wall moving tangentially with this velocity, m/s (particles stay in place).
+    MovingWall([f64; 2]),
+    /// Periodic with the opposite edge.
+    Periodic,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum FluidWalls {
+    /// Adami, Hu & Adams (2012) dummy particles, as many layers as the kernel support needs.
+    #[default]
+    Adami2012,
+    /// The seed's: two rows of fixed boundary particles per wall edge (no corners), density by
+    /// continuity, reflection of crossing particles.
+    Seed,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum DensityForm {
+    #[default]
+    Summation,
+    Continuity,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum PressureGradient {
+    #[default]
+    HuAdams,
+    Symmetric,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum FluidIntegrator {
+    #[default]
+    Symplectic,
+    PredictorCorrector,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum FluidInitial {
+    #[default]
+    Rest,
+    /// u = −U cos(2πx/L) sin(2πy/L), v = U sin(2πx/L) cos(2πy/L), p = −ρ₀U²/4 (cos 4πx/L +
+    /// cos 4πy/L) on a square periodic domain of side L.
+    TaylorGreen,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum FluidReference {
+    #[default]
+    None,
+    /// Ghia, Ghia & Shin (1982) centre-line profiles at Re = 100.
+    Ghia1982Re100,
+    /// Morris et al. (1997) body-force Poiseuille series.
+    Poiseuille,
+    /// Morris et al. (1997) Couette series.
+    Couette,
+    /// Taylor–Green decay exp(−8π²νt/L²).
+    TaylorGreen,
+}
+
+impl FluidSpec {
+    /// c₀, m/s.
+    pub fn c0(&self) -> f64 {
+        self.sound_speed.unwrap_or(10.0 * self.reference_velocity)
+    }
+
+    fn periodic(&self, e: Edge) -> bool {
+        matches!(self.edges.get(e), FluidEdge::Periodic)
+    }
+
+    /// Numerics parameters for this case at spacing `dx`.
+    pub fn params(&self, case: &Case, dx: f64) -> FluidParams {
+        let c0 = self.c0();
+        let h = case.kernel.h_over_dx * dx;
+        let mut p = FluidParams {
+            rho0: self.density,
+            c0,
+            gamma: self.gamma,
+            eos_b: self.eos_stiffness,
+            background_pressure: self.eos_background_pressure,
+            nu: self.viscosity,
+            gravity: self.gravity,
+            kernel: case.kernel.kind,
+            h,
+            dx,
+            density: match self.density_form {
+                DensityForm::Summation => DensityMode::Summation,
+                DensityForm::Continuity => DensityMode::Continuity,
+            },
+            pressure_form: match self.pressure_gradient {
+                PressureGradient::HuAdams => PressureForm::HuAdams,
+                PressureGradient::Symmetric => PressureForm::Symmetric,
+            },
+            transport_velocity: self
+                .transport_velocity
+                .then(|| self.background_pressure.unwrap_or(self.density * c0 * c0)),
+            artificial_viscosity: self.artificial_viscosity,
+            delta_sph: self.delta_sph,
+            wall: match self.walls {
+                FluidWalls::Adami2012 => WallMode::Adami2012,
+                FluidWalls::Seed => WallMode::Seed {
+                    restitution: self.restitution,
+                },
+            },
+            integrator: match self.integrator {
+                FluidIntegrator::Symplectic => Integrator::Symplectic,
+                FluidIntegrator::PredictorCorrector => Integrator::PredictorCorrector,
+            },
+            ..FluidParams::default()
+        };
+        if self.fixed_time_step {
+            let u = self.reference_velocity;
+            let mut dt = p.time_step.cfl * h / (c0 + u);
+            if self.viscosity > 0.0 {
+                dt = dt.min(p.time_step.viscous * h * h / self.viscosity);
+            }
+            p.time_step.fixed = Some(dt);
+        }
+        p
+    }
+
+    /// Lays the case out: fluid particles at the cell centres of the domain, wall particles on
+    /// the same lattice outside each wall edge.
+    pub fn problem(&self, case: &Case, dx: f64) -> Result<FluidProblem, String> {
+        let d = case.domain;
+        for (a, b, axis) in [
+            (Edge::Left, Edge::Right, "x"),
+            (Edge::Bottom, Edge::Top, "y"),
+        ] {
+            if self.periodic(a) != self.periodic(b) {
+                return Err(format!(
+                    "physics.fluid.edges: {} and {} must both be periodic (axis {axis}) or both walls",
+                    a.as_str(),
+                    b.as_str()
+                ));
+            }
+        }
+        let params = self.params(case, dx);
+        let (px, py) = (self.periodic(Edge::Left), self.periodic(Edge::Bottom));
+        let nx = (d.width() / dx).round() as isize;
+        let ny = (d.height() / dx).round() as isize;
+        let seed = self.walls == FluidWalls::Seed;
+        let layers = if seed {
+            2
+        } else {
+            (params.kernel.support() * case.kernel.h_over_dx).ceil() as isize
+        };
+        let (lx, ly) = (if px { 0 } else { layers }, if py { 0 } else { layers });
+        let velocity = |e: Edge| match self.edges.get(e) {
+            FluidEdge::MovingWall(v) => *v,
+            _ => [0.0, 0.0],
+        };
+        let (mut x, mut y, mut vx, mut vy, mut kind) = (vec![], vec![], vec![], vec![], vec![]);
+        for j in -ly..ny + ly {
+            for i in -lx..nx + lx {
+                let inside_x = (0..nx).contains(&i);
+                let inside_y = (0..ny).contains(&j);
+                if seed && !inside_x && !inside_y {
+                    continue; // the seed's walls have no corner particles
+                }
+                let fluid = inside_x && inside_y;
+                let v = if fluid {
+                    [0.0, 0.0]
+                } else if j >= ny {
+                    velocity(Edge::Top)
+                } else if j < 0 {
+                    velocity(Edge::Bottom)
+                } else if i < 0 {
+                    velocity(Edge::Left)
+                } else {
+                    velocity(Edge::Right)
+                };
+                x.push(d.min[0] + (i as f64 + 0.5) * dx);
+                y.push(d.min[1] + (j as f64 + 0.5) * dx);
+                vx.push(v[0]);
+                vy.push(v[1]);
+                kind.push(if fluid {
+                    ParticleKind::Fluid
+                } else {
+                    ParticleKind::Boundary
+                });
+            }
+        }
+        let mut p = FluidProblem::lattice(x, y, kind, params);
+        p.vx = vx;
+        p.vy = vy;
+        p.periodicity = Periodicity {
+            x: px.then_some((d.min[0], d.width())),
+            y: py.then_some((d.min[1], d.height())),
+        };
+        p.container = Some(Aabb {
+            min: [
+                if px { f64::NEG_INFINITY } else { d.min[0] },
+                if py { f64::NEG_INFINITY } else { d.min[1] },
+            ],
+            max: [
+                if px { f64::INFINITY } else { d.max[0] },
+                if py { f64::INFINITY } else { d.max[1] },
+            ],
+        });
+        if self.initial == FluidInitial::TaylorGreen {
+            let l = d.width();
+            let u = self.reference_velocity;
+            let eos = match self.eos_stiffness {
+                Some(b) => TaitEos {
+                    rho0: self.density,
+                    b,
+                    gamma: self.gamma,
+                    background: 0.0,
+                },
+                None => TaitEos::from_sound_speed(self.density, self.c0(), self.gamma),
+            };
+            for i in 0..p.x.len() {
+                if p.kind[i] != ParticleKind::Fluid {
+                    continue;
+                }
+                let a = 2.0 * PI * (p.x[i] - d.min[0]) / l;
+                let b = 2.0 * PI * (p.y[i] - d.min[1]) / l;
+                p.vx[i] = -u * a.cos() * b.sin();
+                p.vy[i] = u * a.sin() * b.cos();
+                let pr = -0.25 * self.density * u * u * ((2.0 * a).cos() + (2.0 * b).cos());
+                p.rho[i] = eos.density(pr);
+            }
+        }
+        p.validate().map_err(|e| format!("physics.fluid: {e}"))?;
+        Ok(p)
+    }
 }

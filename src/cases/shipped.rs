@@ -8,6 +8,20 @@ pub const SHIPPED: &[(&str, &str)] = &[
         "heat_plate_seed",
         include_str!("../../cases/heat_plate_seed.json"),
     ),
+    (
+        "lid_driven_cavity",
+        include_str!("../../cases/lid_driven_cavity.json"),
+    ),
+    (
+        "lid_driven_cavity_seed",
+        include_str!("../../cases/lid_driven_cavity_seed.json"),
+    ),
+    ("poiseuille", include_str!("../../cases/poiseuille.json")),
+    ("couette", include_str!("../../cases/couette.json")),
+    (
+        "taylor_green",
+        include_str!("../../cases/taylor_green.json"),
+    ),
 ];
 
 /// The JSON text of the shipped case `name`.

@@ -220,4 +220,27 @@ fn validate_heat(h: &HeatSpec, case: &Case, c: &mut Checker) {
 fn validate_fluid(f: &FluidSpec, c: &mut Checker) {
     c.positive("physics.fluid.density", f.density);
     c.non_negative("physics.fluid.viscosity", f.viscosity);
+    c.positive("physics.fluid.reference_velocity", f.reference_velocity);
+    if let Some(s) = f.sound_speed {
+        c.positive("physics.fluid.sound_speed", s);
+    }
+    c.positive("physics.fluid.gamma", f.gamma);
+    if let Some(b) = f.eos_stiffness {
+        c.positive("physics.fluid.eos_stiffness", b);
+    }
+    c.within("physics.fluid.restitution", f.restitution, 0.0, 1.0);
+    c.non_negative("physics.fluid.artificial_viscosity", f.artificial_viscosity);
+    c.non_negative("physics.fluid.delta_sph", f.delta_sph);
+    c.non_negative(
+        "physics.fluid.eos_background_pressure",
+        f.eos_background_pressure,
+    );
+    if let Some(pb) = f.background_pressure {
+        c.non_negative("physics.fluid.background_pressure", pb);
+    }
+    for (i, g) in f.gravity.iter().enumerate() {
+        c.finite(&format!("physics.fluid.gravity[{i}]"), *g);
+    }
+    // Couplings the numerics reject (FluidParams::validate) are reported at run/check time with
+    // the same field names.
 }

@@ -1,25 +1,247 @@
-//! Fluid cases. The fluid solver lands separately; until then a fluid case is refused up front.
+//! Fluid cases: lay the scene out, run the WCSPH solver with the shared runner, score the final
+//! state (and, for transient references, every snapshot) and write `profiles.csv`.
 
-use super::{CheckReport, Outcome, RunError};
-use crate::cases::fluid::FluidSpec;
-use crate::cases::model::Case;
-use crate::sph::observer::{CancelToken, Observer};
+use super::{CheckReport, Outcome, ParticleCounts, RunError};
+use crate::cases::build::spacing;
+use crate::cases::fluid::{FluidReference, FluidSpec};
+use crate::cases::model::{Case, StopRule};
+use crate::cases::reference::{couette, ghia1982, poiseuille, shepard, taylor_green, ProfileRow};
+use crate::io::csv::write_csv_labeled;
+use crate::sph::fluid::{FluidSim, RESIDUAL_NAMES};
+use crate::sph::observer::{CancelToken, Observer, RunInfo, StepReport, Termination};
+use crate::sph::runner::{self, Control};
+use crate::sph::snapshot::{ParticleKind, Snapshot};
+use std::collections::BTreeMap;
 use std::path::Path;
 
-pub fn check(_case: &Case, _spec: &FluidSpec) -> Result<CheckReport, RunError> {
-    Err(RunError::Setup(
-        "the fluid solver is not available in this build".to_owned(),
-    ))
+/// Measured throughput of the fluid step on the 2-core reference machine (50×50 cavity with
+/// walls: 3 844 particles × 22 000 steps in 85 s), particle-steps/s, for `check`'s estimate.
+const THROUGHPUT: f64 = 1.0e6;
+
+fn build(case: &Case, spec: &FluidSpec) -> Result<(FluidSim, f64), RunError> {
+    let dx = spacing(case);
+    let problem = spec.problem(case, dx).map_err(RunError::Setup)?;
+    let sim = FluidSim::new(problem).map_err(|e| RunError::Setup(format!("physics.fluid: {e}")))?;
+    Ok((sim, dx))
+}
+
+pub fn check(case: &Case, spec: &FluidSpec) -> Result<CheckReport, RunError> {
+    let (sim, _) = build(case, spec)?;
+    let (dt, lim) = sim.stable_time_step();
+    let t = case.run.t_end.unwrap_or(0.0);
+    let steps = ((t / dt).ceil() as u64).min(case.run.max_steps);
+    let n = sim.fluid_count() + sim.boundary_count();
+    let ps = n as f64 * steps as f64;
+    Ok(CheckReport {
+        case: case.name.clone(),
+        method: sim.plan().describe(sim.params()),
+        particles: ParticleCounts {
+            fluid: sim.fluid_count(),
+            boundary: sim.boundary_count(),
+        },
+        dt,
+        dt_limit: lim.as_str().to_owned(),
+        estimated_steps: steps,
+        estimated_particle_steps: ps,
+        estimated_seconds: ps / THROUGHPUT,
+    })
+}
+
+/// Scores transient references at every snapshot the runner delivers (max over time).
+struct Transient<'a> {
+    inner: &'a mut dyn Observer,
+    score: Box<dyn FnMut(&Snapshot) -> Option<f64> + 'a>,
+    worst: f64,
+}
+
+impl Observer for Transient<'_> {
+    fn on_start(&mut self, info: &RunInfo) {
+        self.inner.on_start(info);
+    }
+    fn on_step(&mut self, r: &StepReport) {
+        self.inner.on_step(r);
+    }
+    fn wants_snapshot(&self) -> bool {
+        true
+    }
+    fn on_snapshot(&mut self, s: &Snapshot) {
+        if let Some(e) = (self.score)(s) {
+            self.worst = self.worst.max(e);
+        }
+        if self.inner.wants_snapshot() {
+            self.inner.on_snapshot(s);
+        }
+    }
+    fn on_log(&mut self, m: &str) {
+        self.inner.on_log(m);
+    }
+    fn on_end(&mut self, e: &Termination) {
+        self.inner.on_end(e);
+    }
+}
+
+/// max over fluid particles of |u − u_exact(y)| / u_scale; channel walls at domain y-bounds.
+fn channel_error(
+    s: &Snapshot,
+    y0: f64,
+    exact: &dyn Fn(f64, f64) -> f64,
+    scale: f64,
+) -> Option<f64> {
+    let vx = &s.field("vx")?.values;
+    let mut e: f64 = 0.0;
+    for i in 0..s.len() {
+        if s.kind[i] == ParticleKind::Fluid {
+            e = e.max((vx[i] - exact(s.y[i] - y0, s.time)).abs() / scale);
+        }
+    }
+    Some(e)
+}
+
+fn peak_speed(s: &Snapshot) -> Option<f64> {
+    let vx = &s.field("vx")?.values;
+    let vy = &s.field("vy")?.values;
+    let mut m: f64 = 0.0;
+    for i in 0..s.len() {
+        if s.kind[i] == ParticleKind::Fluid {
+            m = m.max(vx[i].hypot(vy[i]));
+        }
+    }
+    Some(m)
 }
 
 pub fn run(
-    _case: &Case,
-    _spec: &FluidSpec,
-    _dir: &Path,
-    _obs: &mut dyn Observer,
-    _cancel: &CancelToken,
+    case: &Case,
+    spec: &FluidSpec,
+    dir: &Path,
+    obs: &mut dyn Observer,
+    cancel: &CancelToken,
 ) -> Result<Outcome, RunError> {
-    Err(RunError::Setup(
-        "the fluid solver is not available in this build".to_owned(),
-    ))
+    let (mut sim, dx) = build(case, spec)?;
+    sim.configure_residuals(case.output.residual_every, spec.reference_velocity);
+    let particles = ParticleCounts {
+        fluid: sim.fluid_count(),
+        boundary: sim.boundary_count(),
+    };
+    let method = sim.plan().describe(sim.params());
+    let info = RunInfo {
+        case: case.name.clone(),
+        fluid_particles: particles.fluid,
+        boundary_particles: particles.boundary,
+        method: method.clone(),
+        t_end: case.run.t_end,
+        max_steps: case.run.max_steps,
+        residual_names: RESIDUAL_NAMES.iter().map(|s| s.to_string()).collect(),
+    };
+    let d = case.domain;
+    let (l, nu, u) = (d.height(), spec.viscosity, spec.reference_velocity);
+    let f = spec.gravity[0];
+    let steady = case.run.stop == StopRule::Steady;
+    let ctl = Control {
+        t_end: case.run.t_end,
+        steady_tolerance: steady.then_some(case.run.steady_tolerance),
+        max_steps: case.run.max_steps,
+        snapshot_interval: case.output.snapshot_interval,
+        snapshot_every: case.output.snapshot_every,
+        residual_every: case.output.residual_every,
+        ..Control::default()
+    };
+    let (pois_exact, cou_exact, tg_exact);
+    let scorer: Option<Box<dyn FnMut(&Snapshot) -> Option<f64>>> = match spec.reference {
+        FluidReference::Poiseuille => {
+            pois_exact = move |y: f64, t: f64| poiseuille::velocity(y, t, f, nu, l);
+            let scale = poiseuille::u_max(f, nu, l);
+            Some(Box::new(move |s: &Snapshot| {
+                channel_error(s, d.min[1], &pois_exact, scale)
+            }))
+        }
+        FluidReference::Couette => {
+            let u0 = u;
+            cou_exact = move |y: f64, t: f64| couette::velocity(y, t, u0, nu, l);
+            Some(Box::new(move |s: &Snapshot| {
+                channel_error(s, d.min[1], &cou_exact, u0)
+            }))
+        }
+        FluidReference::TaylorGreen => {
+            let lw = d.width();
+            tg_exact = move |t: f64| taylor_green::peak_speed(u, nu, lw, t);
+            Some(Box::new(move |s: &Snapshot| {
+                peak_speed(s).map(|m| (m / tg_exact(s.time) - 1.0).abs())
+            }))
+        }
+        _ => None,
+    };
+    let (termination, last, transient) = match scorer {
+        Some(score) => {
+            let mut t = Transient {
+                inner: obs,
+                score,
+                worst: 0.0,
+            };
+            let (term, last) = runner::run(&mut sim, &info, &ctl, &mut t, cancel);
+            (term, last, Some(t.worst))
+        }
+        None => {
+            let (term, last) = runner::run(&mut sim, &info, &ctl, obs, cancel);
+            (term, last, None)
+        }
+    };
+    let mut errors = BTreeMap::new();
+    let mut rows: Vec<ProfileRow> = Vec::new();
+    match spec.reference {
+        FluidReference::None => {}
+        FluidReference::Ghia1982Re100 => {
+            let (e, r) = ghia1982::score(&last, d.min, d.width(), u, dx);
+            errors.extend(e);
+            rows = r;
+        }
+        FluidReference::Poiseuille | FluidReference::Couette => {
+            let pois = spec.reference == FluidReference::Poiseuille;
+            let scale = if pois { poiseuille::u_max(f, nu, l) } else { u };
+            let exact = |y: f64, t: f64| {
+                if pois {
+                    poiseuille::velocity(y, t, f, nu, l)
+                } else {
+                    couette::velocity(y, t, u, nu, l)
+                }
+            };
+            if let Some(e) = transient {
+                errors.insert("transient_linf_rel".to_owned(), e);
+            }
+            if let Some(e) = channel_error(&last, d.min[1], &|y, _| exact(y, f64::INFINITY), scale)
+            {
+                errors.insert("steady_linf_rel".to_owned(), e);
+            }
+            for k in 0..=40 {
+                let y = (k as f64 + 0.5) / 41.0 * l;
+                let v = shepard(
+                    &last,
+                    "vx",
+                    1.3 * dx,
+                    d.min[0] + 0.5 * d.width(),
+                    d.min[1] + y,
+                )
+                .unwrap_or(f64::NAN);
+                rows.push(("u_vs_y".to_owned(), y, v, exact(y, last.time)));
+            }
+        }
+        FluidReference::TaylorGreen => {
+            if let Some(e) = transient {
+                errors.insert("peak_speed_decay_rel".to_owned(), e);
+            }
+        }
+    }
+    if !rows.is_empty() {
+        write_csv_labeled(
+            &dir.join("profiles.csv"),
+            &["profile", "coord", "sph", "reference"],
+            rows.into_iter().map(|(n, c, v, g)| (n, vec![c, v, g])),
+        )?;
+    }
+    Ok(Outcome {
+        termination,
+        last,
+        particles,
+        method,
+        errors,
+    })
 }

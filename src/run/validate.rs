@@ -59,6 +59,51 @@ pub fn entries() -> Vec<Entry> {
             // Report only: first order, the seed's level of error (no target but "it runs").
             limits: &[("rms_T", 1.0)],
         },
+        Entry {
+            label: "cavity Re=100 25×25 (TVF, Ghia)",
+            case: "lid_driven_cavity",
+            coarse: |c| nx(c, 25),
+            full: |c| nx(c, 25),
+            // Measured 2.81 % / 1.68 %; PySPH's final state at 25×25: 2.5 % / 2.7 %.
+            limits: &[("ghia_u_rel_l2", 0.04), ("ghia_v_rel_l2", 0.04)],
+        },
+        Entry {
+            label: "cavity Re=100 50×50 (TVF, Ghia)",
+            case: "lid_driven_cavity",
+            coarse: |_| {},
+            full: |_| {},
+            // Issue target (PySPH's final state: 0.97 % / 2.0 %).
+            limits: &[("ghia_u_rel_l2", 0.008), ("ghia_v_rel_l2", 0.010)],
+        },
+        Entry {
+            label: "cavity, seed set-up (400 + 160)",
+            case: "lid_driven_cavity_seed",
+            coarse: |_| {},
+            full: |_| {},
+            // Report only: the seed's walls at 20×20 (measured 17 % / 6 %); "it runs stably".
+            limits: &[("ghia_u_rel_l2", 0.25), ("ghia_v_rel_l2", 0.10)],
+        },
+        Entry {
+            label: "Poiseuille, 40 across (Morris 1997)",
+            case: "poiseuille",
+            coarse: |_| {},
+            full: |_| {},
+            limits: &[("steady_linf_rel", 0.01), ("transient_linf_rel", 0.02)],
+        },
+        Entry {
+            label: "Couette, 40 across (Morris 1997)",
+            case: "couette",
+            coarse: |_| {},
+            full: |_| {},
+            limits: &[("steady_linf_rel", 0.01), ("transient_linf_rel", 0.02)],
+        },
+        Entry {
+            label: "Taylor-Green Re=100",
+            case: "taylor_green",
+            coarse: |c| nx(c, 25),
+            full: |_| {},
+            limits: &[("peak_speed_decay_rel", 0.01)],
+        },
     ]
 }
 

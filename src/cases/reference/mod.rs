@@ -1,3 +1,32 @@
 //! Reference solutions runs are scored against: exact series and published data.
 
+pub mod couette;
+pub mod ghia1982;
 pub mod heat_plate;
+pub mod poiseuille;
+pub mod taylor_green;
+
+use crate::sph::kernel::{CubicSpline, Kernel};
+use crate::sph::snapshot::{ParticleKind, Snapshot};
+
+/// One profile row for `profiles.csv`: (profile name, coordinate along it, SPH value, reference).
+pub type ProfileRow = (String, f64, f64, f64);
+
+/// Shepard-normalised cubic-spline interpolation of field `name` over the fluid particles of
+/// `snap` at (px, py), with smoothing length h (the team's measurement convention: h = 1.3·dx):
+/// f(p) = Σ_f f_f W(p − x_f) / Σ_f W(p − x_f). `None` if no fluid particle is within 2h or the
+/// field is missing.
+pub fn shepard(snap: &Snapshot, name: &str, h: f64, px: f64, py: f64) -> Option<f64> {
+    let k = CubicSpline::new(h);
+    let vals = &snap.field(name)?.values;
+    let (mut s, mut w) = (0.0, 0.0);
+    for (i, v) in vals.iter().enumerate() {
+        if snap.kind[i] != ParticleKind::Fluid {
+            continue;
+        }
+        let wi = k.w((snap.x[i] - px).hypot(snap.y[i] - py));
+        s += v * wi;
+        w += wi;
+    }
+    (w > 0.0).then(|| s / w)
+}

@@ -6,6 +6,8 @@ use crate::sph::integrate::timestep::{self, DtLimit};
 use crate::sph::kernel::Kernel;
 use crate::sph::neighbours::{CellGrid, NeighbourList};
 use crate::sph::observer::{CancelToken, Observer, RunInfo, Status, StepReport, Termination};
+use crate::sph::runner::Scheme;
+use crate::sph::snapshot::Snapshot;
 use crate::with_kernel;
 
 /// Names of the residuals in [`StepReport::residuals`], in order.
@@ -47,7 +49,7 @@ impl Default for RunControl {
 /// Fixed (Eulerian) probe points at which the velocity field is sampled for the steady-state
 /// residual: particles move along streamlines even in a steady flow, so their own velocity
 /// keeps changing; the field at fixed points does not.
-struct Probes {
+pub(crate) struct Probes {
     x: Vec<f64>,
     y: Vec<f64>,
     /// Sampled velocity at the last record.
@@ -167,7 +169,7 @@ impl FluidSim {
     }
 
     /// The first unphysical fluid particle, as a reason string (without the step prefix).
-    fn divergence(&self) -> Option<String> {
+    pub(crate) fn divergence(&self) -> Option<String> {
         let dom = &self.domain;
         for a in 0..self.nf {
             let (x, y, u, v, r) = (self.x[a], self.y[a], self.vx[a], self.vy[a], self.rho[a]);
@@ -208,7 +210,7 @@ impl FluidSim {
     }
 
     /// The stable Δt now and its limit.
-    pub fn stable_dt(&self) -> (f64, DtLimit) {
+    pub fn stable_time_step(&self) -> (f64, DtLimit) {
         let (mut vmax, mut amax): (f64, f64) = (0.0, 0.0);
         for a in 0..self.nf {
             vmax = vmax.max(self.vx[a].hypot(self.vy[a]));
@@ -279,7 +281,7 @@ impl FluidSim {
                     res.velocity_change,
                 );
             }
-            let (mut dt, mut lim) = self.stable_dt();
+            let (mut dt, mut lim) = self.stable_time_step();
             let first = *self.dt_first.get_or_insert(dt);
             if !(dt.is_finite() && dt > self.params.min_dt_fraction * first) {
                 break end(
@@ -369,5 +371,82 @@ impl FluidSim {
         obs.on_snapshot(&self.snapshot(step, t));
         obs.on_end(&term);
         term
+    }
+}
+
+/// Residual sampling for the shared runner ([`Scheme`]), which asks for residuals every step:
+/// the field is sampled every `every` steps and the last values are returned in between.
+pub(crate) struct ResidualState {
+    probes: Probes,
+    every: u64,
+    u_ref: f64,
+    t_last: f64,
+    last: FluidResiduals,
+}
+
+impl FluidSim {
+    /// Sets how often (steps) the shared runner's residuals are sampled and the reference
+    /// speed U (m/s) of the velocity residual.
+    pub fn configure_residuals(&mut self, every: u64, u_ref: f64) {
+        let probes = Probes::new(self);
+        let (ke, dev) = self.energy_and_density();
+        self.residual_state = Some(Box::new(ResidualState {
+            probes,
+            every: every.max(1),
+            u_ref,
+            t_last: self.time,
+            last: FluidResiduals {
+                velocity_change: f64::INFINITY,
+                kinetic_energy: ke,
+                density_deviation: dev,
+            },
+        }));
+    }
+}
+
+/// The fluid scene driven by the shared runner ([`crate::sph::runner::run`]): residual 0 is the
+/// Eulerian velocity change (1/s), then kinetic energy and max |ρ/ρ₀ − 1| ([`RESIDUAL_NAMES`]).
+impl Scheme for FluidSim {
+    fn stable_dt(&mut self) -> (f64, &'static str) {
+        let (dt, lim) = self.stable_time_step();
+        (dt, lim.as_str())
+    }
+
+    fn advance(&mut self, dt: f64) -> Result<(), String> {
+        self.params.integrator.step(self, dt);
+        self.time += dt;
+        self.steps += 1;
+        match self.divergence() {
+            Some(why) => Err(format!("t = {:.6e} s: {why}", self.time)),
+            None => Ok(()),
+        }
+    }
+
+    fn residuals(&mut self) -> Vec<f64> {
+        if self.residual_state.is_none() {
+            self.configure_residuals(10, 1.0);
+        }
+        let Some(mut st) = self.residual_state.take() else {
+            return Vec::new();
+        };
+        // Sample on the first call too, so the runner never sees the unset (infinite) value.
+        if self.steps % st.every == 0 || st.last.velocity_change.is_infinite() {
+            let span = (self.time - st.t_last).max(f64::MIN_POSITIVE);
+            let change = st.probes.change(self);
+            let (ke, dev) = self.energy_and_density();
+            st.last = FluidResiduals {
+                velocity_change: change / st.u_ref / span,
+                kinetic_energy: ke,
+                density_deviation: dev,
+            };
+            st.t_last = self.time;
+        }
+        let out = st.last.as_vec();
+        self.residual_state = Some(st);
+        out
+    }
+
+    fn snapshot(&self) -> Snapshot {
+        FluidSim::snapshot(self, self.steps, self.time)
     }
 }

@@ -73,6 +73,8 @@ pub struct FluidSim {
     pub(crate) steps: u64,
     /// Δt of the first step, s (reference for Δt-collapse detection).
     pub(crate) dt_first: Option<f64>,
+    /// Residual sampling when driven by the shared runner.
+    pub(crate) residual_state: Option<Box<super::run::ResidualState>>,
 }
 
 impl FluidSim {
@@ -159,6 +161,7 @@ impl FluidSim {
             time: 0.0,
             steps: 0,
             dt_first: None,
+            residual_state: None,
             id,
             x,
             y,

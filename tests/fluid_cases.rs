@@ -1,0 +1,86 @@
+//! Fluid cases end to end through the case layer: shipped cases parse, lay out the particles
+//! the description states, run and are scored; bad fluid cases are rejected with a field path.
+
+use tait::cases::parse_case;
+use tait::cases::shipped::shipped;
+use tait::run::{check, run_case, RunOptions};
+use tait::sph::observer::{CancelToken, NoObserver};
+
+fn case(name: &str) -> tait::cases::Case {
+    parse_case(shipped(name).expect("shipped")).expect("valid")
+}
+
+#[test]
+fn shipped_fluid_cases_parse_and_lay_out_the_stated_particles() {
+    let c = check(&case("lid_driven_cavity")).expect("check");
+    assert_eq!(c.particles.fluid, 2500);
+    // Three wall layers (quintic support 3h, h = dx) around a 50×50 square: 56² − 50².
+    assert_eq!(c.particles.boundary, 56 * 56 - 2500);
+    let s = check(&case("lid_driven_cavity_seed")).expect("check");
+    assert_eq!((s.particles.fluid, s.particles.boundary), (400, 160));
+    for name in ["poiseuille", "couette", "taylor_green"] {
+        check(&case(name)).expect(name);
+    }
+}
+
+#[test]
+fn periodic_edges_must_come_in_pairs() {
+    let mut c = case("poiseuille");
+    if let tait::cases::model::Physics::Fluid(f) = &mut c.physics {
+        f.edges.right = tait::cases::fluid::FluidEdge::Wall;
+    }
+    let err = check(&c).err().expect("rejected").to_string();
+    assert!(err.contains("physics.fluid.edges"), "{err}");
+}
+
+/// The coarse cavity through the whole results contract: summary errors and `profiles.csv`.
+#[test]
+#[cfg_attr(debug_assertions, ignore)]
+fn cavity_case_writes_ghia_errors_and_profiles() {
+    let mut c = case("lid_driven_cavity");
+    c.resolution.nx = Some(20);
+    c.run.t_end = Some(2.0);
+    c.output.vtk = false;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let s = run_case(
+        &c,
+        &RunOptions {
+            out_dir: dir.path().to_owned(),
+        },
+        &mut NoObserver,
+        &CancelToken::new(),
+    )
+    .expect("run");
+    assert_eq!(s.status, "completed", "{:?}", s.reason);
+    let eu = s.errors["ghia_u_rel_l2"];
+    let ev = s.errors["ghia_v_rel_l2"];
+    // 20×20 at t = 2 is far from converged; the scorer must still give finite, bounded values.
+    assert!(
+        eu.is_finite() && eu < 0.2 && ev.is_finite() && ev < 0.2,
+        "{eu} {ev}"
+    );
+    let profiles = std::fs::read_to_string(dir.path().join("profiles.csv")).expect("profiles");
+    assert_eq!(profiles.lines().count(), 31);
+    assert!(dir.path().join("residuals.csv").exists());
+}
+
+/// Couette through the case layer: transient and steady errors land in the summary.
+#[test]
+#[cfg_attr(debug_assertions, ignore)]
+fn couette_case_meets_its_tolerances() {
+    let mut c = case("couette");
+    c.output.vtk = false;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let s = run_case(
+        &c,
+        &RunOptions {
+            out_dir: dir.path().to_owned(),
+        },
+        &mut NoObserver,
+        &CancelToken::new(),
+    )
+    .expect("run");
+    assert_eq!(s.status, "completed", "{:?}", s.reason);
+    assert!(s.errors["steady_linf_rel"] < 0.01, "{:?}", s.errors);
+    assert!(s.errors["transient_linf_rel"] < 0.02, "{:?}", s.errors);
+}
