@@ -29,7 +29,8 @@ mod tests {
     #[test]
     fn poiseuille_series_starts_at_rest_and_ends_parabolic() {
         let (f, nu, l) = (2e-4, 1e-6, 1e-3);
-        assert!(super::velocity(0.5e-3, 0.0, f, nu, l).abs() < 1e-9 * super::u_max(f, nu, l));
+        // 200 odd terms of a 1/k³ series: truncation ~1e-7 of u_max at t = 0.
+        assert!(super::velocity(0.5e-3, 0.0, f, nu, l).abs() < 1e-6 * super::u_max(f, nu, l));
         let u = super::velocity(0.5e-3, 100.0, f, nu, l);
         assert!((u - super::u_max(f, nu, l)).abs() < 1e-12);
     }
