@@ -29,7 +29,7 @@ fn periodic_edges_must_come_in_pairs() {
     if let tait::cases::model::Physics::Fluid(f) = &mut c.physics {
         f.edges.right = tait::cases::fluid::FluidEdge::Wall;
     }
-    let err = check(&c).err().expect("rejected").to_string();
+    let err = check(&c).expect_err("rejected").to_string();
     assert!(err.contains("physics.fluid.edges"), "{err}");
 }
 

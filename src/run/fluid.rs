@@ -47,10 +47,13 @@ pub fn check(case: &Case, spec: &FluidSpec) -> Result<CheckReport, RunError> {
     })
 }
 
+/// Error of one snapshot against a transient reference (`None` when not scorable).
+type SnapshotScore<'a> = Box<dyn FnMut(&Snapshot) -> Option<f64> + 'a>;
+
 /// Scores transient references at every snapshot the runner delivers (max over time).
 struct Transient<'a> {
     inner: &'a mut dyn Observer,
-    score: Box<dyn FnMut(&Snapshot) -> Option<f64> + 'a>,
+    score: SnapshotScore<'a>,
     worst: f64,
 }
 
@@ -146,7 +149,7 @@ pub fn run(
         ..Control::default()
     };
     let (pois_exact, cou_exact, tg_exact);
-    let scorer: Option<Box<dyn FnMut(&Snapshot) -> Option<f64>>> = match spec.reference {
+    let scorer: Option<SnapshotScore> = match spec.reference {
         FluidReference::Poiseuille => {
             pois_exact = move |y: f64, t: f64| poiseuille::velocity(y, t, f, nu, l);
             let scale = poiseuille::u_max(f, nu, l);
