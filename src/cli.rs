@@ -58,6 +58,14 @@ enum Command {
     },
     /// Print the JSON Schema of case files.
     Schema,
+    /// Score a final particle state (final.json shape, e.g. a peer's output converted by
+    /// bench/peers/pysph_to_final_json.py) against a case's steady reference, with Tait's code.
+    Score {
+        /// The case the state belongs to (file or shipped name).
+        case: String,
+        /// A final.json-shaped file.
+        file: PathBuf,
+    },
     /// Measurements: medians of repeated runs, side by side.
     Bench {
         #[command(subcommand)]
@@ -98,6 +106,7 @@ pub fn main() -> ExitCode {
         Command::Cases { name } => cmd_cases(name.as_deref()),
         Command::Validate { full, only, out } => cmd_validate(full, only.as_deref(), &out),
         Command::Bench { what } => cmd_bench(what),
+        Command::Score { case, file } => cmd_score(&case, &file),
         Command::Schema => {
             println!(
                 "{}",
@@ -105,6 +114,27 @@ pub fn main() -> ExitCode {
             );
             ExitCode::SUCCESS
         }
+    }
+}
+
+fn cmd_score(arg: &str, file: &Path) -> ExitCode {
+    let case = match load(arg) {
+        Ok(c) => c,
+        Err(e) => return fail(e),
+    };
+    let snap = match crate::io::json::read_final_json(file) {
+        Ok(s) => s,
+        Err(e) => return fail(e),
+    };
+    match run::score_steady(&case, &snap) {
+        Ok(errors) => {
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&errors).unwrap_or_default()
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => fail(format!("{arg}: {e}")),
     }
 }
 

@@ -98,6 +98,33 @@ pub fn check(case: &Case) -> Result<CheckReport, RunError> {
     }
 }
 
+/// Scores a final state against the case's steady reference (heat plate series, Ghia's cavity
+/// tables), with the same code a run uses: for comparing peers' outputs like for like.
+pub fn score_steady(case: &Case, snap: &Snapshot) -> Result<BTreeMap<String, f64>, RunError> {
+    let dx = crate::cases::build::spacing(case);
+    match &case.physics {
+        Physics::Heat(spec) => Ok(crate::cases::reference::heat_plate::score(
+            case, spec, snap, true, dx,
+        )),
+        Physics::Fluid(spec) => match spec.reference {
+            crate::cases::fluid::FluidReference::Ghia1982Re100 => {
+                let d = case.domain;
+                Ok(crate::cases::reference::ghia1982::score(
+                    snap,
+                    d.min,
+                    d.width(),
+                    spec.reference_velocity,
+                    dx,
+                )
+                .0)
+            }
+            other => Err(RunError::Setup(format!(
+                "no steady reference to score against ({other:?})"
+            ))),
+        },
+    }
+}
+
 /// The outcome of a scheme's run, handed back to [`run_case`] for scoring and writing.
 pub struct Outcome {
     pub termination: Termination,
