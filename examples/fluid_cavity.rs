@@ -9,8 +9,22 @@ use tait::sph::integrate::Integrator;
 use tait::sph::kernel::KernelKind;
 use tait::sph::observer::{CancelToken, Observer, StepReport};
 
-struct Log;
+struct Log {
+    dx: f64,
+}
 impl Observer for Log {
+    fn wants_snapshot(&self) -> bool {
+        true
+    }
+    fn on_snapshot(&mut self, s: &tait::sph::snapshot::Snapshot) {
+        let (eu, ev) = support::ghia_errors(s, self.dx, 1.0);
+        eprintln!(
+            "  t={:.2} u_err={:.3}% v_err={:.3}%",
+            s.time,
+            100.0 * eu,
+            100.0 * ev
+        );
+    }
     fn on_step(&mut self, r: &StepReport) {
         if r.record {
             eprintln!(
@@ -77,7 +91,10 @@ fn main() {
         let dt = (p.time_step.cfl * p.h / (p.c0 + 1.0)).min(0.125 * p.h * p.h / p.nu);
         p.time_step.fixed = Some(dt);
     }
-    let layers = (p.kernel.support() * hdx).ceil() as usize + 1;
+    let layers = std::env::var("LAYERS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or((p.kernel.support() * hdx).ceil() as usize + 1);
     let prob = support::cavity(n, layers, 1.0, p.clone());
     let mut sim = FluidSim::new(prob).expect("valid problem");
     let ctl = RunControl {
@@ -87,7 +104,7 @@ fn main() {
         ..RunControl::default()
     };
     let start = Instant::now();
-    let term = sim.run(&ctl, &mut Log, &CancelToken::new());
+    let term = sim.run(&ctl, &mut Log { dx }, &CancelToken::new());
     let wall = start.elapsed().as_secs_f64();
     let snap = sim.snapshot(term.steps, term.time);
     let (eu, ev) = support::ghia_errors(&snap, dx, 1.0);
