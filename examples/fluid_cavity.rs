@@ -77,7 +77,6 @@ fn main() {
             "pc" => p.integrator = Integrator::PredictorCorrector,
             "continuity" => {
                 p.density = DensityMode::Continuity;
-                p.transport_velocity = None;
                 p.delta_sph = f;
             }
             _ => panic!("unknown key {k}"),

@@ -185,12 +185,6 @@ impl FluidParams {
         }
         if let Some(pb) = self.transport_velocity {
             non_negative("transport_velocity", pb)?;
-            if self.density != DensityMode::Summation {
-                return Err(bad(
-                    "transport_velocity",
-                    "the transport-velocity formulation needs summation density",
-                ));
-            }
             if self.integrator != Integrator::Symplectic {
                 return Err(bad(
                     "transport_velocity",

@@ -439,7 +439,8 @@ impl FluidSim {
         let nf = self.nf;
         let per = self.per;
         let nl = &self.nl;
-        let (x, y, vx, vy) = (&self.x, &self.y, &self.vx, &self.vy);
+        // Fluid particles move with their advection velocity ṽ (= v without transport velocity).
+        let (x, y, vx, vy) = (&self.x, &self.y, &self.tx, &self.ty);
         let (mass, rho, vol) = (&self.mass, &self.rho, &self.vol);
         let prm = &self.params;
         let eps2 = 0.01 * prm.h * prm.h;
@@ -554,10 +555,6 @@ impl System for FluidSim {
     }
 
     fn drift(&mut self, dt: f64) {
-        if !self.plan.summation_density {
-            self.density_rate();
-            self.advance_density(dt, false);
-        }
         let nf = self.nf;
         let tv = self.plan.transport_velocity;
         for a in 0..nf {
@@ -570,7 +567,16 @@ impl System for FluidSim {
             }
             self.tx[a] = tx;
             self.ty[a] = ty;
-            let (nx, ny) = self.per.wrap(self.x[a] + dt * tx, self.y[a] + dt * ty);
+        }
+        if !self.plan.summation_density {
+            // Density follows the particles' actual (advection) motion.
+            self.density_rate();
+            self.advance_density(dt, false);
+        }
+        for a in 0..nf {
+            let (nx, ny) = self
+                .per
+                .wrap(self.x[a] + dt * self.tx[a], self.y[a] + dt * self.ty[a]);
             self.x[a] = nx;
             self.y[a] = ny;
         }
@@ -591,15 +597,15 @@ impl System for FluidSim {
     }
 
     fn midpoint(&mut self, dt: f64) {
+        // The midpoint velocity advects (no transport velocity with this scheme).
+        self.tx.copy_from_slice(&self.vx[..self.nf]);
+        self.ty.copy_from_slice(&self.vy[..self.nf]);
         if !self.plan.summation_density {
             self.density_rate();
             self.advance_density(dt, true);
         }
         let nf = self.nf;
         for a in 0..nf {
-            // The midpoint velocity advects (no transport velocity with this scheme).
-            self.tx[a] = self.vx[a];
-            self.ty[a] = self.vy[a];
             let (nx, ny) = self
                 .per
                 .wrap(self.x0[a] + dt * self.tx[a], self.y0[a] + dt * self.ty[a]);
