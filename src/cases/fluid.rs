@@ -96,6 +96,8 @@ pub enum FluidEdge {
     MovingWall([f64; 2]),
     /// Periodic with the opposite edge.
     Periodic,
+    /// A free surface: no wall particles (use continuity density: summation is deficient there).
+    Free,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
@@ -141,6 +143,9 @@ pub enum FluidInitial {
     /// u = −U cos(2πx/L) sin(2πy/L), v = U sin(2πx/L) cos(2πy/L), p = −ρ₀U²/4 (cos 4πx/L +
     /// cos 4πy/L) on a square periodic domain of side L.
     TaylorGreen,
+    /// At rest with the hydrostatic pressure p = ρ₀|g|(y_top − y) of a column filling the domain
+    /// (gravity along −y), densities from the inverse equation of state.
+    Hydrostatic,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
@@ -156,6 +161,8 @@ pub enum FluidReference {
     Couette,
     /// Taylor–Green decay exp(−8π²νt/L²).
     TaylorGreen,
+    /// Hydrostatic pressure ρ₀|g|(H − y) at the bottom row of fluid particles.
+    Hydrostatic,
 }
 
 impl FluidSpec {
@@ -259,6 +266,13 @@ impl FluidSpec {
                     continue; // the seed's walls have no corner particles
                 }
                 let fluid = inside_x && inside_y;
+                let beyond_free = (j >= ny && self.edges.top == FluidEdge::Free)
+                    || (j < 0 && self.edges.bottom == FluidEdge::Free)
+                    || (i < 0 && self.edges.left == FluidEdge::Free)
+                    || (i >= nx && self.edges.right == FluidEdge::Free);
+                if !fluid && beyond_free {
+                    continue;
+                }
                 let v = if fluid {
                     [0.0, 0.0]
                 } else if j >= ny {
@@ -288,28 +302,53 @@ impl FluidSpec {
             x: px.then_some((d.min[0], d.width())),
             y: py.then_some((d.min[1], d.height())),
         };
+        let open = |e: Edge| matches!(self.edges.get(e), FluidEdge::Periodic | FluidEdge::Free);
         p.container = Some(Aabb {
             min: [
-                if px { f64::NEG_INFINITY } else { d.min[0] },
-                if py { f64::NEG_INFINITY } else { d.min[1] },
+                if open(Edge::Left) {
+                    f64::NEG_INFINITY
+                } else {
+                    d.min[0]
+                },
+                if open(Edge::Bottom) {
+                    f64::NEG_INFINITY
+                } else {
+                    d.min[1]
+                },
             ],
             max: [
-                if px { f64::INFINITY } else { d.max[0] },
-                if py { f64::INFINITY } else { d.max[1] },
+                if open(Edge::Right) {
+                    f64::INFINITY
+                } else {
+                    d.max[0]
+                },
+                if open(Edge::Top) {
+                    f64::INFINITY
+                } else {
+                    d.max[1]
+                },
             ],
         });
+        let eos = match self.eos_stiffness {
+            Some(b) => TaitEos {
+                rho0: self.density,
+                b,
+                gamma: self.gamma,
+                background: 0.0,
+            },
+            None => TaitEos::from_sound_speed(self.density, self.c0(), self.gamma),
+        };
+        if self.initial == FluidInitial::Hydrostatic {
+            let g = self.gravity[1].abs();
+            for i in 0..p.x.len() {
+                if p.kind[i] == ParticleKind::Fluid {
+                    p.rho[i] = eos.density(self.density * g * (d.max[1] - p.y[i]));
+                }
+            }
+        }
         if self.initial == FluidInitial::TaylorGreen {
             let l = d.width();
             let u = self.reference_velocity;
-            let eos = match self.eos_stiffness {
-                Some(b) => TaitEos {
-                    rho0: self.density,
-                    b,
-                    gamma: self.gamma,
-                    background: 0.0,
-                },
-                None => TaitEos::from_sound_speed(self.density, self.c0(), self.gamma),
-            };
             for i in 0..p.x.len() {
                 if p.kind[i] != ParticleKind::Fluid {
                     continue;

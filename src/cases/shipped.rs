@@ -22,6 +22,10 @@ pub const SHIPPED: &[(&str, &str)] = &[
         "taylor_green",
         include_str!("../../cases/taylor_green.json"),
     ),
+    (
+        "hydrostatic_tank",
+        include_str!("../../cases/hydrostatic_tank.json"),
+    ),
 ];
 
 /// The JSON text of the shipped case `name`.

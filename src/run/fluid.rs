@@ -232,6 +232,28 @@ pub fn run(
                 errors.insert("peak_speed_decay_rel".to_owned(), e);
             }
         }
+        FluidReference::Hydrostatic => {
+            // Mean pressure of the bottom row of fluid particles against ρ₀|g|(H − y_row).
+            let g = spec.gravity[1].abs();
+            let (mut s, mut n) = (0.0, 0usize);
+            if let Some(p) = last.field("p") {
+                for i in 0..last.len() {
+                    if last.kind[i] == ParticleKind::Fluid && last.y[i] < d.min[1] + dx {
+                        s += p.values[i] / (spec.density * g * (d.max[1] - (d.min[1] + 0.5 * dx)));
+                        n += 1;
+                    }
+                }
+            }
+            if n > 0 {
+                errors.insert("bottom_pressure_rel".to_owned(), (s / n as f64 - 1.0).abs());
+            }
+            for k in 0..=20 {
+                let y = d.min[1] + (k as f64 + 0.5) / 21.0 * d.height();
+                let v = shepard(&last, "p", 1.3 * dx, d.min[0] + 0.5 * d.width(), y)
+                    .unwrap_or(f64::NAN);
+                rows.push(("p_vs_y".to_owned(), y, v, spec.density * g * (d.max[1] - y)));
+            }
+        }
     }
     if !rows.is_empty() {
         write_csv_labeled(

@@ -99,6 +99,14 @@ pub fn entries() -> Vec<Entry> {
             limits: &[("steady_linf_rel", 0.01), ("transient_linf_rel", 0.02)],
         },
         Entry {
+            label: "hydrostatic tank 20×20, 10 s",
+            case: "hydrostatic_tank",
+            coarse: |_| {},
+            full: |_| {},
+            // Issue target: bottom pressure within 1 % of ρgH after 10 s.
+            limits: &[("bottom_pressure_rel", 0.01)],
+        },
+        Entry {
             label: "Taylor-Green Re=100",
             case: "taylor_green",
             coarse: |c| nx(c, 25),

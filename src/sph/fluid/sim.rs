@@ -446,6 +446,9 @@ impl FluidSim {
         let eps2 = 0.01 * prm.h * prm.h;
         let delta_hc = prm.delta_sph * prm.h * prm.c0;
         let delta = self.plan.delta_sph;
+        let gravity = self.plan.gravity;
+        let grav = prm.gravity;
+        let eos = self.eos;
         self.deriv.par_iter_mut().enumerate().for_each(|(a, d)| {
             let (rho_a, va) = (rho[a], [vx[a], vy[a]]);
             let mut drho = 0.0;
@@ -465,7 +468,13 @@ impl FluidSim {
                 };
                 drho += continuity::pair(mass[b], vk[0] * g[0] + vk[1] * g[1]);
                 if delta && !wall {
-                    drho += delta_sph::pair(delta_hc, vol[b], rho_a, rho[b], fw * r2, r2 + eps2);
+                    let mut rho_b = rho[b];
+                    if gravity {
+                        // Fourtakas et al. (2019): diffuse only the non-hydrostatic part.
+                        let gx = -(grav[0] * dx + grav[1] * dy); // g·x_ba, x_ba = −x_ab
+                        rho_b -= delta_sph::hydrostatic_difference(eos.rho0, eos.b, eos.gamma, gx);
+                    }
+                    drho += delta_sph::pair(delta_hc, vol[b], rho_a, rho_b, fw * r2, r2 + eps2);
                 }
             }
             d.drho = drho;
