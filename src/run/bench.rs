@@ -114,13 +114,32 @@ pub struct Sweep {
     pub sizes: &'static [u32],
 }
 
-/// The default sweep: every case with a reference solution. Fluid cases join as they land.
+/// The default sweep: every case with a reference solution (`n` is the case's `nx`: particles
+/// across the domain's width — for the channels the width is 1/5 of the height, so 4/8/16 across
+/// x are 20/40/80 across the channel).
 pub fn default_sweeps() -> Vec<Sweep> {
-    vec![Sweep {
-        case: "heat_plate",
-        error: "rms_T",
-        sizes: &[25, 50, 100, 200],
-    }]
+    vec![
+        Sweep {
+            case: "heat_plate",
+            error: "rms_T",
+            sizes: &[25, 50, 100, 200],
+        },
+        Sweep {
+            case: "lid_driven_cavity",
+            error: "ghia_u_rel_l2",
+            sizes: &[25, 50],
+        },
+        Sweep {
+            case: "taylor_green",
+            error: "peak_speed_decay_rel",
+            sizes: &[25, 50],
+        },
+        Sweep {
+            case: "poiseuille",
+            error: "steady_linf_rel",
+            sizes: &[4, 8, 16],
+        },
+    ]
 }
 
 /// Runs each sweep (optionally only those whose case contains `only`), reporting each row as it
