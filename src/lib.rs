@@ -7,4 +7,6 @@
 pub mod cases;
 pub mod io;
 pub mod run;
+#[cfg(feature = "service")]
+pub mod service;
 pub mod sph;

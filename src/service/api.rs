@@ -1,0 +1,515 @@
+//! REST handlers (OGC API – Processes shaped; deviations in `api/README.md`).
+
+use super::model::{
+    media_type, CaseEntry, CaseList, JobList, JobStatus, Link, ResultFile, ResultList, StatusInfo,
+};
+use super::problem::{Kind as P, Problem};
+use super::AppState;
+use crate::cases::{parse_case, Case};
+use axum::body::{Body, Bytes};
+use axum::extract::rejection::{BytesRejection, QueryRejection};
+use axum::extract::{Path, Query, Request, State};
+use axum::http::{header, HeaderValue, StatusCode, Uri};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use serde::Deserialize;
+use serde_json::{json, Value};
+use std::path::{Component, PathBuf};
+use tower::ServiceExt;
+use utoipa::IntoParams;
+use uuid::Uuid;
+
+/// The path of a job, parsed; anything that is not a UUID is simply no job.
+pub fn job_id(s: &str) -> Result<Uuid, Problem> {
+    Uuid::parse_str(s).map_err(|_| {
+        Problem::new(P::NoSuchJob, format!("no job {s:?}")).with_instance(format!("/jobs/{s}"))
+    })
+}
+
+fn no_such_job(id: Uuid) -> Problem {
+    Problem::new(P::NoSuchJob, format!("no job {id}")).with_instance(format!("/jobs/{id}"))
+}
+
+/// A body that could not be read: too large (413) or broken (400).
+fn body_problem(r: BytesRejection) -> Problem {
+    if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
+        Problem::new(P::PayloadTooLarge, r.body_text())
+    } else {
+        Problem::new(P::MalformedJson, r.body_text())
+    }
+}
+
+/// Particles a valid case lays out (inner particles; walls add a thin layer).
+fn particle_estimate(case: &Case) -> f64 {
+    let dx = crate::cases::build::spacing(case);
+    let (w, h) = (case.domain.width(), case.domain.height());
+    (w / dx).round() * (h / dx).round()
+}
+
+/// Parses and validates a submitted case, including this server's particle limit.
+pub fn parse_submitted(body: &[u8], max_particles: u64) -> Result<Case, Problem> {
+    let text = std::str::from_utf8(body)
+        .map_err(|e| Problem::new(P::MalformedJson, format!("the body is not UTF-8: {e}")))?;
+    // Well-formed JSON first: a broken document is a 400 even where serde would have stopped
+    // earlier at a type mismatch.
+    if let Err(e) = serde_json::from_str::<serde::de::IgnoredAny>(text) {
+        return Err(Problem::new(P::MalformedJson, format!("invalid JSON: {e}")));
+    }
+    let case = parse_case(text).map_err(|e| {
+        if e.is_syntax() {
+            Problem::new(P::MalformedJson, e.to_string())
+        } else {
+            Problem::new(P::InvalidCase, e.to_string())
+                .with_errors(e.field_errors().into_iter().map(Into::into).collect())
+        }
+    })?;
+    let n = particle_estimate(&case);
+    if n > max_particles as f64 {
+        let message =
+            format!("lays out {n:.0} particles, more than this server's limit of {max_particles}");
+        return Err(
+            Problem::new(P::TooManyParticles, format!("resolution: {message}")).with_errors(vec![
+                super::problem::FieldProblem {
+                    path: "resolution".to_owned(),
+                    message,
+                },
+            ]),
+        );
+    }
+    Ok(case)
+}
+
+/// Submit a case: the job is queued and runs as soon as a worker is free.
+#[utoipa::path(post, path = "/jobs", tag = "jobs",
+    request_body(content = Object, description = "A case (the schema of `cases/*.json`)", content_type = "application/json"),
+    responses(
+        (status = 201, description = "Queued", body = StatusInfo,
+            headers(("Location" = String, description = "/jobs/{id}"))),
+        (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid case, or too many particles", body = Problem, content_type = "application/problem+json"),
+        (status = 503, description = "Queue full (see Retry-After)", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn create_job(
+    State(st): State<AppState>,
+    body: Result<Bytes, BytesRejection>,
+) -> Result<Response, Problem> {
+    let body = body.map_err(body_problem)?;
+    let case = parse_submitted(&body, st.config.max_particles)?;
+    let info = st.mgr.submit(case)?;
+    let location = format!("/jobs/{}", info.job_id);
+    let mut resp = (StatusCode::CREATED, Json(info)).into_response();
+    if let Ok(v) = HeaderValue::from_str(&location) {
+        resp.headers_mut().insert(header::LOCATION, v);
+    }
+    Ok(resp)
+}
+
+/// Query of `GET /jobs`.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+pub struct ListQuery {
+    /// Comma-separated statuses to keep (`accepted,running`); all if absent.
+    pub status: Option<String>,
+    /// Page size, 1–1000 (default 50).
+    pub limit: Option<u64>,
+    /// Jobs to skip (default 0).
+    pub offset: Option<u64>,
+}
+
+/// List jobs, newest first.
+#[utoipa::path(get, path = "/jobs", tag = "jobs", params(ListQuery),
+    responses(
+        (status = 200, description = "A page of jobs", body = JobList),
+        (status = 400, description = "Invalid parameter", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn list_jobs(
+    State(st): State<AppState>,
+    q: Result<Query<ListQuery>, QueryRejection>,
+) -> Result<Json<JobList>, Problem> {
+    let Query(q) = q.map_err(|e| Problem::new(P::InvalidParameter, e.body_text()))?;
+    let mut statuses = Vec::new();
+    for s in q
+        .status
+        .iter()
+        .flat_map(|s| s.split(','))
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+    {
+        statuses.push(
+            s.parse::<JobStatus>()
+                .map_err(|e| Problem::new(P::InvalidParameter, format!("status: {e}")))?,
+        );
+    }
+    let limit = q.limit.unwrap_or(50);
+    if !(1..=1000).contains(&limit) {
+        return Err(Problem::new(
+            P::InvalidParameter,
+            format!("limit: must be within 1..=1000, got {limit}"),
+        ));
+    }
+    let offset = q.offset.unwrap_or(0);
+    let (jobs, total) = st.mgr.list(&statuses, limit, offset)?;
+    let filter = q
+        .status
+        .as_deref()
+        .map(|s| format!("&status={s}"))
+        .unwrap_or_default();
+    let mut links = Vec::new();
+    if offset + limit < total {
+        links.push(Link::new(
+            format!("/jobs?limit={limit}&offset={}{filter}", offset + limit),
+            "next",
+            "application/json",
+            "next page",
+        ));
+    }
+    if offset > 0 {
+        links.push(Link::new(
+            format!(
+                "/jobs?limit={limit}&offset={}{filter}",
+                offset.saturating_sub(limit)
+            ),
+            "prev",
+            "application/json",
+            "previous page",
+        ));
+    }
+    Ok(Json(JobList {
+        jobs,
+        number_matched: total,
+        links,
+    }))
+}
+
+/// A job's status info.
+#[utoipa::path(get, path = "/jobs/{id}", tag = "jobs",
+    params(("id" = Uuid, Path, description = "Job id")),
+    responses(
+        (status = 200, description = "Status info", body = StatusInfo),
+        (status = 404, description = "No such job", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn get_job(
+    State(st): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<StatusInfo>, Problem> {
+    let id = job_id(&id)?;
+    st.mgr.info(id)?.map(Json).ok_or_else(|| no_such_job(id))
+}
+
+/// Dismiss a job: a queued job never runs, a running one stops within one step; its result
+/// files are deleted, the record stays (`dismissed`).
+#[utoipa::path(delete, path = "/jobs/{id}", tag = "jobs",
+    params(("id" = Uuid, Path, description = "Job id")),
+    responses(
+        (status = 200, description = "Dismissed", body = StatusInfo),
+        (status = 404, description = "No such job", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn dismiss_job(
+    State(st): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<StatusInfo>, Problem> {
+    let id = job_id(&id)?;
+    st.mgr.dismiss(id)?.map(Json).ok_or_else(|| no_such_job(id))
+}
+
+fn not_ready(id: Uuid, status: JobStatus) -> Problem {
+    let detail = match status {
+        JobStatus::Dismissed => format!("job {id} was dismissed; its files were deleted"),
+        s => format!("job {id} is {s}; results are available once it is successful or failed"),
+    };
+    Problem::new(P::ResultNotReady, detail).with_instance(format!("/jobs/{id}/results"))
+}
+
+/// Lists the files under `dir` (recursively), skipping hidden and temporary files.
+fn list_files(dir: &std::path::Path, id: Uuid) -> Vec<ResultFile> {
+    fn walk(base: &std::path::Path, rel: &str, out: &mut Vec<(String, u64)>) {
+        let Ok(rd) = std::fs::read_dir(base.join(rel)) else {
+            return;
+        };
+        let mut entries: Vec<_> = rd.flatten().collect();
+        entries.sort_by_key(|e| e.file_name());
+        for e in entries {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with('.') {
+                continue;
+            }
+            let path = if rel.is_empty() {
+                name
+            } else {
+                format!("{rel}/{name}")
+            };
+            match e.file_type() {
+                Ok(t) if t.is_dir() => walk(base, &path, out),
+                Ok(t) if t.is_file() => {
+                    out.push((path, e.metadata().map(|m| m.len()).unwrap_or(0)))
+                }
+                _ => {}
+            }
+        }
+    }
+    let mut files = Vec::new();
+    walk(dir, "", &mut files);
+    files
+        .into_iter()
+        .map(|(name, size)| ResultFile {
+            href: format!("/jobs/{id}/results/{name}"),
+            media_type: media_type(&name).to_owned(),
+            name,
+            size,
+        })
+        .collect()
+}
+
+async fn finished_job_dir(st: &AppState, id: Uuid) -> Result<(JobStatus, PathBuf), Problem> {
+    let rec = st.mgr.record(id)?.ok_or_else(|| no_such_job(id))?;
+    match rec.status {
+        JobStatus::Successful | JobStatus::Failed => Ok((rec.status, st.mgr.job_dir(id))),
+        s => Err(not_ready(id, s)),
+    }
+}
+
+/// The result files of a finished job.
+#[utoipa::path(get, path = "/jobs/{id}/results", tag = "results",
+    params(("id" = Uuid, Path, description = "Job id")),
+    responses(
+        (status = 200, description = "Result files", body = ResultList),
+        (status = 404, description = "No such job, or results not ready", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn list_results(
+    State(st): State<AppState>,
+    Path(id): Path<String>,
+) -> Result<Json<ResultList>, Problem> {
+    let id = job_id(&id)?;
+    let (status, dir) = finished_job_dir(&st, id).await?;
+    let files = tokio::task::spawn_blocking(move || list_files(&dir, id))
+        .await
+        .map_err(Problem::internal)?;
+    Ok(Json(ResultList {
+        job_id: id,
+        status,
+        files,
+    }))
+}
+
+/// `file` resolved inside `dir`, or `None` if it could name anything outside it (`..`,
+/// absolute paths, hidden files, symlinks leading out).
+pub fn safe_path(dir: &std::path::Path, file: &str) -> Option<PathBuf> {
+    if file.is_empty() || file.contains('\\') || file.contains('\0') {
+        return None;
+    }
+    let rel = std::path::Path::new(file);
+    let mut out = dir.to_path_buf();
+    for c in rel.components() {
+        match c {
+            Component::Normal(s) if !s.to_string_lossy().starts_with('.') => out.push(s),
+            _ => return None,
+        }
+    }
+    let real = out.canonicalize().ok()?;
+    let base = dir.canonicalize().ok()?;
+    (real.starts_with(&base) && real.is_file()).then_some(real)
+}
+
+/// Download one result file (supports `Range`).
+#[utoipa::path(get, path = "/jobs/{id}/results/{file}", tag = "results",
+    params(("id" = Uuid, Path, description = "Job id"),
+           ("file" = String, Path, description = "File name from the results list, e.g. `final.json` or `snapshots/heat_plate_00000.vtu`")),
+    responses(
+        (status = 200, description = "The file"),
+        (status = 206, description = "Part of the file (Range)"),
+        (status = 404, description = "No such job or file, or results not ready", body = Problem, content_type = "application/problem+json"),
+        (status = 416, description = "Range not satisfiable"),
+    ))]
+pub async fn get_result(
+    State(st): State<AppState>,
+    Path((id, file)): Path<(String, String)>,
+    req: Request,
+) -> Result<Response, Problem> {
+    let id = job_id(&id)?;
+    let (_, dir) = finished_job_dir(&st, id).await?;
+    let missing = || {
+        Problem::new(
+            P::NoSuchResult,
+            format!("job {id} has no result file {file:?}"),
+        )
+        .with_instance(format!("/jobs/{id}/results/{file}"))
+    };
+    let path = {
+        let file = file.clone();
+        tokio::task::spawn_blocking(move || safe_path(&dir, &file))
+            .await
+            .map_err(Problem::internal)?
+    }
+    .ok_or_else(missing)?;
+    let resp = tower_http::services::ServeFile::new(&path)
+        .oneshot(req)
+        .await
+        .map_err(Problem::internal)?;
+    let mut resp = resp.map(Body::new);
+    if resp.status().is_success() {
+        resp.headers_mut().insert(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static(media_type(&file)),
+        );
+    }
+    Ok(resp)
+}
+
+/// The cases shipped with the server.
+#[utoipa::path(get, path = "/cases", tag = "cases",
+    responses((status = 200, description = "Shipped cases", body = CaseList)))]
+pub async fn list_cases() -> Json<CaseList> {
+    let cases = crate::cases::shipped::SHIPPED
+        .iter()
+        .map(|(name, text)| CaseEntry {
+            name: (*name).to_owned(),
+            description: serde_json::from_str::<Value>(text).ok().and_then(|v| {
+                v.get("description")
+                    .and_then(|d| d.as_str())
+                    .map(str::to_owned)
+            }),
+            href: format!("/cases/{name}"),
+        })
+        .collect();
+    Json(CaseList { cases })
+}
+
+/// One shipped case, ready to edit and submit.
+#[utoipa::path(get, path = "/cases/{name}", tag = "cases",
+    params(("name" = String, Path, description = "Case name, e.g. `heat_plate`")),
+    responses(
+        (status = 200, description = "The case", content_type = "application/json", body = Object),
+        (status = 404, description = "No such case", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn get_case(Path(name): Path<String>) -> Result<Response, Problem> {
+    let text = crate::cases::shipped::shipped(&name).ok_or_else(|| {
+        Problem::new(
+            P::NoSuchCase,
+            format!("no shipped case {name:?}; see /cases"),
+        )
+    })?;
+    Ok(([(header::CONTENT_TYPE, "application/json")], text).into_response())
+}
+
+/// Validate a case and estimate its cost without running it.
+#[utoipa::path(post, path = "/cases/check", tag = "cases",
+    request_body(content = Object, description = "A case", content_type = "application/json"),
+    responses(
+        (status = 200, description = "Particle counts, Δt, estimated steps and cost", body = Object),
+        (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
+        (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid case, too many particles, or a case the solver cannot set up", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn check_case(
+    State(st): State<AppState>,
+    body: Result<Bytes, BytesRejection>,
+) -> Result<Json<Value>, Problem> {
+    let body = body.map_err(body_problem)?;
+    let case = parse_submitted(&body, st.config.max_particles)?;
+    let report = tokio::task::spawn_blocking(move || {
+        std::panic::catch_unwind(|| crate::run::check(&case))
+            .map_err(|p| super::executor::panic_message(&*p))
+    })
+    .await
+    .map_err(Problem::internal)?
+    .map_err(|p| Problem::new(P::CaseNotRunnable, format!("the check panicked: {p}")))?
+    .map_err(|e| Problem::new(P::CaseNotRunnable, e.to_string()))?;
+    Ok(Json(
+        serde_json::to_value(report).map_err(Problem::internal)?,
+    ))
+}
+
+/// Liveness.
+#[utoipa::path(get, path = "/healthz", tag = "service",
+    responses((status = 200, description = "The server is up", body = Object)))]
+pub async fn healthz() -> Json<Value> {
+    Json(json!({ "status": "ok" }))
+}
+
+/// Prometheus metrics: jobs by status, queue depth, running jobs, solver throughput.
+#[utoipa::path(get, path = "/metrics", tag = "service",
+    responses((status = 200, description = "Prometheus text format", content_type = "text/plain", body = String)))]
+pub async fn metrics(State(st): State<AppState>) -> Result<Response, Problem> {
+    let counts = st.mgr.counts()?;
+    let mut s = String::new();
+    s.push_str("# HELP tait_jobs Jobs in the store by status.\n# TYPE tait_jobs gauge\n");
+    for status in JobStatus::ALL {
+        let n = counts
+            .iter()
+            .find(|(k, _)| *k == status)
+            .map_or(0, |(_, n)| *n);
+        s.push_str(&format!("tait_jobs{{status=\"{status}\"}} {n}\n"));
+    }
+    s.push_str(&format!(
+        "# HELP tait_queue_depth Jobs waiting for a worker.\n# TYPE tait_queue_depth gauge\ntait_queue_depth {}\n",
+        st.mgr.queue_depth()
+    ));
+    s.push_str(&format!(
+        "# HELP tait_queue_capacity Jobs the queue holds.\n# TYPE tait_queue_capacity gauge\ntait_queue_capacity {}\n",
+        st.config.queue_capacity
+    ));
+    s.push_str(&format!(
+        "# HELP tait_jobs_running Jobs running now.\n# TYPE tait_jobs_running gauge\ntait_jobs_running {}\n",
+        st.mgr.running()
+    ));
+    s.push_str(&format!(
+        "# HELP tait_solver_particle_steps_per_second Throughput of the running jobs.\n# TYPE tait_solver_particle_steps_per_second gauge\ntait_solver_particle_steps_per_second {}\n",
+        st.mgr.throughput()
+    ));
+    s.push_str(&format!(
+        "# HELP tait_solver_particle_steps_total Particle-steps of jobs finished since the server started.\n# TYPE tait_solver_particle_steps_total counter\ntait_solver_particle_steps_total {}\n",
+        st.mgr.particle_steps_total()
+    ));
+    Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], s).into_response())
+}
+
+/// The OpenAPI document of this API.
+#[utoipa::path(get, path = "/openapi.json", tag = "service",
+    responses((status = 200, description = "OpenAPI 3.1", body = Object)))]
+pub async fn openapi_json() -> Json<Value> {
+    Json(super::openapi::document())
+}
+
+/// Landing page (OGC API common).
+#[utoipa::path(get, path = "/", tag = "service",
+    responses((status = 200, description = "Links to the API", body = Object)))]
+pub async fn landing() -> Json<Value> {
+    Json(json!({
+        "title": "Tait",
+        "description": "Runs Smoothed Particle Hydrodynamics simulations",
+        "links": [
+            { "href": "/openapi.json", "rel": "service-desc", "type": "application/vnd.oai.openapi+json;version=3.1", "title": "API definition" },
+            { "href": "/conformance", "rel": "http://www.opengis.net/def/rel/ogc/1.0/conformance", "type": "application/json", "title": "Conformance" },
+            { "href": "/jobs", "rel": "http://www.opengis.net/def/rel/ogc/1.0/job-list", "type": "application/json", "title": "Jobs" },
+            { "href": "/cases", "rel": "data", "type": "application/json", "title": "Shipped cases" },
+        ]
+    }))
+}
+
+/// Conformance classes this API follows (in part: see `api/README.md`).
+#[utoipa::path(get, path = "/conformance", tag = "service",
+    responses((status = 200, description = "Conformance classes", body = Object)))]
+pub async fn conformance() -> Json<Value> {
+    Json(json!({
+        "conformsTo": [
+            "http://www.opengis.net/spec/ogcapi-processes-1/1.0/conf/core",
+            "http://www.opengis.net/spec/ogcapi-processes-1/1.0/conf/json",
+            "http://www.opengis.net/spec/ogcapi-processes-1/1.0/conf/job-list",
+            "http://www.opengis.net/spec/ogcapi-processes-1/1.0/conf/dismiss",
+        ]
+    }))
+}
+
+pub async fn not_found(uri: Uri) -> Problem {
+    Problem::new(P::NotFound, format!("no resource at {}", uri.path()))
+        .with_instance(uri.path().to_owned())
+}
+
+pub async fn method_not_allowed(uri: Uri) -> Problem {
+    Problem::new(
+        P::MethodNotAllowed,
+        format!("method not allowed on {}", uri.path()),
+    )
+    .with_instance(uri.path().to_owned())
+}

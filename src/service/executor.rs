@@ -1,0 +1,108 @@
+//! Where a job runs. The manager only knows this trait; the in-process [`LocalExecutor`] runs
+//! the solver on a blocking thread (its parallel loops use the shared rayon pool), never on the
+//! async runtime's threads. A cluster executor (Slurm, …) would implement the same trait.
+
+use crate::cases::Case;
+use crate::run::{run_case, RunError, RunOptions, Summary};
+use crate::sph::observer::{CancelToken, Observer};
+use std::future::Future;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::PathBuf;
+use std::pin::Pin;
+use uuid::Uuid;
+
+/// One job to execute.
+pub struct ExecRequest {
+    pub job: Uuid,
+    pub case: Case,
+    /// The job's results folder (exists, empty).
+    pub out_dir: PathBuf,
+    /// Receives the run's progress; dropped when the run is over.
+    pub observer: Box<dyn Observer + Send>,
+    /// Checked by the solver every step.
+    pub cancel: CancelToken,
+}
+
+/// How an execution ended.
+#[derive(Debug)]
+pub enum ExecOutcome {
+    /// The run ended and wrote its results (its own status may still be `diverged`, …).
+    Finished(Summary),
+    /// The run could not start or write its results.
+    Error(String),
+    /// The solver panicked; the message.
+    Panicked(String),
+}
+
+pub type ExecFuture = Pin<Box<dyn Future<Output = ExecOutcome> + Send>>;
+
+/// Runs jobs.
+pub trait Executor: Send + Sync + 'static {
+    fn execute(&self, req: ExecRequest) -> ExecFuture;
+}
+
+/// The function a [`LocalExecutor`] calls: [`run_case`] in production; tests may pass another.
+pub type RunFn =
+    fn(&Case, &RunOptions, &mut dyn Observer, &CancelToken) -> Result<Summary, RunError>;
+
+/// Runs jobs in this process, each on a blocking thread.
+#[derive(Clone, Copy)]
+pub struct LocalExecutor {
+    run: RunFn,
+}
+
+impl Default for LocalExecutor {
+    fn default() -> Self {
+        Self { run: run_case }
+    }
+}
+
+impl LocalExecutor {
+    /// An executor that calls `run` instead of [`run_case`] (to test failures and panics).
+    pub fn with_run_fn(run: RunFn) -> Self {
+        Self { run }
+    }
+}
+
+/// The text of a panic payload.
+pub fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        (*s).to_owned()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "panic with a non-string payload".to_owned()
+    }
+}
+
+impl Executor for LocalExecutor {
+    fn execute(&self, req: ExecRequest) -> ExecFuture {
+        let run = self.run;
+        Box::pin(async move {
+            let task = tokio::task::spawn_blocking(move || {
+                let ExecRequest {
+                    case,
+                    out_dir,
+                    mut observer,
+                    cancel,
+                    ..
+                } = req;
+                let opts = RunOptions { out_dir };
+                let r = catch_unwind(AssertUnwindSafe(|| {
+                    run(&case, &opts, &mut *observer, &cancel)
+                }));
+                drop(observer);
+                match r {
+                    Ok(Ok(summary)) => ExecOutcome::Finished(summary),
+                    Ok(Err(e)) => ExecOutcome::Error(e.to_string()),
+                    Err(p) => ExecOutcome::Panicked(panic_message(&*p)),
+                }
+            });
+            match task.await {
+                Ok(o) => o,
+                Err(e) if e.is_panic() => ExecOutcome::Panicked(panic_message(&*e.into_panic())),
+                Err(e) => ExecOutcome::Error(format!("the job's thread was lost: {e}")),
+            }
+        })
+    }
+}

@@ -1,0 +1,604 @@
+//! The job manager: a bounded queue, a fixed number of workers (jobs at once), live state of
+//! queued and running jobs, dismissal, and recovery after a restart.
+//!
+//! Like meilisearch's task queue: a job record with enqueued/started/finished timestamps and a
+//! status; the work runs off the async runtime (through an [`Executor`]); a panic becomes
+//! `failed`, never a dead server.
+
+use super::executor::{ExecOutcome, ExecRequest, Executor};
+use super::hub::{Hub, Kind};
+use super::model::{JobStatus, Link, Metrics, Particles, StatusInfo};
+use super::observe::{StreamObserver, Taps};
+use super::problem::{Kind as P, Problem};
+use super::store::{JobRecord, Store, StoreError};
+use crate::cases::Case;
+use crate::run::Summary;
+use crate::sph::observer::CancelToken;
+use crate::sph::snapshot::Snapshot;
+use chrono::Utc;
+use serde_json::{json, Value};
+use std::collections::{HashMap, VecDeque};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Duration;
+use tokio::sync::Notify;
+use uuid::Uuid;
+
+/// Ended jobs whose stream hub stays in memory (for `?since=` after the end).
+const KEEP_ENDED: usize = 64;
+/// `Retry-After` sent with `queue-full`, s.
+pub const RETRY_AFTER_SECONDS: u64 = 5;
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// A queued, running or recently ended job.
+pub struct LiveJob {
+    pub id: Uuid,
+    case: Mutex<Option<Case>>,
+    record: Mutex<JobRecord>,
+    cancel: CancelToken,
+    pub hub: Arc<Hub>,
+}
+
+impl LiveJob {
+    fn new(record: JobRecord, case: Case) -> Arc<Self> {
+        let hub = Arc::new(Hub::new(record.id));
+        hub.publish_status(to_value(&status_info(&record)));
+        Arc::new(Self {
+            id: record.id,
+            case: Mutex::new(Some(case)),
+            record: Mutex::new(record),
+            cancel: CancelToken::new(),
+            hub,
+        })
+    }
+
+    pub fn record(&self) -> JobRecord {
+        lock(&self.record).clone()
+    }
+}
+
+fn to_value<T: serde::Serialize>(v: &T) -> Value {
+    serde_json::to_value(v).unwrap_or(Value::Null)
+}
+
+/// The status info of a record, with its links.
+pub fn status_info(r: &JobRecord) -> StatusInfo {
+    let base = format!("/jobs/{}", r.id);
+    let mut links = vec![
+        Link::new(
+            base.clone(),
+            "self",
+            "application/json",
+            "this job's status",
+        ),
+        Link::new(
+            format!("{base}/stream"),
+            "monitor",
+            "application/json",
+            "live stream (WebSocket; see api/ws-protocol.md)",
+        ),
+    ];
+    if matches!(r.status, JobStatus::Successful | JobStatus::Failed) {
+        links.push(Link::new(
+            format!("{base}/results"),
+            "http://www.opengis.net/def/rel/ogc/1.0/results",
+            "application/json",
+            "result files",
+        ));
+    }
+    StatusInfo {
+        job_id: r.id,
+        kind: "process".to_owned(),
+        process_id: "tait-sph".to_owned(),
+        case: r.case_name.clone(),
+        status: r.status,
+        message: r.message.clone(),
+        created: super::model::rfc3339(r.created),
+        started: r.started.map(super::model::rfc3339),
+        finished: r.finished.map(super::model::rfc3339),
+        updated: super::model::rfc3339(r.updated),
+        progress: r.progress,
+        metrics: r.metrics.clone(),
+        links,
+    }
+}
+
+pub struct JobManager {
+    store: Store,
+    jobs_dir: PathBuf,
+    executor: Arc<dyn Executor>,
+    queue_capacity: usize,
+    queue: Mutex<VecDeque<Arc<LiveJob>>>,
+    wake: Notify,
+    live: Mutex<HashMap<Uuid, Arc<LiveJob>>>,
+    ended: Mutex<VecDeque<Uuid>>,
+    running: AtomicUsize,
+    idle: Notify,
+    shutting_down: AtomicBool,
+    particle_steps_total: AtomicU64,
+}
+
+impl JobManager {
+    /// Opens the store under `data_dir`, recovers from an unclean stop (running → failed,
+    /// accepted → queued again) and starts `workers` workers. Call inside a tokio runtime.
+    pub fn start(
+        data_dir: &Path,
+        workers: usize,
+        queue_capacity: usize,
+        executor: Arc<dyn Executor>,
+    ) -> Result<Arc<Self>, StoreError> {
+        let jobs_dir = data_dir.join("jobs");
+        std::fs::create_dir_all(&jobs_dir).map_err(|e| {
+            StoreError::Sqlite(rusqlite::Error::InvalidPath(
+                format!("{}: {e}", jobs_dir.display()).into(),
+            ))
+        })?;
+        let store = Store::open(&data_dir.join("tait.sqlite"))?;
+        let (interrupted, queued) = store.recover(Utc::now())?;
+        if interrupted > 0 {
+            tracing::warn!(
+                "{interrupted} job(s) were running when the server stopped; marked failed"
+            );
+        }
+        let mgr = Arc::new(Self {
+            store,
+            jobs_dir,
+            executor,
+            queue_capacity,
+            queue: Mutex::new(VecDeque::new()),
+            wake: Notify::new(),
+            live: Mutex::new(HashMap::new()),
+            ended: Mutex::new(VecDeque::new()),
+            running: AtomicUsize::new(0),
+            idle: Notify::new(),
+            shutting_down: AtomicBool::new(false),
+            particle_steps_total: AtomicU64::new(0),
+        });
+        for rec in queued {
+            match crate::cases::parse_case(&rec.case_json) {
+                Ok(case) => {
+                    let job = LiveJob::new(rec, case);
+                    lock(&mgr.live).insert(job.id, job.clone());
+                    lock(&mgr.queue).push_back(job);
+                }
+                Err(e) => {
+                    let mut rec = rec;
+                    rec.status = JobStatus::Failed;
+                    rec.message = Some(format!("the stored case no longer parses: {e}"));
+                    rec.finished = Some(Utc::now());
+                    rec.updated = Utc::now();
+                    let _ = mgr.store.update(&rec);
+                }
+            }
+        }
+        for _ in 0..workers.max(1) {
+            tokio::spawn(mgr.clone().worker());
+        }
+        Ok(mgr)
+    }
+
+    /// The results folder of job `id`.
+    pub fn job_dir(&self, id: Uuid) -> PathBuf {
+        self.jobs_dir.join(id.to_string())
+    }
+
+    fn live(&self, id: Uuid) -> Option<Arc<LiveJob>> {
+        lock(&self.live).get(&id).cloned()
+    }
+
+    /// The stream hub of a job still in memory.
+    pub fn hub(&self, id: Uuid) -> Option<Arc<Hub>> {
+        self.live(id).map(|j| j.hub.clone())
+    }
+
+    /// Queues `case`.
+    pub fn submit(&self, case: Case) -> Result<StatusInfo, Problem> {
+        let case_json = serde_json::to_string(&case).map_err(Problem::internal)?;
+        let mut q = lock(&self.queue);
+        if self.shutting_down.load(Ordering::SeqCst) {
+            return Err(Problem::new(P::QueueFull, "the server is shutting down")
+                .retry_after(RETRY_AFTER_SECONDS));
+        }
+        if q.len() >= self.queue_capacity {
+            return Err(Problem::new(
+                P::QueueFull,
+                format!(
+                    "{} jobs are waiting, the queue's capacity; try again later",
+                    q.len()
+                ),
+            )
+            .retry_after(RETRY_AFTER_SECONDS));
+        }
+        let rec = JobRecord::new(Uuid::new_v4(), case.name.clone(), case_json, Utc::now());
+        self.store.insert(&rec).map_err(Problem::internal)?;
+        let info = status_info(&rec);
+        let job = LiveJob::new(rec, case);
+        lock(&self.live).insert(job.id, job.clone());
+        q.push_back(job);
+        drop(q);
+        self.wake.notify_one();
+        Ok(info)
+    }
+
+    /// A job's record, live if it is in memory.
+    pub fn record(&self, id: Uuid) -> Result<Option<JobRecord>, Problem> {
+        if let Some(j) = self.live(id) {
+            return Ok(Some(j.record()));
+        }
+        self.store.get(id).map_err(Problem::internal)
+    }
+
+    pub fn info(&self, id: Uuid) -> Result<Option<StatusInfo>, Problem> {
+        Ok(self.record(id)?.map(|r| status_info(&r)))
+    }
+
+    /// A page of jobs, newest first, and how many match in all.
+    pub fn list(
+        &self,
+        statuses: &[JobStatus],
+        limit: u64,
+        offset: u64,
+    ) -> Result<(Vec<StatusInfo>, u64), Problem> {
+        let (recs, total) = self
+            .store
+            .list(statuses, limit, offset)
+            .map_err(Problem::internal)?;
+        let live = lock(&self.live);
+        let infos = recs
+            .into_iter()
+            .map(|r| match live.get(&r.id) {
+                Some(j) => status_info(&j.record()),
+                None => status_info(&r),
+            })
+            .collect();
+        Ok((infos, total))
+    }
+
+    fn save(&self, r: &JobRecord) {
+        if let Err(e) = self.store.update(r) {
+            tracing::error!("saving job {}: {e}", r.id);
+        }
+    }
+
+    fn remove_files(&self, id: Uuid) {
+        let dir = self.job_dir(id);
+        if dir.exists() {
+            if let Err(e) = std::fs::remove_dir_all(&dir) {
+                tracing::warn!("removing {}: {e}", dir.display());
+            }
+        }
+    }
+
+    /// Dismisses a job: a queued one never runs, a running one is cancelled (it stops within one
+    /// step) and its files are deleted once it has stopped; a finished one has its files deleted.
+    /// The record stays, `dismissed`.
+    pub fn dismiss(&self, id: Uuid) -> Result<Option<StatusInfo>, Problem> {
+        let now = Utc::now();
+        if let Some(job) = self.live(id) {
+            let mut r = lock(&job.record);
+            let was = r.status;
+            if was == JobStatus::Dismissed {
+                return Ok(Some(status_info(&r)));
+            }
+            r.status = JobStatus::Dismissed;
+            r.updated = now;
+            match was {
+                JobStatus::Accepted => {
+                    lock(&self.queue).retain(|j| j.id != id);
+                    r.message = Some("dismissed before it started".to_owned());
+                    r.finished = Some(now);
+                }
+                JobStatus::Running => {
+                    job.cancel.cancel();
+                    r.message = Some("dismissed while running; stopping".to_owned());
+                }
+                _ => {
+                    r.message = Some("dismissed; its result files were deleted".to_owned());
+                    self.remove_files(id);
+                }
+            }
+            self.save(&r);
+            let info = status_info(&r);
+            drop(r);
+            job.hub.publish_status(to_value(&info));
+            if was == JobStatus::Accepted {
+                job.hub.publish_end(json!({ "status": JobStatus::Dismissed, "message": info.message, "summary": null }));
+                self.retire(id);
+            }
+            return Ok(Some(info));
+        }
+        let Some(mut r) = self.store.get(id).map_err(Problem::internal)? else {
+            return Ok(None);
+        };
+        if r.status != JobStatus::Dismissed {
+            r.status = JobStatus::Dismissed;
+            r.updated = now;
+            r.finished.get_or_insert(now);
+            r.message = Some("dismissed; its result files were deleted".to_owned());
+            self.remove_files(id);
+            self.save(&r);
+        }
+        Ok(Some(status_info(&r)))
+    }
+
+    /// Jobs waiting to run.
+    pub fn queue_depth(&self) -> usize {
+        lock(&self.queue).len()
+    }
+
+    /// Jobs running now.
+    pub fn running(&self) -> usize {
+        self.running.load(Ordering::SeqCst)
+    }
+
+    /// Jobs by status, from the store.
+    pub fn counts(&self) -> Result<Vec<(JobStatus, u64)>, Problem> {
+        self.store.counts().map_err(Problem::internal)
+    }
+
+    /// Particle-steps done by finished runs since the server started.
+    pub fn particle_steps_total(&self) -> u64 {
+        self.particle_steps_total.load(Ordering::Relaxed)
+    }
+
+    /// Current throughput of the running jobs, particle-steps/s.
+    pub fn throughput(&self) -> f64 {
+        lock(&self.live)
+            .values()
+            .map(|j| j.record())
+            .filter(|r| r.status == JobStatus::Running)
+            .filter_map(|r| r.metrics.map(|m| m.particle_steps_per_second))
+            .sum()
+    }
+
+    /// Stops taking jobs, cancels the running ones (they go back to `accepted` and run again
+    /// after a restart) and waits up to `grace` for them to stop.
+    pub async fn shutdown(&self, grace: Duration) {
+        self.shutting_down.store(true, Ordering::SeqCst);
+        for j in lock(&self.live).values() {
+            if lock(&j.record).status == JobStatus::Running {
+                j.cancel.cancel();
+            }
+        }
+        let _ = tokio::time::timeout(grace, async {
+            loop {
+                let idle = self.idle.notified();
+                if self.running() == 0 {
+                    break;
+                }
+                idle.await;
+            }
+        })
+        .await;
+    }
+
+    async fn worker(self: Arc<Self>) {
+        loop {
+            let wake = self.wake.notified();
+            if self.shutting_down.load(Ordering::SeqCst) {
+                return;
+            }
+            let next = lock(&self.queue).pop_front();
+            match next {
+                Some(job) => self.run(job).await,
+                None => wake.await,
+            }
+        }
+    }
+
+    /// Moves a job to the ended list, evicting the oldest ended ones from memory.
+    fn retire(&self, id: Uuid) {
+        let mut ended = lock(&self.ended);
+        ended.push_back(id);
+        while ended.len() > KEEP_ENDED {
+            if let Some(old) = ended.pop_front() {
+                lock(&self.live).remove(&old);
+            }
+        }
+    }
+
+    async fn run(&self, job: Arc<LiveJob>) {
+        let now = Utc::now();
+        let info = {
+            let mut r = lock(&job.record);
+            if r.status != JobStatus::Accepted {
+                return;
+            }
+            r.status = JobStatus::Running;
+            r.started = Some(now);
+            r.updated = now;
+            r.message = Some("running".to_owned());
+            self.save(&r);
+            status_info(&r)
+        };
+        self.running.fetch_add(1, Ordering::SeqCst);
+        job.hub.publish_status(to_value(&info));
+        let dir = self.job_dir(job.id);
+        // A folder left by a run that was interrupted goes; the job starts afresh.
+        let _ = std::fs::remove_dir_all(&dir);
+        let case = lock(&job.case).take();
+        let outcome = match (std::fs::create_dir_all(&dir), case) {
+            (Err(e), _) => ExecOutcome::Error(format!("creating {}: {e}", dir.display())),
+            (_, None) => ExecOutcome::Error("the job's case is gone".to_owned()),
+            (Ok(()), Some(case)) => {
+                let (observer, taps) = StreamObserver::new();
+                let pump = tokio::spawn(pump(taps, job.clone()));
+                let outcome = self
+                    .executor
+                    .execute(ExecRequest {
+                        job: job.id,
+                        case,
+                        out_dir: dir.clone(),
+                        observer: Box::new(observer),
+                        cancel: job.cancel.clone(),
+                    })
+                    .await;
+                let _ = pump.await;
+                outcome
+            }
+        };
+        self.finish(&job, outcome);
+        self.running.fetch_sub(1, Ordering::SeqCst);
+        self.idle.notify_waiters();
+    }
+
+    fn finish(&self, job: &LiveJob, outcome: ExecOutcome) {
+        let now = Utc::now();
+        let mut r = lock(&job.record);
+        let summary = match &outcome {
+            ExecOutcome::Finished(s) => Some(s.clone()),
+            _ => None,
+        };
+        if let Some(s) = &summary {
+            self.particle_steps_total.fetch_add(
+                (s.particles.fluid as u64).saturating_mul(s.steps),
+                Ordering::Relaxed,
+            );
+            r.metrics = Some(final_metrics(r.metrics.take(), s));
+        }
+        let cancelled = summary.as_ref().is_some_and(|s| s.status == "cancelled");
+        let mut requeued = false;
+        if r.status == JobStatus::Dismissed {
+            r.message = Some("dismissed; its result files were deleted".to_owned());
+            r.finished = Some(now);
+            self.remove_files(job.id);
+        } else if cancelled && self.shutting_down.load(Ordering::SeqCst) {
+            // Graceful shutdown: the job runs again from the start after the restart.
+            r.status = JobStatus::Accepted;
+            r.started = None;
+            r.progress = 0;
+            r.message = Some("queued again: the server shut down while it ran".to_owned());
+            requeued = true;
+            self.remove_files(job.id);
+        } else {
+            let (status, message) = match &outcome {
+                ExecOutcome::Finished(s) => match s.status.as_str() {
+                    "converged" | "completed" => (
+                        JobStatus::Successful,
+                        s.reason.clone().unwrap_or_else(|| s.status.clone()),
+                    ),
+                    "cancelled" => (
+                        JobStatus::Dismissed,
+                        s.reason.clone().unwrap_or_else(|| "cancelled".to_owned()),
+                    ),
+                    other => (
+                        JobStatus::Failed,
+                        s.reason.clone().unwrap_or_else(|| other.to_owned()),
+                    ),
+                },
+                ExecOutcome::Error(e) => (JobStatus::Failed, e.clone()),
+                ExecOutcome::Panicked(p) => {
+                    (JobStatus::Failed, format!("the solver panicked: {p}"))
+                }
+            };
+            if status == JobStatus::Successful {
+                r.progress = 100;
+            }
+            r.status = status;
+            r.message = Some(message);
+            r.finished = Some(now);
+        }
+        r.updated = now;
+        self.save(&r);
+        let info = status_info(&r);
+        drop(r);
+        job.hub.publish_status(to_value(&info));
+        job.hub.publish_end(json!({
+            "status": info.status,
+            "message": info.message,
+            "requeued": requeued,
+            "summary": summary,
+        }));
+        self.retire(job.id);
+    }
+}
+
+fn final_metrics(prev: Option<Metrics>, s: &Summary) -> Metrics {
+    let mut m = prev.unwrap_or_default();
+    m.step = s.steps;
+    m.simulated_time = s.simulated_time;
+    m.particle_steps_per_second = s.particle_steps_per_second;
+    m.eta_seconds = Some(0.0);
+    m.particles = Particles {
+        fluid: s.particles.fluid as u64,
+        boundary: s.particles.boundary as u64,
+    };
+    if s.residual.is_finite() {
+        if let Some(first) = m.residuals.keys().next().cloned() {
+            m.residuals.insert(first, s.residual);
+        }
+    }
+    m
+}
+
+/// Moves the observer's events onto the job's hub (seq, replay, broadcast) and its metrics.
+async fn pump(mut taps: Taps, job: Arc<LiveJob>) {
+    let hub = job.hub.clone();
+    let mut last: Option<Arc<Snapshot>> = None;
+    let publish_latest = |last: &mut Option<Arc<Snapshot>>, taps: &Taps| {
+        let latest = taps.snapshots.borrow().clone();
+        if let Some((s, total)) = latest {
+            if !last.as_ref().is_some_and(|l| Arc::ptr_eq(l, &s)) {
+                *last = Some(s.clone());
+                hub.publish_snapshot(s, total);
+            }
+        }
+    };
+    let lagged = |taps: &Taps| {
+        let d = taps.dropped.swap(0, Ordering::Relaxed);
+        if d > 0 {
+            hub.publish(
+                Kind::Lagged,
+                &json!({ "missed": d, "source": "solver", "reason": "the solver outpaced the stream; progress messages were dropped" }),
+            );
+        }
+    };
+    while let Some(ev) = taps.events.recv().await {
+        match ev {
+            super::observe::Event::Start(info) => {
+                let mut cols = vec!["step".to_owned(), "time".to_owned(), "dt".to_owned()];
+                cols.extend(info.residual_names.iter().cloned());
+                hub.set_columns(cols);
+                let mut r = lock(&job.record);
+                let m = r.metrics.get_or_insert_with(Metrics::default);
+                m.particles = Particles {
+                    fluid: info.fluid_particles as u64,
+                    boundary: info.boundary_particles as u64,
+                };
+                drop(r);
+                hub.publish(
+                    Kind::Log,
+                    &json!({ "message": format!("started: {} ({} + {} particles)", info.method, info.fluid_particles, info.boundary_particles) }),
+                );
+            }
+            super::observe::Event::Progress(m, p) => {
+                let pct = (p * 100.0).clamp(0.0, 99.0) as u8;
+                {
+                    let mut r = lock(&job.record);
+                    r.progress = pct;
+                    r.metrics = Some(m.clone());
+                    r.updated = Utc::now();
+                }
+                hub.publish(Kind::Progress, &json!({ "progress": pct, "metrics": m }));
+            }
+            super::observe::Event::Rows(rows) => {
+                hub.publish_rows(rows);
+            }
+            super::observe::Event::Snapshot => publish_latest(&mut last, &taps),
+            super::observe::Event::Log(message) => {
+                hub.publish(Kind::Log, &json!({ "message": message }));
+            }
+        }
+        lagged(&taps);
+    }
+    let rows = std::mem::take(&mut *lock(&taps.leftover));
+    if !rows.is_empty() {
+        hub.publish_rows(rows);
+    }
+    publish_latest(&mut last, &taps);
+    lagged(&taps);
+}

@@ -1,0 +1,239 @@
+//! The service's [`Observer`]: runs on the solver's thread and never blocks it.
+//!
+//! * progress, residual rows and log lines go through a bounded `mpsc` channel with `try_send`;
+//!   when the channel is full the message is dropped and counted, and the stream later says
+//!   `lagged` (residual rows are kept and retried instead, up to a bound);
+//! * progress is throttled to one message per [`PROGRESS_INTERVAL`] (the solver may take
+//!   10⁴ steps a second);
+//! * snapshots go through a `watch` (latest only), decimated to [`SNAPSHOT_CAP`] points;
+//! * `status` and `end` are not sent from here: the job manager publishes them once the run has
+//!   returned, so they can never be dropped.
+
+use super::model::{Metrics, Particles};
+use crate::sph::observer::{Observer, RunInfo, StepReport, Termination};
+use crate::sph::snapshot::{Field, Snapshot};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+use tokio::sync::{mpsc, watch};
+
+/// Least wall time between two progress messages.
+pub const PROGRESS_INTERVAL: Duration = Duration::from_millis(100);
+/// Events the solver may get ahead of the stream pump before messages are dropped.
+pub const CHANNEL_CAPACITY: usize = 256;
+/// Largest snapshot kept for the stream, points (clients ask for at most this many).
+pub const SNAPSHOT_CAP: usize = 100_000;
+/// Residual rows held back while the channel is full; older ones are dropped.
+const PENDING_ROWS_CAP: usize = 10_000;
+
+/// What the observer hands to the pump.
+#[derive(Debug)]
+pub enum Event {
+    Start(RunInfo),
+    /// Latest metrics and fraction done (0–1).
+    Progress(Metrics, f64),
+    /// Residual history rows: `[step, time, dt, residuals…]`.
+    Rows(Vec<Vec<f64>>),
+    /// A new snapshot is in the watch.
+    Snapshot,
+    Log(String),
+}
+
+/// The receiving ends, for the pump.
+pub struct Taps {
+    pub events: mpsc::Receiver<Event>,
+    pub snapshots: watch::Receiver<Option<(Arc<Snapshot>, usize)>>,
+    /// Messages dropped since the pump last looked.
+    pub dropped: Arc<AtomicU64>,
+    /// Residual rows the observer could not send before the run ended.
+    pub leftover: Arc<Mutex<Vec<Vec<f64>>>>,
+}
+
+pub struct StreamObserver {
+    tx: mpsc::Sender<Event>,
+    snap: watch::Sender<Option<(Arc<Snapshot>, usize)>>,
+    dropped: Arc<AtomicU64>,
+    leftover: Arc<Mutex<Vec<Vec<f64>>>>,
+    pending: Vec<Vec<f64>>,
+    names: Vec<String>,
+    particles: Particles,
+    started: Instant,
+    last_flush: Option<Instant>,
+    last: Option<StepReport>,
+}
+
+impl StreamObserver {
+    pub fn new() -> (Self, Taps) {
+        let (tx, events) = mpsc::channel(CHANNEL_CAPACITY);
+        let (snap, snapshots) = watch::channel(None);
+        let dropped = Arc::new(AtomicU64::new(0));
+        let leftover = Arc::new(Mutex::new(Vec::new()));
+        (
+            Self {
+                tx,
+                snap,
+                dropped: dropped.clone(),
+                leftover: leftover.clone(),
+                pending: Vec::new(),
+                names: Vec::new(),
+                particles: Particles::default(),
+                started: Instant::now(),
+                last_flush: None,
+                last: None,
+            },
+            Taps {
+                events,
+                snapshots,
+                dropped,
+                leftover,
+            },
+        )
+    }
+
+    fn send(&self, e: Event) -> Result<(), Event> {
+        self.tx.try_send(e).map_err(|e| match e {
+            mpsc::error::TrySendError::Full(e) | mpsc::error::TrySendError::Closed(e) => e,
+        })
+    }
+
+    fn drop_one(&self) {
+        self.dropped.fetch_add(1, Ordering::Relaxed);
+    }
+
+    fn flush(&mut self, r: &StepReport) {
+        self.last_flush = Some(Instant::now());
+        let elapsed = self.started.elapsed().as_secs_f64();
+        let eta =
+            (r.progress > 0.0 && elapsed > 0.0).then(|| elapsed * (1.0 - r.progress) / r.progress);
+        let m = Metrics {
+            step: r.step,
+            simulated_time: r.time,
+            dt: r.dt,
+            dt_limit: r.dt_limit.clone(),
+            residuals: self
+                .names
+                .iter()
+                .cloned()
+                .zip(r.residuals.iter().copied())
+                .collect(),
+            particle_steps_per_second: if elapsed > 0.0 {
+                self.particles.fluid as f64 * r.step as f64 / elapsed
+            } else {
+                0.0
+            },
+            eta_seconds: eta,
+            particles: self.particles,
+        };
+        if self.send(Event::Progress(m, r.progress)).is_err() {
+            self.drop_one();
+        }
+        if !self.pending.is_empty() {
+            let rows = std::mem::take(&mut self.pending);
+            if let Err(Event::Rows(rows)) = self.send(Event::Rows(rows)) {
+                self.pending = rows;
+            }
+        }
+    }
+}
+
+impl Observer for StreamObserver {
+    fn on_start(&mut self, info: &RunInfo) {
+        self.started = Instant::now();
+        self.names = info.residual_names.clone();
+        self.particles = Particles {
+            fluid: info.fluid_particles as u64,
+            boundary: info.boundary_particles as u64,
+        };
+        if self.send(Event::Start(info.clone())).is_err() {
+            self.drop_one();
+        }
+    }
+
+    fn on_step(&mut self, r: &StepReport) {
+        if r.record {
+            if self.pending.len() >= PENDING_ROWS_CAP {
+                self.pending.remove(0);
+                self.drop_one();
+            }
+            let mut row = Vec::with_capacity(3 + r.residuals.len());
+            row.extend_from_slice(&[r.step as f64, r.time, r.dt]);
+            row.extend_from_slice(&r.residuals);
+            self.pending.push(row);
+        }
+        let due = self
+            .last_flush
+            .is_none_or(|t| t.elapsed() >= PROGRESS_INTERVAL);
+        if due {
+            self.flush(r);
+            self.last = None;
+        } else {
+            // Kept so the final figures go out at the end; a clone of a small struct.
+            match &mut self.last {
+                Some(l) => l.clone_from(r),
+                None => self.last = Some(r.clone()),
+            }
+        }
+    }
+
+    fn wants_snapshot(&self) -> bool {
+        true
+    }
+
+    fn on_snapshot(&mut self, snap: &Snapshot) {
+        let total = snap.len();
+        let s = if total > SNAPSHOT_CAP {
+            decimate(snap, SNAPSHOT_CAP, None)
+        } else {
+            snap.clone()
+        };
+        self.snap.send_replace(Some((Arc::new(s), total)));
+        if self.send(Event::Snapshot).is_err() {
+            // The pump looks at the watch once more at the end; nothing is lost but a frame.
+        }
+    }
+
+    fn on_log(&mut self, message: &str) {
+        if self.send(Event::Log(message.to_owned())).is_err() {
+            self.drop_one();
+        }
+    }
+
+    fn on_end(&mut self, _end: &Termination) {
+        if let Some(r) = self.last.take() {
+            self.flush(&r);
+        }
+        if !self.pending.is_empty() {
+            let rows = std::mem::take(&mut self.pending);
+            if let Err(Event::Rows(rows)) = self.send(Event::Rows(rows)) {
+                if let Ok(mut l) = self.leftover.lock() {
+                    l.extend(rows);
+                }
+            }
+        }
+    }
+}
+
+/// Evenly spaced particles of `snap`, at most `max_points`, with only `fields` (all if `None`).
+pub fn decimate(snap: &Snapshot, max_points: usize, fields: Option<&[String]>) -> Snapshot {
+    let n = snap.len();
+    let m = n.min(max_points.max(1));
+    let idx: Vec<usize> = if m == n {
+        (0..n).collect()
+    } else {
+        (0..m).map(|i| i * n / m).collect()
+    };
+    let pick = |v: &[f64]| idx.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+    Snapshot {
+        step: snap.step,
+        time: snap.time,
+        x: pick(&snap.x),
+        y: pick(&snap.y),
+        kind: idx.iter().map(|&i| snap.kind[i]).collect(),
+        fields: snap
+            .fields
+            .iter()
+            .filter(|f| fields.is_none_or(|want| want.iter().any(|w| *w == f.name)))
+            .map(|f| Field::new(&f.name, &f.unit, pick(&f.values)))
+            .collect(),
+    }
+}

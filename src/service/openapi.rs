@@ -1,0 +1,110 @@
+//! The OpenAPI 3.1 document, generated from the handlers (utoipa) with the case schema
+//! (`tait::cases::case_schema`) merged in as `#/components/schemas/Case`. Checked in at
+//! `api/openapi.json`; `tests/api_jobs.rs` fails when the file is stale
+//! (`TAIT_UPDATE_API=1 cargo test --test api_jobs openapi` rewrites it).
+
+use super::api;
+use super::model::{
+    CaseEntry, CaseList, JobList, JobStatus, Link, Metrics, Particles, ResultFile, ResultList,
+    StatusInfo,
+};
+use super::problem::{FieldProblem, Problem};
+use serde_json::{json, Value};
+use utoipa::OpenApi;
+
+#[derive(OpenApi)]
+#[openapi(
+    info(
+        title = "Tait",
+        description = "Runs Smoothed Particle Hydrodynamics simulations as jobs. Shaped after OGC API – Processes (Part 1 core, job management); deviations in api/README.md. Live stream: GET /jobs/{id}/stream (WebSocket, api/ws-protocol.md).",
+        license(name = "MIT OR Apache-2.0")
+    ),
+    paths(
+        api::landing, api::conformance, api::healthz, api::metrics, api::openapi_json,
+        api::list_cases, api::get_case, api::check_case,
+        api::create_job, api::list_jobs, api::get_job, api::dismiss_job,
+        api::list_results, api::get_result,
+    ),
+    components(schemas(
+        StatusInfo, JobStatus, Metrics, Particles, Link, JobList, ResultFile, ResultList,
+        CaseEntry, CaseList, Problem, FieldProblem,
+    )),
+    tags(
+        (name = "jobs", description = "Submit, follow and dismiss simulation jobs"),
+        (name = "results", description = "Result files of finished jobs"),
+        (name = "cases", description = "Shipped cases and validation"),
+        (name = "service", description = "Health, metrics, API description"),
+    )
+)]
+struct ApiDoc;
+
+/// Rewrites `#/$defs/X` references to `#/components/schemas/X`.
+fn rewrite_refs(v: &mut Value) {
+    match v {
+        Value::Object(m) => {
+            if let Some(Value::String(r)) = m.get_mut("$ref") {
+                if let Some(name) = r.strip_prefix("#/$defs/") {
+                    *r = format!("#/components/schemas/{name}");
+                }
+            }
+            m.values_mut().for_each(rewrite_refs);
+        }
+        Value::Array(a) => a.iter_mut().for_each(rewrite_refs),
+        _ => {}
+    }
+}
+
+/// The full OpenAPI document.
+pub fn document() -> Value {
+    let mut doc = serde_json::to_value(ApiDoc::openapi()).unwrap_or(Value::Null);
+    doc["info"]["version"] = json!(env!("CARGO_PKG_VERSION"));
+    let mut case = crate::cases::case_schema();
+    rewrite_refs(&mut case);
+    let schemas = &mut doc["components"]["schemas"];
+    if let Some(Value::Object(defs)) = case.as_object_mut().and_then(|c| c.remove("$defs")) {
+        for (name, s) in defs {
+            assert!(
+                schemas.get(&name).is_none(),
+                "case schema type {name} clashes with an API type"
+            );
+            schemas[name] = s;
+        }
+    }
+    if let Some(c) = case.as_object_mut() {
+        c.remove("$schema");
+    }
+    schemas["Case"] = case;
+    for path in ["/jobs", "/cases/check"] {
+        doc["paths"][path]["post"]["requestBody"]["content"]["application/json"]["schema"] =
+            json!({ "$ref": "#/components/schemas/Case" });
+    }
+    doc["paths"]["/cases/{name}"]["get"]["responses"]["200"]["content"]["application/json"]
+        ["schema"] = json!({ "$ref": "#/components/schemas/Case" });
+    // The WebSocket stream cannot be described by OpenAPI beyond its upgrade request.
+    doc["paths"]["/jobs/{id}/stream"] = json!({
+        "get": {
+            "tags": ["jobs"],
+            "summary": "Live stream of a job (WebSocket upgrade; protocol in api/ws-protocol.md)",
+            "operationId": "stream",
+            "parameters": [
+                { "name": "id", "in": "path", "required": true, "schema": { "type": "string", "format": "uuid" } },
+                { "name": "since", "in": "query", "required": false, "description": "Resume after this sequence number", "schema": { "type": "integer", "minimum": 0 } },
+                { "name": "max_points", "in": "query", "required": false, "description": "Snapshot point budget (default 5000, at most 100000)", "schema": { "type": "integer", "minimum": 1 } },
+                { "name": "fields", "in": "query", "required": false, "description": "Comma-separated snapshot fields (default all)", "schema": { "type": "string" } },
+                { "name": "format", "in": "query", "required": false, "description": "Snapshot encoding", "schema": { "type": "string", "enum": ["json", "binary"] } }
+            ],
+            "responses": {
+                "101": { "description": "Switching to the WebSocket protocol" },
+                "404": { "description": "No such job", "content": { "application/problem+json": { "schema": { "$ref": "#/components/schemas/Problem" } } } }
+            }
+        }
+    });
+    doc
+}
+
+/// The document as checked in: pretty JSON with a final newline.
+pub fn document_text() -> String {
+    let mut s = serde_json::to_string_pretty(&document()).unwrap_or_default();
+    s.push('\n');
+    s
+}

@@ -1,0 +1,337 @@
+//! `GET /jobs/{id}/stream`: the live WebSocket stream (protocol: `api/ws-protocol.md`).
+//!
+//! Each client has its own task reading the job's [`Hub`]. Sending to a stalled client blocks
+//! that task only; the hub's `broadcast` ring overwrites what the client has not taken, and the
+//! client is told it `lagged` (then sent the `status`/`end` it missed and the latest snapshot).
+
+use super::api::job_id;
+use super::hub::{render, Entry, Hub, Kind, Out, SnapFrame, Subscription};
+use super::jobs::status_info;
+use super::model::JobStatus;
+use super::observe::{decimate, SNAPSHOT_CAP};
+use super::problem::{Kind as P, Problem};
+use super::AppState;
+use axum::extract::rejection::QueryRejection;
+use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
+use axum::extract::{Path, Query, State};
+use axum::response::Response;
+use serde::Deserialize;
+use serde_json::{json, Value};
+use std::sync::Arc;
+use tokio::sync::{broadcast, watch};
+use uuid::Uuid;
+
+/// Default snapshot point budget.
+pub const DEFAULT_MAX_POINTS: usize = 5000;
+
+/// Query of the stream; the same settings can be changed later with a `subscribe` message.
+#[derive(Debug, Deserialize, Default)]
+pub struct StreamQuery {
+    /// Resume after this sequence number.
+    pub since: Option<u64>,
+    pub max_points: Option<usize>,
+    /// Comma-separated field names (default all).
+    pub fields: Option<String>,
+    /// `json` (default) or `binary`.
+    pub format: Option<String>,
+}
+
+/// What a client asked for.
+#[derive(Debug, Clone)]
+struct Opts {
+    fields: Option<Vec<String>>,
+    max_points: usize,
+    binary: bool,
+}
+
+/// A client → server message.
+#[derive(Debug, Deserialize)]
+#[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
+enum ClientMsg {
+    Subscribe {
+        fields: Option<Vec<String>>,
+        max_points: Option<usize>,
+        format: Option<String>,
+    },
+}
+
+fn parse_format(f: Option<&str>) -> Result<Option<bool>, String> {
+    match f {
+        None => Ok(None),
+        Some("json") => Ok(Some(false)),
+        Some("binary") => Ok(Some(true)),
+        Some(o) => Err(format!(
+            "format: expected \"json\" or \"binary\", got {o:?}"
+        )),
+    }
+}
+
+pub async fn stream(
+    State(st): State<AppState>,
+    Path(id): Path<String>,
+    q: Result<Query<StreamQuery>, QueryRejection>,
+    ws: Result<WebSocketUpgrade, axum::extract::ws::rejection::WebSocketUpgradeRejection>,
+) -> Result<Response, Problem> {
+    let id = job_id(&id)?;
+    let Query(q) = q.map_err(|e| Problem::new(P::InvalidParameter, e.body_text()))?;
+    let binary = parse_format(q.format.as_deref())
+        .map_err(|e| Problem::new(P::InvalidParameter, e))?
+        .unwrap_or(false);
+    let opts = Opts {
+        fields: q.fields.as_deref().map(|f| {
+            f.split(',')
+                .map(|s| s.trim().to_owned())
+                .filter(|s| !s.is_empty())
+                .collect()
+        }),
+        max_points: q
+            .max_points
+            .unwrap_or(DEFAULT_MAX_POINTS)
+            .clamp(1, SNAPSHOT_CAP),
+        binary,
+    };
+    let hub = match st.mgr.hub(id) {
+        Some(h) => h,
+        None => {
+            let rec = st
+                .mgr
+                .record(id)?
+                .ok_or_else(|| Problem::new(P::NoSuchJob, format!("no job {id}")))?;
+            let dir = st.mgr.job_dir(id);
+            tokio::task::spawn_blocking(move || ended_hub(&rec, &dir))
+                .await
+                .map_err(Problem::internal)?
+        }
+    };
+    let ws = ws.map_err(|e| {
+        Problem::new(
+            P::InvalidParameter,
+            format!("expected a WebSocket upgrade: {}", e.body_text()),
+        )
+    })?;
+    let shutdown = st.shutdown.clone();
+    Ok(ws
+        .max_write_buffer_size(8 << 20)
+        .on_upgrade(move |socket| client(socket, hub, q.since, opts, shutdown)))
+}
+
+/// A hub for a job that is no longer in memory (ended before a restart, or evicted): status,
+/// the residual history from `residuals.csv`, the final state from `final.json`, `end`.
+fn ended_hub(rec: &super::store::JobRecord, dir: &std::path::Path) -> Arc<Hub> {
+    let hub = Arc::new(Hub::new(rec.id));
+    let info = status_info(rec);
+    hub.publish_status(serde_json::to_value(&info).unwrap_or(Value::Null));
+    if !matches!(rec.status, JobStatus::Dismissed) {
+        if let Ok((header, rows)) = crate::io::csv::read_csv(&dir.join("residuals.csv")) {
+            hub.set_columns(header);
+            let rows: Vec<Vec<f64>> = rows
+                .iter()
+                .map(|r| {
+                    r.iter()
+                        .map(|c| c.trim().parse().unwrap_or(f64::NAN))
+                        .collect()
+                })
+                .collect();
+            if !rows.is_empty() {
+                hub.publish_rows(rows);
+            }
+        }
+        if let Ok(snap) = crate::io::json::read_final_json(&dir.join("final.json")) {
+            let total = snap.len();
+            let snap = if total > SNAPSHOT_CAP {
+                decimate(&snap, SNAPSHOT_CAP, None)
+            } else {
+                snap
+            };
+            hub.publish_snapshot(Arc::new(snap), total);
+        }
+    }
+    if rec.status.is_terminal() {
+        let summary: Value = std::fs::read_to_string(dir.join("summary.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or(Value::Null);
+        hub.publish_end(json!({ "status": rec.status, "message": rec.message, "requeued": false, "summary": summary }));
+    }
+    hub
+}
+
+/// Renders the latest snapshot for one client, JSON or binary.
+fn snapshot_message(job: Uuid, seq: u64, frame: &SnapFrame, opts: &Opts) -> Message {
+    let s = decimate(&frame.snap, opts.max_points, opts.fields.as_deref());
+    let f32s = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
+    if !opts.binary {
+        let mut fields = serde_json::Map::new();
+        let mut units = serde_json::Map::new();
+        units.insert("x".into(), "m".into());
+        units.insert("y".into(), "m".into());
+        for f in &s.fields {
+            fields.insert(f.name.clone(), json!(f32s(&f.values)));
+            units.insert(f.name.clone(), json!(f.unit));
+        }
+        let data = json!({
+            "step": s.step, "time": s.time, "count": s.len(), "total": frame.total,
+            "x": f32s(&s.x), "y": f32s(&s.y), "fields": fields, "units": units,
+        });
+        return Message::Text(render(job, Kind::Snapshot, seq, &data).into());
+    }
+    let mut arrays = vec![
+        json!({"name": "x", "unit": "m"}),
+        json!({"name": "y", "unit": "m"}),
+    ];
+    arrays.extend(
+        s.fields
+            .iter()
+            .map(|f| json!({"name": f.name, "unit": f.unit})),
+    );
+    let data = json!({
+        "step": s.step, "time": s.time, "count": s.len(), "total": frame.total,
+        "encoding": "f32le", "arrays": arrays,
+    });
+    let mut header = render(job, Kind::Snapshot, seq, &data).into_bytes();
+    // Pad the header with spaces so the arrays start on a 4-byte boundary.
+    while (4 + header.len()) % 4 != 0 {
+        header.push(b' ');
+    }
+    let n = s.len();
+    let mut buf = Vec::with_capacity(4 + header.len() + 4 * n * (2 + s.fields.len()));
+    buf.extend_from_slice(&(header.len() as u32).to_le_bytes());
+    buf.extend_from_slice(&header);
+    for v in [&s.x, &s.y]
+        .into_iter()
+        .chain(s.fields.iter().map(|f| &f.values))
+    {
+        for &x in v.iter() {
+            buf.extend_from_slice(&(x as f32).to_le_bytes());
+        }
+    }
+    Message::Binary(buf.into())
+}
+
+async fn send(
+    socket: &mut WebSocket,
+    job: Uuid,
+    out: &Out,
+    opts: &Opts,
+) -> Result<(), axum::Error> {
+    let msg = match out {
+        Out::Text { text, .. } => Message::Text(text.to_string().into()),
+        Out::Snapshot { seq, frame } => snapshot_message(job, *seq, frame, opts),
+    };
+    socket.send(msg).await
+}
+
+async fn close(socket: &mut WebSocket, code: u16, reason: &str) {
+    let _ = socket
+        .send(Message::Close(Some(CloseFrame {
+            code,
+            reason: reason.to_owned().into(),
+        })))
+        .await;
+}
+
+/// A broadcast entry as this client sends it (`None`: a snapshot that is no longer the latest).
+fn to_out(e: &Entry, hub: &Hub) -> Option<Out> {
+    match e.kind {
+        Kind::Snapshot => hub
+            .latest_snapshot()
+            .filter(|f| f.seq == e.seq)
+            .map(|frame| Out::Snapshot { seq: e.seq, frame }),
+        kind => Some(Out::Text {
+            seq: e.seq,
+            kind,
+            text: e.text.clone(),
+        }),
+    }
+}
+
+async fn client(
+    mut socket: WebSocket,
+    hub: Arc<Hub>,
+    since: Option<u64>,
+    mut opts: Opts,
+    mut shutdown: watch::Receiver<bool>,
+) {
+    let job = hub.job();
+    let Subscription { preamble, mut rx } = hub.subscribe(since);
+    let mut last_sent = 0u64;
+    for out in preamble {
+        if send(&mut socket, job, &out, &opts).await.is_err() {
+            return;
+        }
+        last_sent = out.seq();
+        if out.is_end() {
+            close(&mut socket, 1000, "job ended").await;
+            return;
+        }
+    }
+    loop {
+        tokio::select! {
+            incoming = socket.recv() => match incoming {
+                Some(Ok(Message::Text(t))) => {
+                    let reply = match serde_json::from_str::<ClientMsg>(t.as_str()) {
+                        Ok(ClientMsg::Subscribe { fields, max_points, format }) => {
+                            match parse_format(format.as_deref()) {
+                                Ok(b) => {
+                                    if let Some(b) = b { opts.binary = b; }
+                                    if let Some(m) = max_points { opts.max_points = m.clamp(1, SNAPSHOT_CAP); }
+                                    if fields.is_some() { opts.fields = fields; }
+                                    None
+                                }
+                                Err(e) => Some(e),
+                            }
+                        }
+                        Err(e) => Some(format!("ignored a client message: {e}")),
+                    };
+                    let seq = hub.alloc_seq();
+                    let out = match reply {
+                        Some(message) => Out::Text { seq, kind: Kind::Log, text: render(job, Kind::Log, seq, &json!({ "message": message, "level": "warn" })).into() },
+                        None => match hub.latest_snapshot() {
+                            Some(frame) => Out::Snapshot { seq, frame },
+                            None => continue,
+                        },
+                    };
+                    if send(&mut socket, job, &out, &opts).await.is_err() { return; }
+                    last_sent = seq;
+                }
+                Some(Ok(Message::Close(_))) | None | Some(Err(_)) => return,
+                Some(Ok(_)) => {}
+            },
+            r = rx.recv() => match r {
+                Ok(e) => {
+                    if e.seq <= last_sent { continue; }
+                    let Some(out) = to_out(&e, &hub) else { continue };
+                    if send(&mut socket, job, &out, &opts).await.is_err() { return; }
+                    last_sent = out.seq();
+                    if out.is_end() {
+                        close(&mut socket, 1000, "job ended").await;
+                        return;
+                    }
+                }
+                Err(broadcast::error::RecvError::Lagged(missed)) => {
+                    let mut ended = false;
+                    for out in hub.catch_up(last_sent) {
+                        if send(&mut socket, job, &out, &opts).await.is_err() { return; }
+                        ended |= out.is_end();
+                    }
+                    if ended {
+                        close(&mut socket, 1000, "job ended").await;
+                        return;
+                    }
+                    let seq = hub.alloc_seq();
+                    let text = render(job, Kind::Lagged, seq, &json!({
+                        "missed": missed, "source": "client",
+                        "reason": "this connection read too slowly; messages were skipped (status, end and the latest snapshot were re-sent)",
+                    }));
+                    if send(&mut socket, job, &Out::Text { seq, kind: Kind::Lagged, text: text.into() }, &opts).await.is_err() { return; }
+                    last_sent = seq;
+                }
+                Err(broadcast::error::RecvError::Closed) => return,
+            },
+            _ = shutdown.changed() => {
+                close(&mut socket, 1001, "server shutting down").await;
+                return;
+            }
+        }
+    }
+}
