@@ -358,12 +358,7 @@ impl JobManager {
     /// Stops taking jobs, cancels the running ones (they go back to `accepted` and run again
     /// after a restart) and waits up to `grace` for them to stop.
     pub async fn shutdown(&self, grace: Duration) {
-        self.shutting_down.store(true, Ordering::SeqCst);
-        for j in lock(&self.live).values() {
-            if lock(&j.record).status == JobStatus::Running {
-                j.cancel.cancel();
-            }
-        }
+        self.stop_all();
         let _ = tokio::time::timeout(grace, async {
             loop {
                 let idle = self.idle.notified();
@@ -374,6 +369,17 @@ impl JobManager {
             }
         })
         .await;
+    }
+
+    /// Stops taking jobs and cancels the running ones, without waiting (they are queued again,
+    /// as in [`JobManager::shutdown`]).
+    pub fn stop_all(&self) {
+        self.shutting_down.store(true, Ordering::SeqCst);
+        for j in lock(&self.live).values() {
+            if lock(&j.record).status == JobStatus::Running {
+                j.cancel.cancel();
+            }
+        }
     }
 
     async fn worker(self: Arc<Self>) {

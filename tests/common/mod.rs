@@ -26,6 +26,13 @@ pub struct TestServer {
     pub http: reqwest::Client,
 }
 
+impl Drop for TestServer {
+    /// A failing test must not leave a long job running (the runtime waits for it on drop).
+    fn drop(&mut self) {
+        self.server.manager().stop_all();
+    }
+}
+
 impl TestServer {
     pub async fn start(config: ServeConfig) -> Self {
         Self::start_with(config, Arc::new(LocalExecutor::default())).await

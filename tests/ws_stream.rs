@@ -1,0 +1,377 @@
+//! The WebSocket stream against a real server with a real client (tokio-tungstenite): message
+//! order, residual history, snapshots (JSON and binary), resumption with `?since=`, `reset`,
+//! and (ignored by default, a measurement) a stalled client not slowing the solver.
+
+mod common;
+
+use common::*;
+use futures_util::{SinkExt, StreamExt};
+use serde_json::{json, Value};
+use std::time::{Duration, Instant};
+use tokio_tungstenite::tungstenite::Message;
+
+type Ws =
+    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+async fn connect(s: &TestServer, path: &str) -> Ws {
+    let (ws, _) = tokio_tungstenite::connect_async(s.ws_url(path))
+        .await
+        .expect("ws connect");
+    ws
+}
+
+/// A received message: its JSON (the header, for binary frames) and, for binary frames, the
+/// f32 arrays.
+struct Msg {
+    v: Value,
+    arrays: Option<Vec<Vec<f32>>>,
+}
+
+fn decode(m: Message) -> Option<Msg> {
+    match m {
+        Message::Text(t) => Some(Msg {
+            v: serde_json::from_str(t.as_str()).expect("JSON message"),
+            arrays: None,
+        }),
+        Message::Binary(b) => {
+            let h = u32::from_le_bytes(b[0..4].try_into().unwrap()) as usize;
+            assert_eq!((4 + h) % 4, 0, "arrays are 4-byte aligned");
+            let v: Value = serde_json::from_slice(&b[4..4 + h]).expect("binary header");
+            let n = v["data"]["count"].as_u64().unwrap() as usize;
+            let k = v["data"]["arrays"].as_array().unwrap().len();
+            assert_eq!(b.len(), 4 + h + 4 * n * k, "frame length");
+            let body = &b[4 + h..];
+            let arrays = (0..k)
+                .map(|a| {
+                    (0..n)
+                        .map(|i| {
+                            let o = 4 * (a * n + i);
+                            f32::from_le_bytes(body[o..o + 4].try_into().unwrap())
+                        })
+                        .collect()
+                })
+                .collect();
+            Some(Msg {
+                v,
+                arrays: Some(arrays),
+            })
+        }
+        _ => None,
+    }
+}
+
+async fn next(ws: &mut Ws, timeout: Duration) -> Option<Msg> {
+    loop {
+        match tokio::time::timeout(timeout, ws.next())
+            .await
+            .expect("message in time")
+        {
+            None => return None,
+            Some(Err(e)) => panic!("ws error: {e}"),
+            Some(Ok(m)) => {
+                if matches!(m, Message::Close(_)) {
+                    return None;
+                }
+                if let Some(d) = decode(m) {
+                    return Some(d);
+                }
+            }
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn heat_plate_streams_to_end_and_its_results_match_a_local_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = TestServer::start(config(dir.path())).await;
+    let id = s.submit(&heat_plate()).await;
+    let mut ws = connect(&s, &format!("/jobs/{id}/stream")).await;
+    let mut seqs = Vec::new();
+    let mut residuals = Vec::new();
+    let mut snapshots = 0;
+    let mut kinds = Vec::new();
+    let mut end = None;
+    while let Some(m) = next(&mut ws, Duration::from_secs(30)).await {
+        let v = m.v;
+        assert_eq!(v["job"], id.as_str());
+        seqs.push(v["seq"].as_u64().unwrap());
+        let kind = v["type"].as_str().unwrap().to_owned();
+        match kind.as_str() {
+            "residuals" => {
+                let cols = v["data"]["columns"].as_array().unwrap();
+                assert_eq!(cols[0], "step");
+                for r in v["data"]["rows"].as_array().unwrap() {
+                    residuals.push(r[3].as_f64().unwrap());
+                }
+            }
+            "snapshot" => {
+                snapshots += 1;
+                let n = v["data"]["count"].as_u64().unwrap() as usize;
+                assert_eq!(v["data"]["x"].as_array().unwrap().len(), n);
+                assert_eq!(v["data"]["fields"]["T"].as_array().unwrap().len(), n);
+                assert_eq!(v["data"]["units"]["T"], "degC");
+            }
+            "end" => end = Some(v.clone()),
+            _ => {}
+        }
+        kinds.push(kind);
+    }
+    assert_eq!(kinds[0], "status", "{kinds:?}");
+    assert!(
+        seqs.windows(2).all(|w| w[0] < w[1]),
+        "seq strictly increasing: {seqs:?}"
+    );
+    assert!(residuals.len() >= 2, "residual history present");
+    assert!(
+        residuals.last().unwrap() < &(residuals[0] * 1e-3),
+        "residuals fall: {residuals:?}"
+    );
+    assert!(snapshots >= 1);
+    let end = end.expect("end message");
+    assert_eq!(kinds.last().unwrap(), "end");
+    assert_eq!(end["data"]["status"], "successful");
+
+    let info = s.get_json(&format!("/jobs/{id}")).await;
+    assert_eq!(info["status"], "successful");
+
+    // Downloads, scored the way the CLI run scores itself.
+    let fin = s
+        .get(&format!("/jobs/{id}/results/final.json"))
+        .await
+        .bytes()
+        .await
+        .unwrap();
+    let pvd = s.get(&format!("/jobs/{id}/results/heat_plate.pvd")).await;
+    assert_eq!(pvd.status(), 200);
+    assert!(pvd.text().await.unwrap().contains("<Collection"));
+    let got = dir.path().join("downloaded_final.json");
+    std::fs::write(&got, &fin).unwrap();
+    let snap = tait::io::json::read_final_json(&got).unwrap();
+    let case = tait::cases::parse_case(&heat_plate().to_string()).unwrap();
+    let tait::cases::model::Physics::Heat(spec) = &case.physics else {
+        panic!()
+    };
+    let dx = tait::cases::build::spacing(&case);
+    let errors = tait::cases::reference::heat_plate::score(&case, spec, &snap, true, dx);
+    let local_dir = tempfile::tempdir().unwrap();
+    let local = tait::run::run_case(
+        &case,
+        &tait::run::RunOptions {
+            out_dir: local_dir.path().to_path_buf(),
+        },
+        &mut tait::sph::observer::NoObserver,
+        &tait::sph::observer::CancelToken::new(),
+    )
+    .unwrap();
+    let rms = errors["rms_T"];
+    assert!(rms <= 0.05, "RMS error {rms} °C");
+    assert!(
+        (rms - local.errors["rms_T"]).abs() <= 1e-9 * rms.max(1e-12),
+        "{rms} vs {}",
+        local.errors["rms_T"]
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn live_stream_has_binary_snapshots_subscriptions_resumption_and_reset() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = TestServer::start(config(dir.path())).await;
+    let id = s.submit(&long_case()).await;
+    let mut ws = connect(
+        &s,
+        &format!("/jobs/{id}/stream?format=binary&max_points=100&fields=T"),
+    )
+    .await;
+    let mut last = 0;
+    let mut progress = 0;
+    let mut binary = None;
+    let t0 = Instant::now();
+    while progress < 3 || binary.is_none() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "no live progress and snapshot"
+        );
+        let m = next(&mut ws, Duration::from_secs(10))
+            .await
+            .expect("open stream");
+        let seq = m.v["seq"].as_u64().unwrap();
+        assert!(seq > last);
+        last = seq;
+        match m.v["type"].as_str().unwrap() {
+            "progress" => {
+                progress += 1;
+                assert!(m.v["data"]["metrics"]["step"].as_u64().is_some());
+            }
+            "snapshot" => {
+                let arrays = m.arrays.expect("binary frame");
+                let d = &m.v["data"];
+                assert!(d["count"].as_u64().unwrap() <= 100);
+                assert!(
+                    d["total"].as_u64().unwrap() >= 6400,
+                    "all particles, ghosts included"
+                );
+                let names: Vec<&str> = d["arrays"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|a| a["name"].as_str().unwrap())
+                    .collect();
+                assert_eq!(names, ["x", "y", "T"]);
+                assert!(
+                    arrays[0].iter().all(|x| (-0.5..=1.5).contains(x)),
+                    "x of plate and ghost particles"
+                );
+                binary = Some(d.clone());
+            }
+            _ => {}
+        }
+    }
+    // Switch to JSON with a smaller budget: the latest snapshot comes right back.
+    ws.send(Message::text(
+        json!({"type": "subscribe", "format": "json", "max_points": 50}).to_string(),
+    ))
+    .await
+    .unwrap();
+    loop {
+        let m = next(&mut ws, Duration::from_secs(10)).await.unwrap();
+        let seq = m.v["seq"].as_u64().unwrap();
+        assert!(seq > last);
+        last = seq;
+        if m.v["type"] == "snapshot" {
+            assert!(m.arrays.is_none());
+            assert!(m.v["data"]["count"].as_u64().unwrap() <= 50);
+            break;
+        }
+    }
+    drop(ws);
+
+    // Resume: nothing before `since`, no reset.
+    let mut ws = connect(&s, &format!("/jobs/{id}/stream?since={last}")).await;
+    let m = next(&mut ws, Duration::from_secs(10)).await.unwrap();
+    assert_ne!(m.v["type"], "reset");
+    assert!(m.v["seq"].as_u64().unwrap() > last);
+    drop(ws);
+
+    // A sequence number the buffer does not hold: reset, then the current state.
+    let mut ws = connect(&s, &format!("/jobs/{id}/stream?since=999999999")).await;
+    let m = next(&mut ws, Duration::from_secs(10)).await.unwrap();
+    assert_eq!(m.v["type"], "reset");
+    let m = next(&mut ws, Duration::from_secs(10)).await.unwrap();
+    assert_eq!(m.v["type"], "status");
+    assert_eq!(m.v["data"]["status"], "running");
+
+    // Dismissing ends the stream with status and end.
+    s.http
+        .delete(s.url(&format!("/jobs/{id}")))
+        .send()
+        .await
+        .unwrap();
+    let mut saw_dismissed = false;
+    let mut ended = false;
+    while let Some(m) = next(&mut ws, Duration::from_secs(10)).await {
+        if m.v["type"] == "status" && m.v["data"]["status"] == "dismissed" {
+            saw_dismissed = true;
+        }
+        if m.v["type"] == "end" {
+            ended = true;
+            assert_eq!(m.v["data"]["status"], "dismissed");
+        }
+    }
+    assert!(saw_dismissed && ended);
+
+    // An ended job still answers: status, history, end.
+    let mut ws = connect(&s, &format!("/jobs/{id}/stream")).await;
+    let mut kinds = Vec::new();
+    while let Some(m) = next(&mut ws, Duration::from_secs(10)).await {
+        kinds.push(m.v["type"].as_str().unwrap().to_owned());
+    }
+    assert_eq!(kinds.first().map(String::as_str), Some("status"));
+    assert_eq!(kinds.last().map(String::as_str), Some("end"));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stream_of_an_unknown_job_is_a_404_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = TestServer::start(config(dir.path())).await;
+    let r = s
+        .get("/jobs/00000000-0000-0000-0000-000000000000/stream")
+        .await;
+    assert_eq!(r.status(), 404);
+    let v: Value = r.json().await.unwrap();
+    assert!(v["type"].as_str().unwrap().ends_with("no-such-job"));
+    let err = tokio_tungstenite::connect_async(s.ws_url("/jobs/nope/stream")).await;
+    assert!(err.is_err());
+}
+
+fn rss_kib() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmRSS:"))
+                .and_then(|l| l.split_whitespace().nth(1).and_then(|n| n.parse().ok()))
+        })
+        .unwrap_or(0)
+}
+
+async fn timed_run(s: &TestServer, stalled: usize) -> (f64, u64) {
+    let mut case = budget_case(30_000);
+    case["output"]["snapshot_every"] = 20.into();
+    case["output"]["residual_every"] = 1.into();
+    let id = s.submit(&case).await;
+    // Stalled clients: connected, never reading; binary full-size snapshots to fill buffers fast.
+    let mut idle = Vec::new();
+    for _ in 0..stalled {
+        idle.push(connect(s, &format!("/jobs/{id}/stream?max_points=100000")).await);
+    }
+    let rss0 = rss_kib();
+    let mut peak = rss0;
+    let t0 = Instant::now();
+    loop {
+        let v = s.get_json(&format!("/jobs/{id}")).await;
+        peak = peak.max(rss_kib());
+        if v["status"] == "successful" {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(600));
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    let summary = s
+        .get_json(&format!("/jobs/{id}/results/summary.json"))
+        .await;
+    drop(idle);
+    (
+        summary["wall_seconds"].as_f64().unwrap(),
+        peak.saturating_sub(rss0),
+    )
+}
+
+/// Measurement, not a unit test: `cargo test --release --test ws_stream -- --ignored --nocapture`.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore]
+async fn stalled_clients_do_not_slow_the_solver_by_more_than_5_percent() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = config(dir.path());
+    cfg.max_concurrent_jobs = 1;
+    let s = TestServer::start(cfg).await;
+    // Warm-up, then alternate to spread machine noise over both.
+    timed_run(&s, 0).await;
+    let (mut base, mut stalled, mut grow) = (Vec::new(), Vec::new(), 0);
+    for _ in 0..3 {
+        base.push(timed_run(&s, 0).await.0);
+        let (t, g) = timed_run(&s, 4).await;
+        stalled.push(t);
+        grow = grow.max(g);
+    }
+    let med = |v: &mut Vec<f64>| {
+        v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        v[v.len() / 2]
+    };
+    let (b, st) = (med(&mut base), med(&mut stalled));
+    println!("job wall time: {b:.3} s alone, {st:.3} s with 4 stalled clients ({:+.1} %); RSS growth during a run ≤ {} MiB", 100.0 * (st / b - 1.0), grow / 1024);
+    assert!(
+        st <= b * 1.05,
+        "stalled clients slowed the job: {b:.3} s → {st:.3} s"
+    );
+    assert!(grow < 256 * 1024, "memory grew by {grow} KiB");
+}
