@@ -326,7 +326,7 @@ async fn result_downloads_cannot_leave_the_job_folder() {
         "/etc/passwd",
         "snapshots/../../../secret.txt",
     ] {
-        let (status, body) = raw_get(s.server.addr(), &format!("/jobs/{id}/results/{evil}")).await;
+        let (status, body) = raw_get(s.addr(), &format!("/jobs/{id}/results/{evil}")).await;
         assert!(status.starts_with("HTTP/1.1 4"), "{evil}: {status}");
         assert!(
             !body.contains("secret\n") && body.contains("problem"),

@@ -21,7 +21,7 @@ pub fn config(dir: &Path) -> ServeConfig {
 }
 
 pub struct TestServer {
-    pub server: Server,
+    server: Option<Server>,
     pub base: String,
     pub http: reqwest::Client,
 }
@@ -29,7 +29,9 @@ pub struct TestServer {
 impl Drop for TestServer {
     /// A failing test must not leave a long job running (the runtime waits for it on drop).
     fn drop(&mut self) {
-        self.server.manager().stop_all();
+        if let Some(s) = &self.server {
+            s.manager().stop_all();
+        }
     }
 }
 
@@ -42,10 +44,19 @@ impl TestServer {
         let server = Server::start(config, exec).await.expect("server starts");
         let base = format!("http://{}", server.addr());
         Self {
-            server,
+            server: Some(server),
             base,
             http: reqwest::Client::new(),
         }
+    }
+
+    pub fn addr(&self) -> SocketAddr {
+        self.server.as_ref().unwrap().addr()
+    }
+
+    /// Graceful shutdown.
+    pub async fn shutdown(mut self) {
+        self.server.take().unwrap().shutdown().await.unwrap();
     }
 
     pub fn url(&self, path: &str) -> String {
@@ -53,7 +64,7 @@ impl TestServer {
     }
 
     pub fn ws_url(&self, path: &str) -> String {
-        format!("ws://{}{}", self.server.addr(), path)
+        format!("ws://{}{}", self.addr(), path)
     }
 
     pub async fn get(&self, path: &str) -> reqwest::Response {
