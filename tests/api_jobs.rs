@@ -403,7 +403,7 @@ async fn cases_check_metrics_and_listing() {
         .collect();
     assert!(names.contains(&"heat_plate") && names.contains(&"heat_plate_seed"));
     let case = s
-        .get(&cases["cases"][0]["href"].as_str().unwrap().to_owned())
+        .get(cases["cases"][0]["href"].as_str().unwrap())
         .await
         .text()
         .await

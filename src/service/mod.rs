@@ -9,6 +9,10 @@
 //! openapi.rs ────────┘            └─ store.rs (SQLite)
 //! ```
 
+// `Problem` (an RFC 9457 document, ~144 bytes) is the error of every handler; errors are the cold
+// path, and boxing it would only add noise to each `?`.
+#![allow(clippy::result_large_err)]
+
 pub mod api;
 pub mod config;
 pub mod executor;

@@ -232,7 +232,7 @@ pub fn decimate(snap: &Snapshot, max_points: usize, fields: Option<&[String]>) -
         fields: snap
             .fields
             .iter()
-            .filter(|f| fields.is_none_or(|want| want.iter().any(|w| *w == f.name)))
+            .filter(|f| fields.is_none_or(|want| want.contains(&f.name)))
             .map(|f| Field::new(&f.name, &f.unit, pick(&f.values)))
             .collect(),
     }

@@ -1,0 +1,36 @@
+# Tait: `docker build -t tait .` then
+#   docker run -p 8080:8080 -v tait-data:/data tait
+# The API is then at http://localhost:8080 (see README, api/README.md).
+
+# ---- build ----
+FROM rust:1-slim-bookworm AS builder
+WORKDIR /src
+# Dependencies first, so editing the sources does not rebuild them.
+COPY Cargo.toml Cargo.lock ./
+RUN mkdir -p src && echo 'fn main() {}' > src/main.rs && touch src/lib.rs \
+    && cargo build --release --locked --bin tait || true
+COPY . .
+# Make sure cargo sees the real sources as newer than the stub build.
+RUN touch src/main.rs src/lib.rs \
+    && cargo build --release --locked --bin tait \
+    && strip target/release/tait
+
+# ---- run ----
+FROM debian:bookworm-slim
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends ca-certificates curl \
+    && rm -rf /var/lib/apt/lists/* \
+    && useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin tait \
+    && mkdir -p /data && chown tait:tait /data
+COPY --from=builder /src/target/release/tait /usr/local/bin/tait
+USER tait
+ENV TAIT_ADDR=0.0.0.0:8080 \
+    TAIT_DATA=/data \
+    RUST_LOG=info
+VOLUME ["/data"]
+EXPOSE 8080
+HEALTHCHECK --interval=30s --timeout=3s --start-period=5s --retries=3 \
+    CMD curl -fsS http://127.0.0.1:8080/healthz || exit 1
+# SIGTERM (docker stop) shuts down gracefully: running jobs are queued again for the next start.
+STOPSIGNAL SIGTERM
+CMD ["tait", "serve", "--addr", "0.0.0.0:8080", "--data", "/data"]
