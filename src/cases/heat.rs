@@ -57,12 +57,12 @@ pub struct ConductivityRegion {
     pub conductivity: f64,
 }
 
-/// A thermal edge condition.
+/// A thermal edge condition: `{"temperature": 100.0}` or `"insulated"`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
-#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum HeatEdge {
     /// Fixed temperature (Dirichlet), °C.
-    Temperature { value: f64 },
+    Temperature(f64),
     /// Zero heat flux (Neumann).
     Insulated,
 }
@@ -89,4 +89,22 @@ pub enum Laplacian {
     ClearyMonaghan,
     /// Brookshaw (1985), the seed's Eq. 5, with the particle's own diffusivity.
     Brookshaw,
+}
+
+impl WallTreatment {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            WallTreatment::AntisymmetricGhosts => "antisymmetric_ghosts",
+            WallTreatment::Seed => "seed",
+        }
+    }
+}
+
+impl Laplacian {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Laplacian::ClearyMonaghan => "cleary_monaghan",
+            Laplacian::Brookshaw => "brookshaw",
+        }
+    }
 }

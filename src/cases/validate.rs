@@ -92,13 +92,13 @@ pub fn validate(case: &Case) -> Vec<FieldError> {
         c.finite(&format!("domain.{field}[{}]", i % 2), *v);
     }
     let (w, hgt) = (d.width(), d.height());
-    if !(w > 0.0) {
+    if w.is_nan() || w <= 0.0 {
         c.fail(
             "domain.max[0]",
             format!("must exceed domain.min[0] = {}, got {}", d.min[0], d.max[0]),
         );
     }
-    if !(hgt > 0.0) {
+    if hgt.is_nan() || hgt <= 0.0 {
         c.fail(
             "domain.max[1]",
             format!("must exceed domain.min[1] = {}, got {}", d.min[1], d.max[1]),
@@ -175,19 +175,19 @@ pub fn validate(case: &Case) -> Vec<FieldError> {
 
 fn validate_heat(h: &HeatSpec, case: &Case, c: &mut Checker) {
     let m = &h.material;
-    c.positive("physics.material.density", m.density);
-    c.positive("physics.material.specific_heat", m.specific_heat);
-    c.positive("physics.material.conductivity", m.conductivity);
-    c.finite("physics.initial_temperature", h.initial_temperature);
+    c.positive("physics.heat.material.density", m.density);
+    c.positive("physics.heat.material.specific_heat", m.specific_heat);
+    c.positive("physics.heat.material.conductivity", m.conductivity);
+    c.finite("physics.heat.initial_temperature", h.initial_temperature);
     for (i, r) in h.regions.iter().enumerate() {
         c.positive(
-            &format!("physics.regions[{i}].conductivity"),
+            &format!("physics.heat.regions[{i}].conductivity"),
             r.conductivity,
         );
         for ax in 0..2 {
-            if !(r.max[ax] > r.min[ax]) {
+            if r.max[ax].is_nan() || r.max[ax] <= r.min[ax] {
                 c.fail(
-                    format!("physics.regions[{i}].max[{ax}]"),
+                    format!("physics.heat.regions[{i}].max[{ax}]"),
                     format!("must exceed min[{ax}] = {}, got {}", r.min[ax], r.max[ax]),
                 );
             }
@@ -195,13 +195,14 @@ fn validate_heat(h: &HeatSpec, case: &Case, c: &mut Checker) {
     }
     for e in super::model::Edge::ALL {
         match h.edges.get(e) {
-            HeatEdge::Temperature { value } => {
-                c.finite(&format!("physics.edges.{}.value", e.as_str()), *value)
-            }
+            HeatEdge::Temperature(value) => c.finite(
+                &format!("physics.heat.edges.{}.temperature", e.as_str()),
+                *value,
+            ),
             HeatEdge::Insulated => {
                 if h.walls == WallTreatment::Seed {
                     c.fail(
-                        format!("physics.edges.{}", e.as_str()),
+                        format!("physics.heat.edges.{}", e.as_str()),
                         "the seed wall treatment supports only fixed temperatures",
                     );
                 }
@@ -217,6 +218,29 @@ fn validate_heat(h: &HeatSpec, case: &Case, c: &mut Checker) {
 }
 
 fn validate_fluid(f: &FluidSpec, c: &mut Checker) {
-    c.positive("physics.density", f.density);
-    c.non_negative("physics.viscosity", f.viscosity);
+    c.positive("physics.fluid.density", f.density);
+    c.non_negative("physics.fluid.viscosity", f.viscosity);
+    c.positive("physics.fluid.reference_velocity", f.reference_velocity);
+    if let Some(s) = f.sound_speed {
+        c.positive("physics.fluid.sound_speed", s);
+    }
+    c.positive("physics.fluid.gamma", f.gamma);
+    if let Some(b) = f.eos_stiffness {
+        c.positive("physics.fluid.eos_stiffness", b);
+    }
+    c.within("physics.fluid.restitution", f.restitution, 0.0, 1.0);
+    c.non_negative("physics.fluid.artificial_viscosity", f.artificial_viscosity);
+    c.non_negative("physics.fluid.delta_sph", f.delta_sph);
+    c.non_negative(
+        "physics.fluid.eos_background_pressure",
+        f.eos_background_pressure,
+    );
+    if let Some(pb) = f.background_pressure {
+        c.non_negative("physics.fluid.background_pressure", pb);
+    }
+    for (i, g) in f.gravity.iter().enumerate() {
+        c.finite(&format!("physics.fluid.gravity[{i}]"), *g);
+    }
+    // Couplings the numerics reject (FluidParams::validate) are reported at run/check time with
+    // the same field names.
 }

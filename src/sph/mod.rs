@@ -2,7 +2,9 @@
 //! the run loop. Nothing here knows of async, HTTP or files.
 
 pub mod boundary;
+pub mod fluid;
 pub mod heat;
+pub mod integrate;
 pub mod kernel;
 pub mod neighbours;
 pub mod observer;
