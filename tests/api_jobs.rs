@@ -182,13 +182,13 @@ async fn bad_inputs_get_their_status_and_problem_type() {
     problem(s.post("/cases/check", "[1, 2").await, 400, "malformed-json").await;
 
     let mut bad = heat_plate();
-    bad["physics"]["material"]["conductivity"] = json!(-1.0);
+    bad["physics"]["heat"]["material"]["conductivity"] = json!(-1.0);
     let v = problem(s.post("/jobs", bad.to_string()).await, 422, "invalid-case").await;
-    assert_eq!(v["errors"][0]["path"], "physics.material.conductivity");
+    assert_eq!(v["errors"][0]["path"], "physics.heat.material.conductivity");
     assert!(v["errors"][0]["message"].as_str().unwrap().contains("-1"));
 
     let mut unknown = heat_plate();
-    unknown["physics"]["colour"] = json!("red");
+    unknown["physics"]["heat"]["colour"] = json!("red");
     let v = problem(
         s.post("/jobs", unknown.to_string()).await,
         422,
@@ -202,6 +202,33 @@ async fn bad_inputs_get_their_status_and_problem_type() {
             .starts_with("physics"),
         "{v}"
     );
+
+    // Well-formed JSON of the wrong shape is a 422, whatever serde calls the error.
+    let mut two_physics = heat_plate();
+    two_physics["physics"]["fluid"] = json!({});
+    let v = problem(
+        s.post("/jobs", two_physics.to_string()).await,
+        422,
+        "invalid-case",
+    )
+    .await;
+    assert!(
+        v["errors"][0]["path"]
+            .as_str()
+            .unwrap()
+            .starts_with("physics"),
+        "{v}"
+    );
+
+    let mut wrong_type = heat_plate();
+    wrong_type["resolution"]["nx"] = json!("twenty");
+    let v = problem(
+        s.post("/jobs", wrong_type.to_string()).await,
+        422,
+        "invalid-case",
+    )
+    .await;
+    assert_eq!(v["errors"][0]["path"], "resolution.nx");
 
     let mut big = heat_plate();
     big["resolution"] = json!({ "nx": 200 });
@@ -338,27 +365,77 @@ async fn result_downloads_cannot_leave_the_job_folder() {
     assert!(!res.to_string().contains("link.txt"));
 }
 
+/// The first shipped fluid case.
+fn fluid_case() -> Value {
+    tait::cases::shipped::SHIPPED
+        .iter()
+        .map(|(_, text)| serde_json::from_str::<Value>(text).unwrap())
+        .find(|c| c["physics"].get("fluid").is_some())
+        .expect("a shipped fluid case")
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn a_fluid_case_fails_as_a_job_and_is_refused_by_check() {
+async fn a_fluid_case_is_checked_and_runs_as_a_job() {
     let dir = tempfile::tempdir().unwrap();
     let s = TestServer::start(config(dir.path())).await;
-    let mut fluid = heat_plate();
-    fluid["name"] = "fluid_box".into();
-    fluid["physics"] = json!({ "type": "fluid", "density": 1000.0, "viscosity": 1e-6 });
+    let fluid = fluid_case();
     let r = s.post("/cases/check", fluid.to_string()).await;
-    if r.status() == 200 {
-        // The fluid solver has landed: the job must then run like any other.
+    if r.status() == 422 {
+        // A build whose fluid solver cannot set the case up: a 422, and a failed job.
+        problem(r, 422, "case-not-runnable").await;
         let id = s.submit(&fluid).await;
-        s.wait_for(&id, Duration::from_secs(60), |v| {
-            v["status"] == "successful" || v["status"] == "failed"
-        })
-        .await;
+        s.wait_status(&id, "failed", Duration::from_secs(10)).await;
         return;
     }
-    problem(r, 422, "case-not-runnable").await;
+    assert_eq!(r.status(), 200);
+    let report: Value = r.json().await.unwrap();
+    assert!(report["particles"]["fluid"].as_u64().unwrap() > 0);
     let id = s.submit(&fluid).await;
+    let v = s
+        .wait_for(&id, Duration::from_secs(60), |v| {
+            v["status"] != "accepted" && v["metrics"]["step"].as_u64().unwrap_or(0) > 0
+                || v["status"] == "successful"
+                || v["status"] == "failed"
+        })
+        .await;
+    assert_ne!(v["status"], "failed", "{v}");
+    s.http
+        .delete(s.url(&format!("/jobs/{id}")))
+        .send()
+        .await
+        .unwrap();
+    s.wait_for(&id, Duration::from_secs(2), |v| v["finished"].is_string())
+        .await;
+}
+
+fn setup_failing_run(
+    _: &tait::cases::Case,
+    _: &tait::run::RunOptions,
+    _: &mut dyn tait::sph::observer::Observer,
+    _: &tait::sph::observer::CancelToken,
+) -> Result<tait::run::Summary, tait::run::RunError> {
+    Err(tait::run::RunError::Setup(
+        "no solver for this physics".to_owned(),
+    ))
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_case_the_solver_cannot_set_up_is_a_failed_job_not_a_crash() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = TestServer::start_with(
+        config(dir.path()),
+        Arc::new(LocalExecutor::with_run_fn(setup_failing_run)),
+    )
+    .await;
+    let id = s.submit(&heat_plate()).await;
     let v = s.wait_status(&id, "failed", Duration::from_secs(10)).await;
-    assert!(v["message"].as_str().unwrap().contains("fluid"), "{v}");
+    assert!(
+        v["message"]
+            .as_str()
+            .unwrap()
+            .contains("no solver for this physics"),
+        "{v}"
+    );
     assert_eq!(s.get("/healthz").await.status(), 200);
 }
 

@@ -55,13 +55,11 @@ pub fn parse_submitted(body: &[u8], max_particles: u64) -> Result<Case, Problem>
     if let Err(e) = serde_json::from_str::<serde::de::IgnoredAny>(text) {
         return Err(Problem::new(P::MalformedJson, format!("invalid JSON: {e}")));
     }
+    // The text is well-formed JSON, so every error from here on is about the case (serde_json
+    // calls some shape errors "syntax", e.g. a second key in an externally tagged enum).
     let case = parse_case(text).map_err(|e| {
-        if e.is_syntax() {
-            Problem::new(P::MalformedJson, e.to_string())
-        } else {
-            Problem::new(P::InvalidCase, e.to_string())
-                .with_errors(e.field_errors().into_iter().map(Into::into).collect())
-        }
+        Problem::new(P::InvalidCase, e.to_string())
+            .with_errors(e.field_errors().into_iter().map(Into::into).collect())
     })?;
     let n = particle_estimate(&case);
     if n > max_particles as f64 {
