@@ -359,6 +359,8 @@ impl JobManager {
     /// after a restart) and waits up to `grace` for them to stop.
     pub async fn shutdown(&self, grace: Duration) {
         self.stop_all();
+        // Idle workers exit.
+        self.wake.notify_waiters();
         let _ = tokio::time::timeout(grace, async {
             loop {
                 let idle = self.idle.notified();
