@@ -9,4 +9,6 @@ pub mod cases;
 pub mod cli;
 pub mod io;
 pub mod run;
+#[cfg(feature = "service")]
+pub mod service;
 pub mod sph;
