@@ -58,6 +58,21 @@ enum Command {
     },
     /// Print the JSON Schema of case files.
     Schema,
+    /// Serve the REST + WebSocket API (the main job). Flags override the environment
+    /// (TAIT_ADDR, TAIT_DATA, TAIT_MAX_CONCURRENT_JOBS, TAIT_QUEUE_CAPACITY, TAIT_MAX_PARTICLES,
+    /// TAIT_MAX_BODY_BYTES).
+    #[cfg(feature = "service")]
+    Serve {
+        /// Address to listen on (default 127.0.0.1:8080; port 0 picks a free port).
+        #[arg(long)]
+        addr: Option<std::net::SocketAddr>,
+        /// Data folder: job records (SQLite) and result files (default ./tait-data).
+        #[arg(long)]
+        data: Option<PathBuf>,
+        /// Jobs run at once (all share one worker pool).
+        #[arg(long)]
+        max_jobs: Option<usize>,
+    },
     /// Score a final particle state (final.json shape, e.g. a peer's output converted by
     /// bench/peers/pysph_to_final_json.py) against a case's steady reference, with Tait's code.
     Score {
@@ -106,6 +121,12 @@ pub fn main() -> ExitCode {
         Command::Cases { name } => cmd_cases(name.as_deref()),
         Command::Validate { full, only, out } => cmd_validate(full, only.as_deref(), &out),
         Command::Bench { what } => cmd_bench(what),
+        #[cfg(feature = "service")]
+        Command::Serve {
+            addr,
+            data,
+            max_jobs,
+        } => cmd_serve(addr, data, max_jobs),
         Command::Score { case, file } => cmd_score(&case, &file),
         Command::Schema => {
             println!(
@@ -113,6 +134,34 @@ pub fn main() -> ExitCode {
                 serde_json::to_string_pretty(&crate::cases::case_schema()).unwrap_or_default()
             );
             ExitCode::SUCCESS
+        }
+    }
+}
+
+#[cfg(feature = "service")]
+fn cmd_serve(
+    addr: Option<std::net::SocketAddr>,
+    data: Option<PathBuf>,
+    max_jobs: Option<usize>,
+) -> ExitCode {
+    let mut cfg = match crate::service::ServeConfig::from_env() {
+        Ok(c) => c,
+        Err(e) => return fail(e),
+    };
+    if let Some(a) = addr {
+        cfg.addr = a;
+    }
+    if let Some(d) = data {
+        cfg.data_dir = d;
+    }
+    if let Some(n) = max_jobs {
+        cfg.max_concurrent_jobs = n;
+    }
+    match crate::service::serve_blocking(cfg) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
         }
     }
 }

@@ -176,3 +176,10 @@ proptest! {
         let _ = parse_case(&s);
     }
 }
+
+#[test]
+fn an_extra_key_in_a_tagged_enum_is_a_shape_error_not_a_syntax_error() {
+    let err = parse_case(&edit(|v| v["physics"]["plasma"] = serde_json::json!({}))).unwrap_err();
+    assert!(!err.is_syntax(), "{err}");
+    assert!(err.to_string().starts_with("physics"), "{err}");
+}

@@ -43,23 +43,25 @@ impl CaseError {
 
 /// Parses and validates a case from JSON text.
 pub fn parse_case(json: &str) -> Result<Case, CaseError> {
+    // Well-formedness first: serde_json reports some shape errors (an extra key inside an
+    // externally tagged enum) as syntax errors, so "invalid JSON" is decided on its own.
+    if let Err(e) = serde_json::from_str::<serde::de::IgnoredAny>(json) {
+        return Err(CaseError::Parse {
+            path: format!("line {} column {}", e.line(), e.column()),
+            message: format!("invalid JSON: {e}"),
+        });
+    }
     let de = &mut serde_json::Deserializer::from_str(json);
     let case: Case = serde_path_to_error::deserialize(de).map_err(|e| {
         let path = e.path().to_string();
-        let inner = e.into_inner();
-        let message = if inner.is_syntax() || inner.is_eof() {
-            format!("invalid JSON: {inner}")
-        } else {
-            // serde_json appends " at line L column C"; keep it, it helps editors.
-            inner.to_string()
-        };
         CaseError::Parse {
             path: if path == "." {
                 "(root)".to_owned()
             } else {
                 path
             },
-            message,
+            // serde_json appends " at line L column C"; kept, it helps editors.
+            message: e.into_inner().to_string(),
         }
     })?;
     let errors = validate::validate(&case);
