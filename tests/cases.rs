@@ -183,3 +183,24 @@ fn an_extra_key_in_a_tagged_enum_is_a_shape_error_not_a_syntax_error() {
     assert!(!err.is_syntax(), "{err}");
     assert!(err.to_string().starts_with("physics"), "{err}");
 }
+
+#[test]
+fn dt_factor_scales_the_time_step_of_heat_and_fluid_cases() {
+    for (name, default) in [
+        ("heat_plate_seed", 0.9),
+        ("poiseuille", 1.0),
+        ("lid_driven_cavity", 1.0),
+    ] {
+        let json = SHIPPED.iter().find(|(n, _)| *n == name).unwrap().1;
+        let mut c = parse_case(json).unwrap();
+        c.run.dt_factor = None;
+        let base = tait::run::check(&c).unwrap().dt;
+        c.run.dt_factor = Some(0.5);
+        let half = tait::run::check(&c).unwrap().dt;
+        // The step is linear in the factor (the limits are coefficient × length/speed).
+        assert!(
+            (half / base - 0.5 / default).abs() < 1e-12,
+            "{name}: dt {base} → {half} for factor 0.5"
+        );
+    }
+}

@@ -204,10 +204,11 @@ pub struct RunSpec {
     /// Step (or iteration) budget; reaching it ends the run `completed` (default 10⁷).
     #[serde(default = "default_max_steps")]
     pub max_steps: u64,
-    /// Fraction of the stability limit used as the time step, 0 < f ≤ 1 (default 0.9 for heat;
-    /// fluids scale their CFL, viscous and force coefficients by it).
-    #[serde(default = "default_dt_factor")]
-    pub dt_factor: f64,
+    /// Fraction of the stability limit each step takes, 0 < f ≤ 1. Heat: of the explicit-Euler
+    /// limit 2/‖A‖ (default 0.9). Fluids: scales the CFL 0.25, viscous 0.125 and force 0.25
+    /// coefficients (Morris et al. 1997; Adami et al. 2012) and any fixed step (default 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt_factor: Option<f64>,
 }
 
 fn default_tolerance() -> f64 {
@@ -215,9 +216,6 @@ fn default_tolerance() -> f64 {
 }
 fn default_max_steps() -> u64 {
     10_000_000
-}
-fn default_dt_factor() -> f64 {
-    0.9
 }
 
 /// Output control.

@@ -153,11 +153,10 @@ pub fn validate(case: &Case) -> Vec<FieldError> {
     if run.max_steps == 0 {
         c.fail("run.max_steps", "must be ≥ 1, got 0");
     }
-    if !(run.dt_factor > 0.0 && run.dt_factor <= 1.0) {
-        c.fail(
-            "run.dt_factor",
-            format!("must be within (0, 1], got {}", run.dt_factor),
-        );
+    if let Some(f) = run.dt_factor {
+        if f.is_nan() || f <= 0.0 || f > 1.0 {
+            c.fail("run.dt_factor", format!("must be within (0, 1], got {f}"));
+        }
     }
     if let Some(s) = case.output.snapshot_interval {
         c.positive("output.snapshot_interval", s);

@@ -20,7 +20,16 @@ const THROUGHPUT: f64 = 1.0e6;
 
 fn build(case: &Case, spec: &FluidSpec) -> Result<(FluidSim, f64), RunError> {
     let dx = spacing(case);
-    let problem = spec.problem(case, dx).map_err(RunError::Setup)?;
+    let mut problem = spec.problem(case, dx).map_err(RunError::Setup)?;
+    if let Some(f) = case.run.dt_factor {
+        let ts = &mut problem.params.time_step;
+        ts.cfl *= f;
+        ts.viscous *= f;
+        ts.force *= f;
+        if let Some(dt) = ts.fixed.as_mut() {
+            *dt *= f;
+        }
+    }
     let sim = FluidSim::new(problem).map_err(|e| RunError::Setup(format!("physics.fluid: {e}")))?;
     Ok((sim, dx))
 }

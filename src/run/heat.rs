@@ -16,6 +16,9 @@ use crate::sph::runner::{self, Control};
 use std::f64::consts::PI;
 use std::path::Path;
 
+/// Default fraction of the explicit-Euler limit a heat step takes.
+pub const HEAT_DT_FACTOR: f64 = 0.9;
+
 /// Measured throughput of the explicit conduction step (one sparse mat-vec) on the 2-core
 /// reference machine, particle-steps/s, used only for `check`'s time estimate.
 const MARCH_THROUGHPUT: f64 = 4e7;
@@ -27,8 +30,11 @@ fn cg_iterations(n_across: f64, tol: f64) -> u64 {
 }
 
 fn build(case: &Case, spec: &HeatSpec) -> Result<HeatProblem, RunError> {
-    HeatProblem::new(heat_setup(case, spec), case.run.dt_factor)
-        .map_err(|e| RunError::Setup(e.to_string()))
+    HeatProblem::new(
+        heat_setup(case, spec),
+        case.run.dt_factor.unwrap_or(HEAT_DT_FACTOR),
+    )
+    .map_err(|e| RunError::Setup(e.to_string()))
 }
 
 fn direct(case: &Case, p: &HeatProblem) -> bool {
