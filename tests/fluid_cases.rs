@@ -18,6 +18,8 @@ fn shipped_fluid_cases_parse_and_lay_out_the_stated_particles() {
     assert_eq!(c.particles.boundary, 56 * 56 - 2500);
     let s = check(&case("lid_driven_cavity_seed")).expect("check");
     assert_eq!((s.particles.fluid, s.particles.boundary), (400, 160));
+    let r = check(&case("lid_driven_cavity_re1000")).expect("check");
+    assert_eq!(r.particles.fluid, 10_000);
     for name in ["poiseuille", "couette", "taylor_green"] {
         check(&case(name)).expect(name);
     }
@@ -83,4 +85,38 @@ fn couette_case_meets_its_tolerances() {
     assert_eq!(s.status, "completed", "{:?}", s.reason);
     assert!(s.errors["steady_linf_rel"] < 0.01, "{:?}", s.errors);
     assert!(s.errors["transient_linf_rel"] < 0.02, "{:?}", s.errors);
+}
+
+/// The dam break (Martin & Moyce 1952, n² = 2) at 20×40 particles in the column: the surge front
+/// is tracked at every snapshot and scored up to T = 3. Measured 15.2 % (the SPH front runs
+/// ahead of the experiment); the loose tolerance 20 % guards against a broken front or scorer.
+#[test]
+#[cfg_attr(debug_assertions, ignore)]
+fn dam_break_front_tracks_martin_moyce_coarse() {
+    let mut c = case("dam_break");
+    c.resolution.nx = Some(100);
+    c.output.vtk = false;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let s = run_case(
+        &c,
+        &RunOptions {
+            out_dir: dir.path().to_owned(),
+        },
+        &mut NoObserver,
+        &CancelToken::new(),
+    )
+    .expect("run");
+    assert_eq!(s.status, "completed", "{:?}", s.reason);
+    let e = s.errors["front_rel_max"];
+    assert!(e.is_finite() && e < 0.20, "front error {e}");
+    let profiles = std::fs::read_to_string(dir.path().join("profiles.csv")).expect("profiles");
+    assert!(profiles.lines().count() > 60);
+}
+
+#[test]
+fn dam_break_cases_lay_out_the_column() {
+    let d = check(&case("dam_break")).expect("check");
+    assert_eq!(d.particles.fluid, 50 * 100);
+    let b = check(&case("bench_dam_break")).expect("check");
+    assert_eq!(b.particles.fluid, 100 * 200);
 }

@@ -2,7 +2,7 @@
 //! turns a case into a [`FluidProblem`] (fluid lattice filling the domain, wall layers outside
 //! each wall edge, periodic axes).
 
-use super::model::{Case, Edge, Edges};
+use super::model::{Case, Domain, Edge, Edges};
 use crate::sph::boundary::seed_reflect::Aabb;
 use crate::sph::fluid::{DensityMode, FluidParams, FluidProblem, PressureForm, WallMode};
 use crate::sph::integrate::Integrator;
@@ -74,6 +74,10 @@ pub struct FluidSpec {
     /// Initial flow. Default `rest`.
     #[serde(default)]
     pub initial: FluidInitial,
+    /// Where the fluid is initially, m (e.g. a dam-break column); the rest of the domain starts
+    /// empty. Default: the whole domain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fluid_region: Option<Domain>,
     /// Reference solution the run is scored against. Default `none`.
     #[serde(default)]
     pub reference: FluidReference,
@@ -144,7 +148,7 @@ pub enum FluidInitial {
     /// cos 4πy/L) on a square periodic domain of side L.
     TaylorGreen,
     /// At rest with the hydrostatic pressure p = ρ₀|g|(y_top − y) of a column filling the domain
-    /// (gravity along −y), densities from the inverse equation of state.
+    /// or the `fluid_region` (gravity along −y), densities from the inverse equation of state.
     Hydrostatic,
 }
 
@@ -155,6 +159,8 @@ pub enum FluidReference {
     None,
     /// Ghia, Ghia & Shin (1982) centre-line profiles at Re = 100.
     Ghia1982Re100,
+    /// Ghia, Ghia & Shin (1982) centre-line profiles at Re = 1000 (Tables I and II).
+    Ghia1982Re1000,
     /// Morris et al. (1997) body-force Poiseuille series.
     Poiseuille,
     /// Morris et al. (1997) Couette series.
@@ -163,6 +169,22 @@ pub enum FluidReference {
     TaylorGreen,
     /// Hydrostatic pressure ρ₀|g|(H − y) at the bottom row of fluid particles.
     Hydrostatic,
+    /// Martin & Moyce (1952) surge front of a collapsing column (n² = 2: height 2a, width a =
+    /// the `fluid_region` width, standing against the left wall): max relative error of the
+    /// front x/a against T = t√(2g/a), up to T = 3.
+    MartinMoyce,
+}
+
+impl FluidReference {
+    /// Ghia's column this reference scores against, if it is a cavity reference.
+    pub fn ghia(self) -> Option<crate::cases::reference::ghia1982::GhiaRe> {
+        use crate::cases::reference::ghia1982::GhiaRe;
+        match self {
+            FluidReference::Ghia1982Re100 => Some(GhiaRe::Re100),
+            FluidReference::Ghia1982Re1000 => Some(GhiaRe::Re1000),
+            _ => None,
+        }
+    }
 }
 
 impl FluidSpec {
@@ -265,6 +287,16 @@ impl FluidSpec {
                 if seed && !inside_x && !inside_y {
                     continue; // the seed's walls have no corner particles
                 }
+                let (cx, cy) = (
+                    d.min[0] + (i as f64 + 0.5) * dx,
+                    d.min[1] + (j as f64 + 0.5) * dx,
+                );
+                let in_region = self.fluid_region.is_none_or(|r| {
+                    (r.min[0]..r.max[0]).contains(&cx) && (r.min[1]..r.max[1]).contains(&cy)
+                });
+                if inside_x && inside_y && !in_region {
+                    continue; // initially empty part of the domain
+                }
                 let fluid = inside_x && inside_y;
                 let beyond_free = (j >= ny && self.edges.top == FluidEdge::Free)
                     || (j < 0 && self.edges.bottom == FluidEdge::Free)
@@ -340,9 +372,10 @@ impl FluidSpec {
         };
         if self.initial == FluidInitial::Hydrostatic {
             let g = self.gravity[1].abs();
+            let top = self.fluid_region.map_or(d.max[1], |r| r.max[1]);
             for i in 0..p.x.len() {
                 if p.kind[i] == ParticleKind::Fluid {
-                    p.rho[i] = eos.density(self.density * g * (d.max[1] - p.y[i]));
+                    p.rho[i] = eos.density(self.density * g * (top - p.y[i]));
                 }
             }
         }

@@ -13,6 +13,10 @@ pub const SHIPPED: &[(&str, &str)] = &[
         include_str!("../../cases/lid_driven_cavity.json"),
     ),
     (
+        "lid_driven_cavity_re1000",
+        include_str!("../../cases/lid_driven_cavity_re1000.json"),
+    ),
+    (
         "lid_driven_cavity_seed",
         include_str!("../../cases/lid_driven_cavity_seed.json"),
     ),
@@ -25,6 +29,11 @@ pub const SHIPPED: &[(&str, &str)] = &[
     (
         "hydrostatic_tank",
         include_str!("../../cases/hydrostatic_tank.json"),
+    ),
+    ("dam_break", include_str!("../../cases/dam_break.json")),
+    (
+        "bench_dam_break",
+        include_str!("../../cases/bench_dam_break.json"),
     ),
 ];
 

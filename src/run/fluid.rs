@@ -5,12 +5,15 @@ use super::{CheckReport, Outcome, ParticleCounts, RunError};
 use crate::cases::build::spacing;
 use crate::cases::fluid::{FluidReference, FluidSpec};
 use crate::cases::model::{Case, StopRule};
-use crate::cases::reference::{couette, ghia1982, poiseuille, shepard, taylor_green, ProfileRow};
+use crate::cases::reference::{
+    couette, ghia1982, martin_moyce, poiseuille, shepard, taylor_green, ProfileRow,
+};
 use crate::io::csv::write_csv_labeled;
 use crate::sph::fluid::{FluidSim, RESIDUAL_NAMES};
 use crate::sph::observer::{CancelToken, Observer, RunInfo, StepReport, Termination};
 use crate::sph::runner::{self, Control};
 use crate::sph::snapshot::{ParticleKind, Snapshot};
+use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -100,6 +103,14 @@ fn channel_error(
     Some(e)
 }
 
+/// The surge front: the largest x of any fluid particle, m.
+fn front_x(s: &Snapshot) -> Option<f64> {
+    (0..s.len())
+        .filter(|&i| s.kind[i] == ParticleKind::Fluid)
+        .map(|i| s.x[i])
+        .reduce(f64::max)
+}
+
 fn peak_speed(s: &Snapshot) -> Option<f64> {
     let vx = &s.field("vx")?.values;
     let vy = &s.field("vy")?.values;
@@ -149,6 +160,10 @@ pub fn run(
         ..Control::default()
     };
     let (pois_exact, cou_exact, tg_exact);
+    // Dam break: (T, Z) of the front at every snapshot, column width a, T = t√(2g/a).
+    let front: RefCell<Vec<(f64, f64)>> = RefCell::new(Vec::new());
+    let column_a = spec.fluid_region.map_or(d.width(), |r| r.width());
+    let g_abs = spec.gravity[1].abs();
     let scorer: Option<SnapshotScore> = match spec.reference {
         FluidReference::Poiseuille => {
             pois_exact = move |y: f64, t: f64| poiseuille::velocity(y, t, f, nu, l);
@@ -169,6 +184,17 @@ pub fn run(
             tg_exact = move |t: f64| taylor_green::peak_speed(u, nu, lw, t);
             Some(Box::new(move |s: &Snapshot| {
                 peak_speed(s).map(|m| (m / tg_exact(s.time) - 1.0).abs())
+            }))
+        }
+        FluidReference::MartinMoyce => {
+            let front = &front;
+            let (x0, a) = (d.min[0], column_a);
+            let tscale = (2.0 * g_abs / a).sqrt();
+            Some(Box::new(move |s: &Snapshot| {
+                if let Some(x) = front_x(s) {
+                    front.borrow_mut().push((s.time * tscale, (x - x0) / a));
+                }
+                None
             }))
         }
         _ => None,
@@ -192,8 +218,9 @@ pub fn run(
     let mut rows: Vec<ProfileRow> = Vec::new();
     match spec.reference {
         FluidReference::None => {}
-        FluidReference::Ghia1982Re100 => {
-            let (e, r) = ghia1982::score(&last, d.min, d.width(), u, dx);
+        FluidReference::Ghia1982Re100 | FluidReference::Ghia1982Re1000 => {
+            let re = spec.reference.ghia().expect("a Ghia reference");
+            let (e, r) = ghia1982::score(&last, d.min, d.width(), u, dx, re);
             errors.extend(e);
             rows = r;
         }
@@ -225,6 +252,17 @@ pub fn run(
                 )
                 .unwrap_or(f64::NAN);
                 rows.push(("u_vs_y".to_owned(), y, v, exact(y, last.time)));
+            }
+        }
+        FluidReference::MartinMoyce => {
+            let series = front.borrow();
+            // The reference points end at T = 2.95: the score covers T ≤ 3.
+            if let Some(e) = martin_moyce::max_relative_error(&series) {
+                errors.insert("front_rel_max".to_owned(), e);
+            }
+            for &(t, z) in series.iter() {
+                let r = martin_moyce::interpolate(&martin_moyce::A_1_125_IN, t).unwrap_or(f64::NAN);
+                rows.push(("front_vs_T".to_owned(), t, z, r));
             }
         }
         FluidReference::TaylorGreen => {

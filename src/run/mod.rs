@@ -106,8 +106,8 @@ pub fn score_steady(case: &Case, snap: &Snapshot) -> Result<BTreeMap<String, f64
         Physics::Heat(spec) => Ok(crate::cases::reference::heat_plate::score(
             case, spec, snap, true, dx,
         )),
-        Physics::Fluid(spec) => match spec.reference {
-            crate::cases::fluid::FluidReference::Ghia1982Re100 => {
+        Physics::Fluid(spec) => match spec.reference.ghia() {
+            Some(re) => {
                 let d = case.domain;
                 Ok(crate::cases::reference::ghia1982::score(
                     snap,
@@ -115,11 +115,13 @@ pub fn score_steady(case: &Case, snap: &Snapshot) -> Result<BTreeMap<String, f64
                     d.width(),
                     spec.reference_velocity,
                     dx,
+                    re,
                 )
                 .0)
             }
-            other => Err(RunError::Setup(format!(
-                "no steady reference to score against ({other:?})"
+            None => Err(RunError::Setup(format!(
+                "no steady reference to score against ({:?})",
+                spec.reference
             ))),
         },
     }

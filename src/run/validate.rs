@@ -18,6 +18,8 @@ pub struct Entry {
     pub full: fn(&mut Case),
     /// (error name in `summary.errors`, tolerance) pairs; pass when error ≤ tolerance.
     pub limits: &'static [(&'static str, f64)],
+    /// Tolerances of the full variant where they differ from `limits`.
+    pub full_limits: Option<&'static [(&'static str, f64)]>,
 }
 
 fn nx(c: &mut Case, n: u32) {
@@ -35,6 +37,7 @@ pub fn entries() -> Vec<Entry> {
             full: |_| {},
             // Issue target: ≤ 0.05 °C RMS at 20×20.
             limits: &[("rms_T", 0.05)],
+            full_limits: None,
         },
         Entry {
             label: "heat plate 40×40",
@@ -43,6 +46,7 @@ pub fn entries() -> Vec<Entry> {
             full: |c| nx(c, 40),
             // Second order from 0.05 °C at 20×20: 0.05/4.
             limits: &[("rms_T", 0.0125)],
+            full_limits: None,
         },
         Entry {
             label: "heat plate 80×80",
@@ -50,6 +54,7 @@ pub fn entries() -> Vec<Entry> {
             coarse: |c| nx(c, 80),
             full: |c| nx(c, 80),
             limits: &[("rms_T", 0.003125)],
+            full_limits: None,
         },
         Entry {
             label: "heat plate, seed set-up (400 + 80)",
@@ -58,6 +63,7 @@ pub fn entries() -> Vec<Entry> {
             full: |_| {},
             // Report only: first order, the seed's level of error (no target but "it runs").
             limits: &[("rms_T", 1.0)],
+            full_limits: None,
         },
         Entry {
             label: "cavity Re=100 25×25 (TVF, Ghia)",
@@ -67,6 +73,7 @@ pub fn entries() -> Vec<Entry> {
             // PySPH's final state at 25×25: 2.5 % / 2.7 %. Ours is noise-dominated: 2.8 % / 1.7 %
             // or 4.1 % / 1.5 % depending on the output times (docs/fluid.md), hence 5 %.
             limits: &[("ghia_u_rel_l2", 0.05), ("ghia_v_rel_l2", 0.05)],
+            full_limits: None,
         },
         Entry {
             label: "cavity Re=100 50×50 (TVF, Ghia)",
@@ -75,6 +82,25 @@ pub fn entries() -> Vec<Entry> {
             full: |_| {},
             // Issue target (PySPH's final state: 0.97 % / 2.0 %).
             limits: &[("ghia_u_rel_l2", 0.008), ("ghia_v_rel_l2", 0.010)],
+            full_limits: None,
+        },
+        Entry {
+            label: "cavity Re=1000 (TVF, Ghia)",
+            case: "lid_driven_cavity_re1000",
+            // Coarse: 50×50 to t = 10 s, far from the Re = 1000 steady state (the primary vortex
+            // is still spinning up), Wendland C2 h = 1.5dx (the shipped quintic h = dx diverges at
+            // 50×50: a particle crosses the lid at t = 3.3 s). Report only: measured 16.1 % /
+            // 19.4 % (docs/fluid.md), tolerance 25 %.
+            coarse: |c| {
+                nx(c, 50);
+                c.run.t_end = Some(10.0);
+                c.kernel.kind = crate::sph::kernel::KernelKind::WendlandC2;
+                c.kernel.h_over_dx = 1.5;
+            },
+            // Full: the case as shipped, 100×100 to t = 50 s; the issue's target ≤ 3 % each.
+            full: |_| {},
+            limits: &[("ghia_u_rel_l2", 0.25), ("ghia_v_rel_l2", 0.25)],
+            full_limits: Some(&[("ghia_u_rel_l2", 0.03), ("ghia_v_rel_l2", 0.03)]),
         },
         Entry {
             label: "cavity, seed set-up (400 + 160)",
@@ -83,6 +109,7 @@ pub fn entries() -> Vec<Entry> {
             full: |_| {},
             // Report only: the seed's walls at 20×20 (measured 17 % / 6 %); "it runs stably".
             limits: &[("ghia_u_rel_l2", 0.25), ("ghia_v_rel_l2", 0.10)],
+            full_limits: None,
         },
         Entry {
             label: "Poiseuille, 40 across (Morris 1997)",
@@ -90,6 +117,7 @@ pub fn entries() -> Vec<Entry> {
             coarse: |_| {},
             full: |_| {},
             limits: &[("steady_linf_rel", 0.01), ("transient_linf_rel", 0.02)],
+            full_limits: None,
         },
         Entry {
             label: "Couette, 40 across (Morris 1997)",
@@ -97,6 +125,7 @@ pub fn entries() -> Vec<Entry> {
             coarse: |_| {},
             full: |_| {},
             limits: &[("steady_linf_rel", 0.01), ("transient_linf_rel", 0.02)],
+            full_limits: None,
         },
         Entry {
             label: "hydrostatic tank 20×20, 10 s",
@@ -105,6 +134,18 @@ pub fn entries() -> Vec<Entry> {
             full: |_| {},
             // Issue target: bottom pressure within 1 % of ρgH after 10 s.
             limits: &[("bottom_pressure_rel", 0.01)],
+            full_limits: None,
+        },
+        Entry {
+            label: "dam break, Martin & Moyce n²=2",
+            case: "dam_break",
+            // Coarse: 20×40 particles in the column (tank 100 across), measured 15.2 % (the SPH
+            // front runs ahead of the experiment from T ≈ 0.8): report only, tolerance 20 %.
+            coarse: |c| nx(c, 100),
+            // Full: the case as shipped (50×100 in the column); the issue's target 5 %.
+            full: |_| {},
+            limits: &[("front_rel_max", 0.20)],
+            full_limits: Some(&[("front_rel_max", 0.05)]),
         },
         Entry {
             label: "Taylor-Green Re=100",
@@ -112,6 +153,7 @@ pub fn entries() -> Vec<Entry> {
             coarse: |c| nx(c, 25),
             full: |_| {},
             limits: &[("peak_speed_decay_rel", 0.01)],
+            full_limits: None,
         },
     ]
 }
@@ -163,8 +205,12 @@ pub fn run_suite(
             &CancelToken::new(),
         )
         .map_err(|err| format!("{}: {err}", e.label))?;
-        let checks = e
-            .limits
+        let limits = if full {
+            e.full_limits.unwrap_or(e.limits)
+        } else {
+            e.limits
+        };
+        let checks = limits
             .iter()
             .map(|(name, tol)| {
                 let v = summary.errors.get(*name).copied().unwrap_or(f64::NAN);
