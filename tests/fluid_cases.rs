@@ -88,7 +88,7 @@ fn couette_case_meets_its_tolerances() {
 }
 
 /// The dam break (Martin & Moyce 1952, n² = 2) at 20×40 particles in the column: the surge front
-/// is tracked at every snapshot and scored up to T = 3. Measured 15.2 % (the SPH front runs
+/// is tracked at every snapshot and scored up to T = 3. Measured 15.3 % (the SPH front runs
 /// ahead of the experiment); the loose tolerance 20 % guards against a broken front or scorer.
 #[test]
 #[cfg_attr(debug_assertions, ignore)]
@@ -119,4 +119,36 @@ fn dam_break_cases_lay_out_the_column() {
     assert_eq!(d.particles.fluid, 50 * 100);
     let b = check(&case("bench_dam_break")).expect("check");
     assert_eq!(b.particles.fluid, 100 * 200);
+}
+
+/// Taylor–Green (Re = 100) at 25×25 to t = 2 with the shipped scheme (continuity density from
+/// the exact initial pressure, δ-SPH, Lind et al. 2012 shifting A = 6): measured 1.97 % against
+/// 70.7 % without the shifting (and 31.7 % for the transport-velocity scheme it replaced).
+/// Asserts ≤ 3 % with shifting and a tenfold improvement over the same run without it.
+#[test]
+#[cfg_attr(debug_assertions, ignore)]
+fn taylor_green_shifting_keeps_the_decay_coarse() {
+    let run = |shift: f64| {
+        let mut c = case("taylor_green");
+        c.resolution.nx = Some(25);
+        c.output.vtk = false;
+        if let tait::cases::model::Physics::Fluid(f) = &mut c.physics {
+            f.shifting = shift;
+        }
+        let dir = tempfile::tempdir().expect("tempdir");
+        let s = run_case(
+            &c,
+            &RunOptions {
+                out_dir: dir.path().to_owned(),
+            },
+            &mut NoObserver,
+            &CancelToken::new(),
+        )
+        .expect("run");
+        assert_eq!(s.status, "completed", "{:?}", s.reason);
+        s.errors["peak_speed_decay_rel"]
+    };
+    let (with, without) = (run(6.0), run(0.0));
+    assert!(with <= 0.03, "with shifting {with}");
+    assert!(with * 10.0 < without, "{with} vs {without}");
 }

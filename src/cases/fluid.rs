@@ -62,6 +62,12 @@ pub struct FluidSpec {
     /// δ-SPH density-diffusion δ (continuity only). Default 0.
     #[serde(default)]
     pub delta_sph: f64,
+    /// Particle shifting (Lind et al. 2012) with coefficient A (D = A·h·U·Δt); 0 = off. Default 0.
+    #[serde(default)]
+    pub shifting: f64,
+    /// Clamp the Adami wall pressure at 0 (free-surface flows). Default false.
+    #[serde(default)]
+    pub wall_pressure_floor: bool,
     /// Pressure-gradient form. Default `hu_adams`.
     #[serde(default)]
     pub pressure_gradient: PressureGradient,
@@ -225,6 +231,8 @@ impl FluidSpec {
                 .then(|| self.background_pressure.unwrap_or(self.density * c0 * c0)),
             artificial_viscosity: self.artificial_viscosity,
             delta_sph: self.delta_sph,
+            wall_pressure_floor: self.wall_pressure_floor,
+            shifting: self.shifting,
             wall: match self.walls {
                 FluidWalls::Adami2012 => WallMode::Adami2012,
                 FluidWalls::Seed => WallMode::Seed {

@@ -139,10 +139,12 @@ pub fn entries() -> Vec<Entry> {
         Entry {
             label: "dam break, Martin & Moyce n²=2",
             case: "dam_break",
-            // Coarse: 20×40 particles in the column (tank 100 across), measured 15.2 % (the SPH
-            // front runs ahead of the experiment from T ≈ 0.8): report only, tolerance 20 %.
+            // Coarse: 20×40 particles in the column (tank 100 across), measured 15.3 % (the SPH
+            // front runs ahead of the experiment by ≈ 0.2a from T ≈ 1, then at its speed):
+            // report only, tolerance 20 %.
             coarse: |c| nx(c, 100),
-            // Full: the case as shipped (50×100 in the column); the target 5 %.
+            // Full: the case as shipped (50×100 in the column), measured 19.1 %; the issue's
+            // target 5 %.
             full: |_| {},
             limits: &[("front_rel_max", 0.20)],
             full_limits: Some(&[("front_rel_max", 0.05)]),
@@ -150,6 +152,7 @@ pub fn entries() -> Vec<Entry> {
         Entry {
             label: "Taylor-Green Re=100",
             case: "taylor_green",
+            // Shifting scheme: 1.97 % at 25×25 (coarse), 1.61 % at 50×50 (full); target 1 %.
             coarse: |c| nx(c, 25),
             full: |_| {},
             limits: &[("peak_speed_decay_rel", 0.01)],

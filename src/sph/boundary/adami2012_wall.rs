@@ -40,6 +40,8 @@ pub struct WallInputs<'a> {
     pub periodicity: &'a Periodicity,
     pub neighbours: &'a NeighbourList,
     pub eos: &'a TaitEos,
+    /// Clamp p_w at 0 (no wall tension; free-surface flows).
+    pub nonnegative: bool,
 }
 
 /// Fills `out[w]` for every wall particle w (gather over fluid neighbours; walls never move, so
@@ -67,7 +69,10 @@ pub fn extrapolate<K: Kernel>(k: &K, inp: &WallInputs<'_>, out: &mut [WallState]
         }
         let vw = inp.wall_v[iw];
         if sw > 0.0 {
-            let p = (sp + inp.gravity[0] * srx + inp.gravity[1] * sry) / sw;
+            let mut p = (sp + inp.gravity[0] * srx + inp.gravity[1] * sry) / sw;
+            if inp.nonnegative {
+                p = p.max(0.0);
+            }
             o.p = p;
             o.rho = inp.eos.density(p);
             o.v_noslip = [2.0 * vw[0] - su / sw, 2.0 * vw[1] - sv / sw];

@@ -89,6 +89,11 @@ pub struct FluidParams {
     pub artificial_viscosity: f64,
     /// δ-SPH coefficient δ (continuity density only); 0 = off. Default 0.
     pub delta_sph: f64,
+    /// Clamp the extrapolated Adami wall pressure at 0 (free-surface flows: a negative wall
+    /// pressure near the surface pulls fluid into the wall). Default false.
+    pub wall_pressure_floor: bool,
+    /// Particle-shifting coefficient A of Lind et al. (2012), D = A·h·U·Δt; 0 = off. Default 0.
+    pub shifting: f64,
     pub wall: WallMode,
     pub integrator: Integrator,
     pub time_step: TimeStepControl,
@@ -116,6 +121,8 @@ impl Default for FluidParams {
             transport_velocity: None,
             artificial_viscosity: 0.0,
             delta_sph: 0.0,
+            wall_pressure_floor: false,
+            shifting: 0.0,
             wall: WallMode::Adami2012,
             integrator: Integrator::Symplectic,
             time_step: TimeStepControl::default(),
@@ -226,6 +233,7 @@ pub struct Plan {
     pub gravity: bool,
     pub adami_walls: bool,
     pub reflect: bool,
+    pub shifting: bool,
 }
 
 impl Plan {
@@ -239,6 +247,7 @@ impl Plan {
             gravity: p.gravity != [0.0, 0.0],
             adami_walls: has_walls && p.wall == WallMode::Adami2012,
             reflect: has_container && matches!(p.wall, WallMode::Seed { .. }),
+            shifting: p.shifting > 0.0,
         }
     }
 
@@ -263,6 +272,9 @@ impl Plan {
         }
         if self.artificial_viscosity {
             s.push_str(", artificial viscosity");
+        }
+        if self.shifting {
+            s.push_str(", particle shifting");
         }
         if self.adami_walls {
             s.push_str(", Adami walls");

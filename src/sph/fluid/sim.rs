@@ -9,8 +9,8 @@ use crate::sph::integrate::System;
 use crate::sph::kernel::Kernel;
 use crate::sph::neighbours::{CellGrid, NeighbourList, Periodicity};
 use crate::sph::physics::{
-    adami2013_transport_velocity as tvf, continuity, delta_sph, monaghan_artificial_viscosity,
-    morris1997_viscosity, pressure, tait_eos::TaitEos,
+    adami2013_transport_velocity as tvf, continuity, delta_sph, lind2012_shifting as shifting,
+    monaghan_artificial_viscosity, morris1997_viscosity, pressure, tait_eos::TaitEos,
 };
 use crate::sph::snapshot::{Field, ParticleKind, Snapshot};
 use crate::with_kernel;
@@ -25,6 +25,8 @@ pub(crate) struct Deriv {
     pub ab: [f64; 2],
     /// dρ/dt, kg/(m³·s).
     pub drho: f64,
+    /// Shifting concentration gradient ∇C (Lind et al. 2012), 1/m.
+    pub gc: [f64; 2],
 }
 
 /// A running fluid scene.
@@ -312,6 +314,7 @@ impl FluidSim {
                     periodicity: &per,
                     neighbours: nl,
                     eos: &eos,
+                    nonnegative: self.params.wall_pressure_floor,
                 };
                 adami2012_wall::extrapolate(k, &inp, &mut self.walls);
                 for (iw, w) in self.walls.iter().enumerate() {
@@ -347,6 +350,7 @@ impl FluidSim {
         let wall_v = &self.wall_v;
         let nu = prm.nu;
         let (h, c0) = (prm.h, prm.c0);
+        let w_dx = k.w(prm.dx);
         self.deriv.par_iter_mut().enumerate().for_each(|(a, d)| {
             let va = [vx[a], vy[a]];
             let (rho_a, p_a, vol_a) = (rho[a], p[a], vol[a]);
@@ -357,7 +361,7 @@ impl FluidSim {
             } else {
                 [0.0; 4]
             };
-            let (mut acc, mut ab) = ([0.0f64; 2], [0.0f64; 2]);
+            let (mut acc, mut ab, mut gc) = ([0.0f64; 2], [0.0f64; 2], [0.0f64; 2]);
             for &bb in nl.of(a) {
                 let b = bb as usize;
                 let (dx, dy) = per.delta(x[a] - x[b], y[a] - y[b]);
@@ -368,6 +372,11 @@ impl FluidSim {
                 let f_ab = fw * r2;
                 let wall = b >= nf;
                 let (rho_b, p_b, vol_b) = (rho[b], p[b], vol[b]);
+                if plan.shifting {
+                    let c = shifting::pair_weight(vol_b, k.w(r), w_dx);
+                    gc[0] += c * g[0];
+                    gc[1] += c * g[1];
+                }
                 let vv = vol_a * vol_a + vol_b * vol_b;
                 let cp = if symmetric {
                     pressure::symmetric(mass[b], p_a, rho_a, p_b, rho_b)
@@ -419,6 +428,7 @@ impl FluidSim {
             }
             d.a = [acc[0] + g_body[0], acc[1] + g_body[1]];
             d.ab = ab;
+            d.gc = gc;
         });
     }
 
@@ -582,10 +592,30 @@ impl System for FluidSim {
             self.density_rate();
             self.advance_density(dt, false);
         }
+        // Particle shifting (Lind et al. 2012): δr = −A·h·U·Δt ∇C, capped at 0.1 h.
+        let (mut sx, mut sy) = (0.0, 0.0);
+        let d_coef = if self.plan.shifting {
+            let umax = (0..nf)
+                .map(|a| self.vx[a].hypot(self.vy[a]))
+                .fold(0.0f64, f64::max);
+            self.params.shifting * self.params.h * umax * dt
+        } else {
+            0.0
+        };
+        let cap = shifting::MAX_FRACTION_OF_H * self.params.h;
         for a in 0..nf {
-            let (nx, ny) = self
-                .per
-                .wrap(self.x[a] + dt * self.tx[a], self.y[a] + dt * self.ty[a]);
+            if self.plan.shifting {
+                let g = self.deriv[a].gc;
+                (sx, sy) = (-d_coef * g[0], -d_coef * g[1]);
+                let m = sx.hypot(sy);
+                if m > cap {
+                    (sx, sy) = (sx * cap / m, sy * cap / m);
+                }
+            }
+            let (nx, ny) = self.per.wrap(
+                self.x[a] + dt * self.tx[a] + sx,
+                self.y[a] + dt * self.ty[a] + sy,
+            );
             self.x[a] = nx;
             self.y[a] = ny;
         }

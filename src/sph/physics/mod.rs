@@ -4,6 +4,7 @@ pub mod adami2013_transport_velocity;
 pub mod cleary1999_conduction;
 pub mod continuity;
 pub mod delta_sph;
+pub mod lind2012_shifting;
 pub mod monaghan_artificial_viscosity;
 pub mod morris1997_viscosity;
 pub mod pressure;
