@@ -122,8 +122,8 @@ fn dam_break_cases_lay_out_the_column() {
 }
 
 /// Taylor–Green (Re = 100) at 25×25 to t = 2 with the shipped scheme (continuity density from
-/// the exact initial pressure, δ-SPH, Lind et al. 2012 shifting A = 6): measured 1.97 % against
-/// 70.7 % without the shifting (and 31.7 % for the transport-velocity scheme it replaced).
+/// the exact initial pressure, δ-SPH 0.2, Lind et al. 2012 shifting A = 6): measured 1.64 %
+/// against 61.8 % without the shifting (and 31.7 % for the transport-velocity scheme it replaced).
 /// Asserts ≤ 3 % with shifting and a tenfold improvement over the same run without it.
 #[test]
 #[cfg_attr(debug_assertions, ignore)]

@@ -152,7 +152,7 @@ pub fn entries() -> Vec<Entry> {
         Entry {
             label: "Taylor-Green Re=100",
             case: "taylor_green",
-            // Shifting scheme: 1.97 % at 25×25 (coarse), 1.61 % at 50×50 (full); target 1 %.
+            // Shifting scheme: 1.64 % at 25×25 (coarse), 1.31 % at 50×50 (full); target 1 %.
             coarse: |c| nx(c, 25),
             full: |_| {},
             limits: &[("peak_speed_decay_rel", 0.01)],

@@ -204,6 +204,13 @@ impl FluidParams {
         if self.delta_sph > 0.0 && self.density != DensityMode::Continuity {
             return Err(bad("delta_sph", "δ-SPH needs continuity density"));
         }
+        non_negative("shifting", self.shifting)?;
+        if self.shifting > 0.0 && self.integrator != Integrator::Symplectic {
+            return Err(bad(
+                "shifting",
+                "particle shifting is applied in the symplectic drift only",
+            ));
+        }
         if let WallMode::Seed { restitution } = self.wall {
             if !(0.0..=1.0).contains(&restitution) {
                 return Err(bad("wall.restitution", "must lie in [0, 1]"));
