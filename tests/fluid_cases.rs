@@ -18,6 +18,8 @@ fn shipped_fluid_cases_parse_and_lay_out_the_stated_particles() {
     assert_eq!(c.particles.boundary, 56 * 56 - 2500);
     let s = check(&case("lid_driven_cavity_seed")).expect("check");
     assert_eq!((s.particles.fluid, s.particles.boundary), (400, 160));
+    let r = check(&case("lid_driven_cavity_re1000")).expect("check");
+    assert_eq!(r.particles.fluid, 10_000);
     for name in ["poiseuille", "couette", "taylor_green"] {
         check(&case(name)).expect(name);
     }
@@ -83,4 +85,70 @@ fn couette_case_meets_its_tolerances() {
     assert_eq!(s.status, "completed", "{:?}", s.reason);
     assert!(s.errors["steady_linf_rel"] < 0.01, "{:?}", s.errors);
     assert!(s.errors["transient_linf_rel"] < 0.02, "{:?}", s.errors);
+}
+
+/// The dam break (Martin & Moyce 1952, n² = 2) at 20×40 particles in the column: the surge front
+/// is tracked at every snapshot and scored up to T = 3. Measured 15.3 % (the SPH front runs
+/// ahead of the experiment); the loose tolerance 20 % guards against a broken front or scorer.
+#[test]
+#[cfg_attr(debug_assertions, ignore)]
+fn dam_break_front_tracks_martin_moyce_coarse() {
+    let mut c = case("dam_break");
+    c.resolution.nx = Some(100);
+    c.output.vtk = false;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let s = run_case(
+        &c,
+        &RunOptions {
+            out_dir: dir.path().to_owned(),
+        },
+        &mut NoObserver,
+        &CancelToken::new(),
+    )
+    .expect("run");
+    assert_eq!(s.status, "completed", "{:?}", s.reason);
+    let e = s.errors["front_rel_max"];
+    assert!(e.is_finite() && e < 0.20, "front error {e}");
+    let profiles = std::fs::read_to_string(dir.path().join("profiles.csv")).expect("profiles");
+    assert!(profiles.lines().count() > 60);
+}
+
+#[test]
+fn dam_break_cases_lay_out_the_column() {
+    let d = check(&case("dam_break")).expect("check");
+    assert_eq!(d.particles.fluid, 50 * 100);
+    let b = check(&case("bench_dam_break")).expect("check");
+    assert_eq!(b.particles.fluid, 100 * 200);
+}
+
+/// Taylor–Green (Re = 100) at 25×25 to t = 2 with the shipped scheme (continuity density from
+/// the exact initial pressure, δ-SPH 0.2, Lind et al. 2012 shifting A = 6): measured 1.64 %
+/// against 61.8 % without the shifting (and 31.7 % for the transport-velocity scheme it replaced).
+/// Asserts ≤ 3 % with shifting and a tenfold improvement over the same run without it.
+#[test]
+#[cfg_attr(debug_assertions, ignore)]
+fn taylor_green_shifting_keeps_the_decay_coarse() {
+    let run = |shift: f64| {
+        let mut c = case("taylor_green");
+        c.resolution.nx = Some(25);
+        c.output.vtk = false;
+        if let tait::cases::model::Physics::Fluid(f) = &mut c.physics {
+            f.shifting = shift;
+        }
+        let dir = tempfile::tempdir().expect("tempdir");
+        let s = run_case(
+            &c,
+            &RunOptions {
+                out_dir: dir.path().to_owned(),
+            },
+            &mut NoObserver,
+            &CancelToken::new(),
+        )
+        .expect("run");
+        assert_eq!(s.status, "completed", "{:?}", s.reason);
+        s.errors["peak_speed_decay_rel"]
+    };
+    let (with, without) = (run(6.0), run(0.0));
+    assert!(with <= 0.03, "with shifting {with}");
+    assert!(with * 10.0 < without, "{with} vs {without}");
 }

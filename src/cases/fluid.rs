@@ -2,7 +2,7 @@
 //! turns a case into a [`FluidProblem`] (fluid lattice filling the domain, wall layers outside
 //! each wall edge, periodic axes).
 
-use super::model::{Case, Edge, Edges};
+use super::model::{Case, Domain, Edge, Edges};
 use crate::sph::boundary::seed_reflect::Aabb;
 use crate::sph::fluid::{DensityMode, FluidParams, FluidProblem, PressureForm, WallMode};
 use crate::sph::integrate::Integrator;
@@ -62,6 +62,12 @@ pub struct FluidSpec {
     /// δ-SPH density-diffusion δ (continuity only). Default 0.
     #[serde(default)]
     pub delta_sph: f64,
+    /// Particle shifting (Lind et al. 2012) with coefficient A (D = A·h·U·Δt); 0 = off. Default 0.
+    #[serde(default)]
+    pub shifting: f64,
+    /// Clamp the Adami wall pressure at 0 (free-surface flows). Default false.
+    #[serde(default)]
+    pub wall_pressure_floor: bool,
     /// Pressure-gradient form. Default `hu_adams`.
     #[serde(default)]
     pub pressure_gradient: PressureGradient,
@@ -74,6 +80,10 @@ pub struct FluidSpec {
     /// Initial flow. Default `rest`.
     #[serde(default)]
     pub initial: FluidInitial,
+    /// Where the fluid is initially, m (e.g. a dam-break column); the rest of the domain starts
+    /// empty. Default: the whole domain.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fluid_region: Option<Domain>,
     /// Reference solution the run is scored against. Default `none`.
     #[serde(default)]
     pub reference: FluidReference,
@@ -144,7 +154,7 @@ pub enum FluidInitial {
     /// cos 4πy/L) on a square periodic domain of side L.
     TaylorGreen,
     /// At rest with the hydrostatic pressure p = ρ₀|g|(y_top − y) of a column filling the domain
-    /// (gravity along −y), densities from the inverse equation of state.
+    /// or the `fluid_region` (gravity along −y), densities from the inverse equation of state.
     Hydrostatic,
 }
 
@@ -155,6 +165,8 @@ pub enum FluidReference {
     None,
     /// Ghia, Ghia & Shin (1982) centre-line profiles at Re = 100.
     Ghia1982Re100,
+    /// Ghia, Ghia & Shin (1982) centre-line profiles at Re = 1000 (Tables I and II).
+    Ghia1982Re1000,
     /// Morris et al. (1997) body-force Poiseuille series.
     Poiseuille,
     /// Morris et al. (1997) Couette series.
@@ -163,6 +175,22 @@ pub enum FluidReference {
     TaylorGreen,
     /// Hydrostatic pressure ρ₀|g|(H − y) at the bottom row of fluid particles.
     Hydrostatic,
+    /// Martin & Moyce (1952) surge front of a collapsing column (n² = 2: height 2a, width a =
+    /// the `fluid_region` width, standing against the left wall): max relative error of the
+    /// front x/a against T = t√(2g/a), up to T = 3.
+    MartinMoyce,
+}
+
+impl FluidReference {
+    /// Ghia's column this reference scores against, if it is a cavity reference.
+    pub fn ghia(self) -> Option<crate::cases::reference::ghia1982::GhiaRe> {
+        use crate::cases::reference::ghia1982::GhiaRe;
+        match self {
+            FluidReference::Ghia1982Re100 => Some(GhiaRe::Re100),
+            FluidReference::Ghia1982Re1000 => Some(GhiaRe::Re1000),
+            _ => None,
+        }
+    }
 }
 
 impl FluidSpec {
@@ -203,6 +231,8 @@ impl FluidSpec {
                 .then(|| self.background_pressure.unwrap_or(self.density * c0 * c0)),
             artificial_viscosity: self.artificial_viscosity,
             delta_sph: self.delta_sph,
+            wall_pressure_floor: self.wall_pressure_floor,
+            shifting: self.shifting,
             wall: match self.walls {
                 FluidWalls::Adami2012 => WallMode::Adami2012,
                 FluidWalls::Seed => WallMode::Seed {
@@ -264,6 +294,16 @@ impl FluidSpec {
                 let inside_y = (0..ny).contains(&j);
                 if seed && !inside_x && !inside_y {
                     continue; // the seed's walls have no corner particles
+                }
+                let (cx, cy) = (
+                    d.min[0] + (i as f64 + 0.5) * dx,
+                    d.min[1] + (j as f64 + 0.5) * dx,
+                );
+                let in_region = self.fluid_region.is_none_or(|r| {
+                    (r.min[0]..r.max[0]).contains(&cx) && (r.min[1]..r.max[1]).contains(&cy)
+                });
+                if inside_x && inside_y && !in_region {
+                    continue; // initially empty part of the domain
                 }
                 let fluid = inside_x && inside_y;
                 let beyond_free = (j >= ny && self.edges.top == FluidEdge::Free)
@@ -340,9 +380,10 @@ impl FluidSpec {
         };
         if self.initial == FluidInitial::Hydrostatic {
             let g = self.gravity[1].abs();
+            let top = self.fluid_region.map_or(d.max[1], |r| r.max[1]);
             for i in 0..p.x.len() {
                 if p.kind[i] == ParticleKind::Fluid {
-                    p.rho[i] = eos.density(self.density * g * (d.max[1] - p.y[i]));
+                    p.rho[i] = eos.density(self.density * g * (top - p.y[i]));
                 }
             }
         }
