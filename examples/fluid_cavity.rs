@@ -4,6 +4,7 @@
 mod support;
 
 use std::time::Instant;
+use tait::cases::reference::{ghia1982, shepard};
 use tait::sph::fluid::{DensityMode, FluidParams, FluidSim, RunControl};
 use tait::sph::integrate::Integrator;
 use tait::sph::kernel::KernelKind;
@@ -108,12 +109,14 @@ fn main() {
     let snap = sim.snapshot(term.steps, term.time);
     let (eu, ev) = support::ghia_errors(&snap, dx, 1.0);
     if std::env::var("CAVITY_POINTS").is_ok() {
-        for &(y, g) in support::GHIA_U_RE100.iter() {
-            let u = support::shepard(&snap, "vx", dx, 0.5, y);
+        let interp =
+            |f: &str, x: f64, y: f64| shepard(&snap, f, 1.3 * dx, x, y).unwrap_or(f64::NAN);
+        for &(y, g) in ghia1982::U_VS_Y_RE100.iter() {
+            let u = interp("vx", 0.5, y);
             println!("u y={y:.4} sph={u:+.5} ghia={g:+.5} d={:+.5}", u - g);
         }
-        for &(x, g) in support::GHIA_V_RE100.iter() {
-            let v = support::shepard(&snap, "vy", dx, x, 0.5);
+        for &(x, g) in ghia1982::V_VS_X_RE100.iter() {
+            let v = interp("vy", x, 0.5);
             println!("v x={x:.4} sph={v:+.5} ghia={g:+.5} d={:+.5}", v - g);
         }
     }

@@ -1,94 +1,21 @@
-//! Shared set-ups and scoring for the fluid tests and the `fluid_*` examples (until the case
-//! layer owns them: `cases/reference/ghia1982.rs`).
+//! Shared set-ups for the fluid tests and the `fluid_*` examples; scoring is the library's
+//! (`cases/reference/ghia1982.rs`).
 #![allow(dead_code)]
 
+use tait::cases::reference::ghia1982;
 use tait::sph::fluid::{FluidParams, FluidProblem};
-use tait::sph::kernel::{CubicSpline, Kernel};
 use tait::sph::snapshot::{ParticleKind, Snapshot};
 
-/// Ghia, Ghia & Shin (1982), J. Comput. Phys. 48:387–411, Re = 100, Table I: u on x = 0.5 at
-/// the 15 interior points (y, u).
-pub const GHIA_U_RE100: [(f64, f64); 15] = [
-    (0.9766, 0.84123),
-    (0.9688, 0.78871),
-    (0.9609, 0.73722),
-    (0.9531, 0.68717),
-    (0.8516, 0.23151),
-    (0.7344, 0.00332),
-    (0.6172, -0.13641),
-    (0.5000, -0.20581),
-    (0.4531, -0.21090),
-    (0.2813, -0.15662),
-    (0.1719, -0.10150),
-    (0.1016, -0.06434),
-    (0.0703, -0.04775),
-    (0.0625, -0.04192),
-    (0.0547, -0.03717),
-];
-/// Table II: v on y = 0.5 at the 15 interior points (x, v).
-pub const GHIA_V_RE100: [(f64, f64); 15] = [
-    (0.9688, -0.05906),
-    (0.9609, -0.07391),
-    (0.9531, -0.08864),
-    (0.9453, -0.10313),
-    (0.9063, -0.16914),
-    (0.8594, -0.22445),
-    (0.8047, -0.24533),
-    (0.5000, 0.05454),
-    (0.2344, 0.17527),
-    (0.2266, 0.17507),
-    (0.1563, 0.16077),
-    (0.0938, 0.12317),
-    (0.0781, 0.10890),
-    (0.0703, 0.10091),
-    (0.0625, 0.09233),
-];
-
-/// Shepard-normalised cubic-spline interpolation of field `name` over fluid particles,
-/// h = 1.3·dx: f(p) = Σ_f f_f W(p − x_f) / Σ_f W(p − x_f).
-pub fn shepard(snap: &Snapshot, name: &str, dx: f64, px: f64, py: f64) -> f64 {
-    shepard_h(snap, name, 1.3 * dx, px, py)
-}
-
-pub fn shepard_h(snap: &Snapshot, name: &str, h: f64, px: f64, py: f64) -> f64 {
-    let k = CubicSpline::new(h);
-    let vals = &snap.field(name).expect("field").values;
-    let (mut s, mut w) = (0.0, 0.0);
-    for (i, val) in vals.iter().enumerate() {
-        if snap.kind[i] != ParticleKind::Fluid {
-            continue;
-        }
-        let r = (snap.x[i] - px).hypot(snap.y[i] - py);
-        let wi = k.w(r);
-        s += val * wi;
-        w += wi;
-    }
-    if w > 0.0 {
-        s / w
-    } else {
-        0.0
-    }
-}
-
-/// RMS error of u(y) on x = 0.5 and v(x) on y = 0.5 against Ghia at the 15 interior points,
-/// divided by U (fractions, not %).
+/// RMS error of u(y) on x = 0.5 and v(x) on y = 0.5 against Ghia's Re = 100 tables at the 15
+/// interior points, divided by U (fractions, not %): the library's scoring, unchanged.
 pub fn ghia_errors(snap: &Snapshot, dx: f64, u: f64) -> (f64, f64) {
     ghia_errors_scaled(snap, dx, u, 1.0)
 }
 
 /// As [`ghia_errors`] for a cavity of side `l` (m) with lid speed `u` (m/s).
 pub fn ghia_errors_scaled(snap: &Snapshot, dx: f64, u: f64, l: f64) -> (f64, f64) {
-    let eu = GHIA_U_RE100
-        .iter()
-        .map(|&(y, g)| (shepard(snap, "vx", dx, 0.5 * l, y * l) / u - g).powi(2))
-        .sum::<f64>()
-        / 15.0;
-    let ev = GHIA_V_RE100
-        .iter()
-        .map(|&(x, g)| (shepard(snap, "vy", dx, x * l, 0.5 * l) / u - g).powi(2))
-        .sum::<f64>()
-        / 15.0;
-    (eu.sqrt(), ev.sqrt())
+    let (e, _) = ghia1982::score(snap, [0.0, 0.0], l, u, dx, ghia1982::GhiaRe::Re100);
+    (e["ghia_u_rel_l2"], e["ghia_v_rel_l2"])
 }
 
 /// The lid-driven cavity of PySPH's `cavity.py`: unit square of n×n fluid particles at cell
