@@ -54,43 +54,7 @@ pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<()> {
 /// `null`. Fails with [`IoError::Invalid`] when lengths disagree or a field is called `x`, `y`
 /// or `kind`, or when two fields share a name.
 pub fn write_final_json(path: &Path, snap: &Snapshot) -> Result<()> {
-    let n = snap.len();
-    if snap.y.len() != n || snap.kind.len() != n {
-        return Err(IoError::invalid(
-            path,
-            format!(
-                "snapshot has {} x, {} y and {} kind values",
-                n,
-                snap.y.len(),
-                snap.kind.len()
-            ),
-        ));
-    }
-    for (i, f) in snap.fields.iter().enumerate() {
-        if f.values.len() != n {
-            return Err(IoError::invalid(
-                path,
-                format!(
-                    "field {:?} has {} values for {} particles",
-                    f.name,
-                    f.values.len(),
-                    n
-                ),
-            ));
-        }
-        if matches!(f.name.as_str(), "x" | "y" | "kind") {
-            return Err(IoError::invalid(
-                path,
-                format!("field name {:?} is reserved", f.name),
-            ));
-        }
-        if snap.fields[..i].iter().any(|g| g.name == f.name) {
-            return Err(IoError::invalid(
-                path,
-                format!("field {:?} appears twice", f.name),
-            ));
-        }
-    }
+    super::check_snapshot(path, snap, &["x", "y", "kind"])?;
     write_atomic_with(path, |w| {
         serde_json::to_writer(&mut *w, &FinalJson(snap)).map_err(std::io::Error::other)?;
         w.write_all(b"\n")

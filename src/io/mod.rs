@@ -90,3 +90,50 @@ impl IoError {
 
 /// Result of the file functions in [`crate::io`].
 pub type Result<T> = std::result::Result<T, IoError>;
+
+/// Checks that `snap` is consistent before a writer turns it into a file: every array as long
+/// as `x`, field names unique and none of the writer's `reserved` names.
+pub(crate) fn check_snapshot(
+    path: &std::path::Path,
+    snap: &crate::sph::snapshot::Snapshot,
+    reserved: &[&str],
+) -> Result<()> {
+    let n = snap.len();
+    if snap.y.len() != n || snap.kind.len() != n {
+        return Err(IoError::invalid(
+            path,
+            format!(
+                "snapshot has {} x, {} y and {} kind values",
+                n,
+                snap.y.len(),
+                snap.kind.len()
+            ),
+        ));
+    }
+    for (i, f) in snap.fields.iter().enumerate() {
+        if f.values.len() != n {
+            return Err(IoError::invalid(
+                path,
+                format!(
+                    "field {:?} has {} values for {} particles",
+                    f.name,
+                    f.values.len(),
+                    n
+                ),
+            ));
+        }
+        if reserved.contains(&f.name.as_str()) {
+            return Err(IoError::invalid(
+                path,
+                format!("field name {:?} is reserved", f.name),
+            ));
+        }
+        if snap.fields[..i].iter().any(|g| g.name == f.name) {
+            return Err(IoError::invalid(
+                path,
+                format!("field {:?} appears twice", f.name),
+            ));
+        }
+    }
+    Ok(())
+}

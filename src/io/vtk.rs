@@ -66,49 +66,14 @@ pub fn write_vtu(path: &Path, snap: &Snapshot) -> Result<()> {
 
 /// Checks that the snapshot can be written without producing an inconsistent file.
 fn validate(path: &Path, snap: &Snapshot) -> Result<()> {
-    let n = snap.len();
-    if snap.y.len() != n || snap.kind.len() != n {
-        return Err(IoError::invalid(
-            path,
-            format!(
-                "snapshot has {} x, {} y and {} kind values",
-                n,
-                snap.y.len(),
-                snap.kind.len()
-            ),
-        ));
-    }
-    if let Some(f) = snap.fields.iter().find(|f| f.values.len() != n) {
-        return Err(IoError::invalid(
-            path,
-            format!(
-                "field {:?} has {} values for {} particles",
-                f.name,
-                f.values.len(),
-                n
-            ),
-        ));
-    }
-    for (i, f) in snap.fields.iter().enumerate() {
-        if snap.fields[..i].iter().any(|g| g.name == f.name) {
-            return Err(IoError::invalid(
-                path,
-                format!("field {:?} appears twice", f.name),
-            ));
-        }
-    }
-    if snap.fields.iter().any(|f| f.name == "kind") {
-        return Err(IoError::invalid(
-            path,
-            "a field may not be called \"kind\": the name is reserved for the particle kind",
-        ));
-    }
+    super::check_snapshot(path, snap, &["kind"])?;
     if !snap.time.is_finite() {
         return Err(IoError::invalid(
             path,
             format!("snapshot time {} is not finite", snap.time),
         ));
     }
+    let n = snap.len();
     if u32::try_from(n).is_err() {
         return Err(IoError::invalid(path, format!("{n} particles is too many")));
     }
