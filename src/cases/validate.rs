@@ -1,5 +1,5 @@
 //! Validation of parsed cases. Every problem is reported with the JSON path of the field and the
-//! reason (`physics.material.conductivity: must be > 0, got -1`), all at once, before anything
+//! reason (`physics.heat.material.conductivity: must be > 0, got -1`), all at once, before anything
 //! runs.
 
 use super::fluid::FluidSpec;

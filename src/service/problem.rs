@@ -15,7 +15,7 @@ pub const OGC_EXCEPTIONS: &str = "http://www.opengis.net/def/exceptions/ogcapi-p
 /// One invalid field of a case.
 #[derive(Debug, Clone, Serialize, ToSchema, PartialEq)]
 pub struct FieldProblem {
-    /// JSON path of the field, e.g. `physics.material.conductivity`.
+    /// JSON path of the field, e.g. `physics.heat.material.conductivity`.
     pub path: String,
     /// What is wrong with it, with the offending value.
     pub message: String,
