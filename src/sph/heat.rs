@@ -374,6 +374,7 @@ impl HeatProblem {
         let mut ap = vec![0.0; n];
         let mut it = 0u64;
         let mut residual = self.residual();
+        let r0 = residual;
         let term = loop {
             if residual < tolerance {
                 break Termination {
@@ -461,7 +462,12 @@ impl HeatProblem {
                 time: 0.0,
                 dt: 0.0,
                 dt_limit: "steady".to_owned(),
-                progress: 0.0,
+                // Fraction of the residual's drop to the tolerance, on a log scale.
+                progress: if r0 > tolerance && residual > 0.0 {
+                    ((r0 / residual).ln() / (r0 / tolerance).ln()).clamp(0.0, 1.0)
+                } else {
+                    1.0
+                },
                 residuals: vec![residual],
                 record: it % residual_every == 0,
             });
