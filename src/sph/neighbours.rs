@@ -99,6 +99,18 @@ pub struct CellGrid {
     /// Particle indices sorted by cell (stable: ascending index within a cell).
     sorted: Vec<u32>,
     cell_of: Vec<u32>,
+    /// Counting-sort cursors, kept to avoid allocating on every rebuild.
+    fill: Vec<u32>,
+    /// Per-chunk gather buffers (counts, indices, scratch), reused across rebuilds.
+    chunks: Vec<ChunkBuf>,
+}
+
+/// One parallel chunk's output: neighbour counts per particle and their concatenated indices.
+#[derive(Debug, Default, Clone)]
+struct ChunkBuf {
+    counts: Vec<u32>,
+    idx: Vec<u32>,
+    scratch: Vec<u32>,
 }
 
 /// Particles per parallel chunk when gathering neighbour lists.
@@ -191,9 +203,10 @@ impl CellGrid {
             self.cell_start[c + 1] += self.cell_start[c];
         }
         self.sorted.resize(n, 0);
-        let mut fill: Vec<u32> = self.cell_start[..ncell].to_vec();
+        self.fill.clear();
+        self.fill.extend_from_slice(&self.cell_start[..ncell]);
         for (i, &c) in self.cell_of.iter().enumerate() {
-            let slot = &mut fill[c as usize];
+            let slot = &mut self.fill[c as usize];
             self.sorted[*slot as usize] = i as u32;
             *slot += 1;
         }
@@ -213,69 +226,72 @@ impl CellGrid {
         assert_eq!(n, y.len(), "x and y must have equal length");
         self.bin(x, y, radius, per);
         let r2 = radius * radius;
-        let grid = &*self;
-        let dims = grid.dims;
+        let dims = self.dims;
         let wrap = [per.x.is_some(), per.y.is_some()];
 
-        let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|ci| {
-                let start = ci * CHUNK;
-                let end = (start + CHUNK).min(n);
-                let mut counts = Vec::with_capacity(end - start);
-                let mut idx = Vec::with_capacity((end - start) * 24);
-                let mut scratch: Vec<u32> = Vec::with_capacity(64);
-                for a in start..end {
-                    scratch.clear();
-                    let c = grid.cell_of[a] as usize;
-                    let (cx, cy) = ((c % dims[0]) as isize, (c / dims[0]) as isize);
-                    for oy in -1isize..=1 {
-                        let Some(ny) = wrap_axis(cy + oy, dims[1], wrap[1]) else {
+        let mut chunks = std::mem::take(&mut self.chunks);
+        chunks.resize_with(n.div_ceil(CHUNK), ChunkBuf::default);
+        let grid = &*self;
+        chunks.par_iter_mut().enumerate().for_each(|(ci, buf)| {
+            let start = ci * CHUNK;
+            let end = (start + CHUNK).min(n);
+            let ChunkBuf {
+                counts,
+                idx,
+                scratch,
+            } = buf;
+            counts.clear();
+            idx.clear();
+            for a in start..end {
+                scratch.clear();
+                let c = grid.cell_of[a] as usize;
+                let (cx, cy) = ((c % dims[0]) as isize, (c / dims[0]) as isize);
+                for oy in -1isize..=1 {
+                    let Some(ny) = wrap_axis(cy + oy, dims[1], wrap[1]) else {
+                        continue;
+                    };
+                    for ox in -1isize..=1 {
+                        let Some(nx) = wrap_axis(cx + ox, dims[0], wrap[0]) else {
                             continue;
                         };
-                        for ox in -1isize..=1 {
-                            let Some(nx) = wrap_axis(cx + ox, dims[0], wrap[0]) else {
-                                continue;
-                            };
-                            // A periodic axis with one cell: visit it once, not three times.
-                            if (dims[0] == 1 && ox != 0) || (dims[1] == 1 && oy != 0) {
+                        // A periodic axis with one cell: visit it once, not three times.
+                        if (dims[0] == 1 && ox != 0) || (dims[1] == 1 && oy != 0) {
+                            continue;
+                        }
+                        let cell = ny * dims[0] + nx;
+                        let s = grid.cell_start[cell] as usize;
+                        let e = grid.cell_start[cell + 1] as usize;
+                        for &b in &grid.sorted[s..e] {
+                            let bu = b as usize;
+                            if bu == a {
                                 continue;
                             }
-                            let cell = ny * dims[0] + nx;
-                            let s = grid.cell_start[cell] as usize;
-                            let e = grid.cell_start[cell + 1] as usize;
-                            for &b in &grid.sorted[s..e] {
-                                let bu = b as usize;
-                                if bu == a {
-                                    continue;
-                                }
-                                let (dx, dy) = per.delta(x[a] - x[bu], y[a] - y[bu]);
-                                if dx * dx + dy * dy < r2 {
-                                    scratch.push(b);
-                                }
+                            let (dx, dy) = per.delta(x[a] - x[bu], y[a] - y[bu]);
+                            if dx * dx + dy * dy < r2 {
+                                scratch.push(b);
                             }
                         }
                     }
-                    scratch.sort_unstable();
-                    counts.push(scratch.len() as u32);
-                    idx.extend_from_slice(&scratch);
                 }
-                (counts, idx)
-            })
-            .collect();
+                scratch.sort_unstable();
+                counts.push(scratch.len() as u32);
+                idx.extend_from_slice(scratch);
+            }
+        });
 
         out.offsets.clear();
         out.offsets.reserve(n + 1);
         out.offsets.push(0);
         out.indices.clear();
         let mut acc = 0u32;
-        for (counts, idx) in &chunks {
-            for &c in counts {
+        for buf in &chunks {
+            for &c in &buf.counts {
                 acc += c;
                 out.offsets.push(acc);
             }
-            out.indices.extend_from_slice(idx);
+            out.indices.extend_from_slice(&buf.idx);
         }
+        self.chunks = chunks;
     }
 }
 
