@@ -232,13 +232,23 @@ async fn live_stream_has_binary_snapshots_subscriptions_resumption_and_reset() {
     ))
     .await
     .unwrap();
+    // Frames the server had already sent before it read the subscribe message may still be
+    // binary; the first JSON snapshot must follow within a few frames and honour the new budget.
+    let mut in_flight = 0;
     loop {
         let m = next(&mut ws, Duration::from_secs(10)).await.unwrap();
         let seq = m.v["seq"].as_u64().unwrap();
         assert!(seq > last);
         last = seq;
         if m.v["type"] == "snapshot" {
-            assert!(m.arrays.is_none());
+            if m.arrays.is_some() {
+                in_flight += 1;
+                assert!(
+                    in_flight <= 3,
+                    "still binary snapshots after subscribing to JSON"
+                );
+                continue;
+            }
             assert!(m.v["data"]["count"].as_u64().unwrap() <= 50);
             break;
         }
