@@ -6,6 +6,21 @@ use tait::cases::shipped::shipped;
 use tait::run::{check, run_case, RunOptions};
 use tait::sph::observer::{CancelToken, NoObserver};
 
+/// Runs `c` into a fresh temporary folder (kept alive by the returned guard).
+fn run(c: &tait::cases::Case) -> (tait::run::Summary, tempfile::TempDir) {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let s = run_case(
+        c,
+        &RunOptions {
+            out_dir: dir.path().to_owned(),
+        },
+        &mut NoObserver,
+        &CancelToken::new(),
+    )
+    .expect("run");
+    (s, dir)
+}
+
 fn case(name: &str) -> tait::cases::Case {
     parse_case(shipped(name).expect("shipped")).expect("valid")
 }
@@ -43,16 +58,7 @@ fn cavity_case_writes_ghia_errors_and_profiles() {
     c.resolution.nx = Some(20);
     c.run.t_end = Some(2.0);
     c.output.vtk = false;
-    let dir = tempfile::tempdir().expect("tempdir");
-    let s = run_case(
-        &c,
-        &RunOptions {
-            out_dir: dir.path().to_owned(),
-        },
-        &mut NoObserver,
-        &CancelToken::new(),
-    )
-    .expect("run");
+    let (s, dir) = run(&c);
     assert_eq!(s.status, "completed", "{:?}", s.reason);
     let eu = s.errors["ghia_u_rel_l2"];
     let ev = s.errors["ghia_v_rel_l2"];
@@ -72,16 +78,7 @@ fn cavity_case_writes_ghia_errors_and_profiles() {
 fn couette_case_meets_its_tolerances() {
     let mut c = case("couette");
     c.output.vtk = false;
-    let dir = tempfile::tempdir().expect("tempdir");
-    let s = run_case(
-        &c,
-        &RunOptions {
-            out_dir: dir.path().to_owned(),
-        },
-        &mut NoObserver,
-        &CancelToken::new(),
-    )
-    .expect("run");
+    let (s, _dir) = run(&c);
     assert_eq!(s.status, "completed", "{:?}", s.reason);
     assert!(s.errors["steady_linf_rel"] < 0.01, "{:?}", s.errors);
     assert!(s.errors["transient_linf_rel"] < 0.02, "{:?}", s.errors);
@@ -96,16 +93,7 @@ fn dam_break_front_tracks_martin_moyce_coarse() {
     let mut c = case("dam_break");
     c.resolution.nx = Some(100);
     c.output.vtk = false;
-    let dir = tempfile::tempdir().expect("tempdir");
-    let s = run_case(
-        &c,
-        &RunOptions {
-            out_dir: dir.path().to_owned(),
-        },
-        &mut NoObserver,
-        &CancelToken::new(),
-    )
-    .expect("run");
+    let (s, dir) = run(&c);
     assert_eq!(s.status, "completed", "{:?}", s.reason);
     let e = s.errors["front_rel_max"];
     assert!(e.is_finite() && e < 0.20, "front error {e}");
@@ -135,16 +123,7 @@ fn taylor_green_shifting_keeps_the_decay_coarse() {
         if let tait::cases::model::Physics::Fluid(f) = &mut c.physics {
             f.shifting = shift;
         }
-        let dir = tempfile::tempdir().expect("tempdir");
-        let s = run_case(
-            &c,
-            &RunOptions {
-                out_dir: dir.path().to_owned(),
-            },
-            &mut NoObserver,
-            &CancelToken::new(),
-        )
-        .expect("run");
+        let (s, _dir) = run(&c);
         assert_eq!(s.status, "completed", "{:?}", s.reason);
         s.errors["peak_speed_decay_rel"]
     };

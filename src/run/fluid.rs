@@ -4,14 +4,14 @@
 use super::{CheckReport, Outcome, ParticleCounts, RunError};
 use crate::cases::build::spacing;
 use crate::cases::fluid::{FluidReference, FluidSpec};
-use crate::cases::model::{Case, StopRule};
+use crate::cases::model::Case;
 use crate::cases::reference::{
     couette, ghia1982, martin_moyce, poiseuille, shepard, taylor_green, ProfileRow,
 };
 use crate::io::csv::write_csv_labeled;
 use crate::sph::fluid::{FluidSim, RESIDUAL_NAMES};
 use crate::sph::observer::{CancelToken, Observer, RunInfo, StepReport, Termination};
-use crate::sph::runner::{self, Control};
+use crate::sph::runner;
 use crate::sph::snapshot::{ParticleKind, Snapshot};
 use std::cell::RefCell;
 use std::collections::BTreeMap;
@@ -146,28 +146,16 @@ pub fn run(
         boundary: sim.boundary_count(),
     };
     let method = sim.plan().describe(sim.params());
-    let info = RunInfo {
-        case: case.name.clone(),
-        fluid_particles: particles.fluid,
-        boundary_particles: particles.boundary,
-        method: method.clone(),
-        t_end: case.run.t_end,
-        max_steps: case.run.max_steps,
-        residual_names: RESIDUAL_NAMES.iter().map(|s| s.to_string()).collect(),
-    };
+    let info = super::run_info(
+        case,
+        particles,
+        &method,
+        RESIDUAL_NAMES.iter().map(|s| s.to_string()).collect(),
+    );
     let d = case.domain;
     let (l, nu, u) = (d.height(), spec.viscosity, spec.reference_velocity);
     let f = spec.gravity[0];
-    let steady = case.run.stop == StopRule::Steady;
-    let ctl = Control {
-        t_end: case.run.t_end,
-        steady_tolerance: steady.then_some(case.run.steady_tolerance),
-        max_steps: case.run.max_steps,
-        snapshot_interval: case.output.snapshot_interval,
-        snapshot_every: case.output.snapshot_every,
-        residual_every: case.output.residual_every,
-        ..Control::default()
-    };
+    let ctl = super::control(case);
     let (pois_exact, cou_exact, tg_exact);
     // Dam break: (T, Z) of the front at every snapshot, column width a, T = t√(2g/a).
     let front: RefCell<Vec<(f64, f64)>> = RefCell::new(Vec::new());

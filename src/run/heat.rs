@@ -11,8 +11,8 @@ use crate::cases::heat::HeatSpec;
 use crate::cases::model::{Case, SteadySolver, StopRule};
 use crate::cases::reference::heat_plate;
 use crate::sph::heat::HeatProblem;
-use crate::sph::observer::{CancelToken, Observer, RunInfo};
-use crate::sph::runner::{self, Control};
+use crate::sph::observer::{CancelToken, Observer};
+use crate::sph::runner;
 use std::f64::consts::PI;
 use std::path::Path;
 
@@ -113,15 +113,7 @@ pub fn run(
         boundary: p.boundary_len(),
     };
     let method = method(case, spec, &p);
-    let info = RunInfo {
-        case: case.name.clone(),
-        fluid_particles: particles.fluid,
-        boundary_particles: particles.boundary,
-        method: method.clone(),
-        t_end: case.run.t_end,
-        max_steps: case.run.max_steps,
-        residual_names: vec!["dTdt_max".to_owned()],
-    };
+    let info = super::run_info(case, particles, &method, vec!["dTdt_max".to_owned()]);
     if !p.is_symmetric() && case.run.stop == StopRule::Steady {
         obs.on_log("operator is not symmetric (non-uniform conductivity with Brookshaw's form): marching to steady state instead of conjugate gradient");
     }
@@ -136,15 +128,7 @@ pub fn run(
             cancel,
         )
     } else {
-        let ctl = Control {
-            t_end: case.run.t_end,
-            steady_tolerance: steady.then_some(case.run.steady_tolerance),
-            max_steps: case.run.max_steps,
-            snapshot_interval: case.output.snapshot_interval,
-            snapshot_every: case.output.snapshot_every,
-            residual_every: case.output.residual_every,
-            ..Control::default()
-        };
+        let ctl = super::control(case);
         runner::run(&mut p, &info, &ctl, obs, cancel)
     };
     let errors = heat_plate::score(case, spec, &last, steady, spacing(case));

@@ -127,6 +127,38 @@ pub fn score_steady(case: &Case, snap: &Snapshot) -> Result<BTreeMap<String, f64
     }
 }
 
+/// The runner's stop and output rules, as the case states them.
+pub(crate) fn control(case: &Case) -> crate::sph::runner::Control {
+    let steady = case.run.stop == crate::cases::model::StopRule::Steady;
+    crate::sph::runner::Control {
+        t_end: case.run.t_end,
+        steady_tolerance: steady.then_some(case.run.steady_tolerance),
+        max_steps: case.run.max_steps,
+        snapshot_interval: case.output.snapshot_interval,
+        snapshot_every: case.output.snapshot_every,
+        residual_every: case.output.residual_every,
+        ..crate::sph::runner::Control::default()
+    }
+}
+
+/// The facts a run announces to its observers before the first step.
+pub(crate) fn run_info(
+    case: &Case,
+    particles: ParticleCounts,
+    method: &str,
+    residual_names: Vec<String>,
+) -> RunInfo {
+    RunInfo {
+        case: case.name.clone(),
+        fluid_particles: particles.fluid,
+        boundary_particles: particles.boundary,
+        method: method.to_owned(),
+        t_end: case.run.t_end,
+        max_steps: case.run.max_steps,
+        residual_names,
+    }
+}
+
 /// The outcome of a scheme's run, handed back to [`run_case`] for scoring and writing.
 pub struct Outcome {
     pub termination: Termination,
