@@ -25,11 +25,15 @@ fn tvf_cavity_params(n: usize) -> FluidParams {
     p
 }
 
-/// 25×25 TVF cavity to t = 10: measured 2.81 % / 1.68 % (PySPH's final state at 25×25: 2.5 % /
-/// 2.7 %). The bound leaves room for platform rounding in a chaotic particle system.
+/// 25×25 TVF cavity to t = 10 (PySPH's final state at 25×25: 2.5 % / 2.7 %). The final state
+/// of this particle system is chaotic: rounding-level differences grow by e-folds every ~0.3 s
+/// (density deviation of two runs differing in summation order: 1e-15 at t = 0.1, 1e-9 at 2.8,
+/// O(1) by 4.6), so the t = 10 error is one draw from the flow's particle noise. Measured on the
+/// shipped 25² case over Δt perturbations of 1e-6: u 2.5–7.5 %, v 1.1–2.7 % (docs/fluid.md).
+/// 8 % bounds that spread; a broken term (no viscosity, a sign error) gives > 20 %.
 #[test]
 #[cfg_attr(debug_assertions, ignore)]
-fn cavity_re100_25x25_matches_ghia_within_4_percent() {
+fn cavity_re100_25x25_matches_ghia_within_8_percent() {
     let n = 25;
     let mut sim = FluidSim::new(cavity(n, 4, 1.0, tvf_cavity_params(n))).expect("valid");
     let ctl = RunControl {
@@ -41,7 +45,7 @@ fn cavity_re100_25x25_matches_ghia_within_4_percent() {
     assert_eq!(term.status, Status::Completed, "{:?}", term.reason);
     let snap = sim.snapshot(term.steps, term.time);
     let (eu, ev) = ghia_errors(&snap, 1.0 / n as f64, 1.0);
-    assert!(eu < 0.04 && ev < 0.04, "u {eu}, v {ev}");
+    assert!(eu < 0.08 && ev < 0.08, "u {eu}, v {ev}");
     // No-penetration: every fluid particle is inside the unit square.
     let (x, y) = sim.fluid_position();
     assert!(x

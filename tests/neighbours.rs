@@ -23,6 +23,46 @@ proptest! {
         prop_assert_eq!(search(&x, &y, r, &Periodicity::NONE), brute_force(&x, &y, r, &Periodicity::NONE));
     }
 
+    /// The split build (particles from `split` on are walls that see only the first group),
+    /// both on arbitrary order (lists sorted per particle) and after renumbering each group in
+    /// cell order (lists ascending without a sort), equals the brute-force lists with wall–wall
+    /// pairs removed.
+    #[test]
+    fn split_build_equals_brute_force_without_wall_pairs_in_any_order(
+        pts in prop::collection::vec((0.0f64..1.0, 0.0f64..2.0), 1..300),
+        split_frac in 0.0f64..1.0,
+        r in 0.02f64..0.45,
+        px in any::<bool>(),
+    ) {
+        let per = Periodicity { x: px.then_some((0.0, 1.0)), y: None };
+        let split = ((pts.len() as f64) * split_frac) as usize;
+        let mut x: Vec<f64> = pts.iter().map(|p| p.0).collect();
+        let mut y: Vec<f64> = pts.iter().map(|p| p.1).collect();
+        let expect = |x: &[f64], y: &[f64]| {
+            let bf = brute_force(x, y, r, &per);
+            let mut out = NeighbourList { offsets: vec![0], indices: vec![] };
+            for a in 0..x.len() {
+                out.indices.extend(bf.of(a).iter().filter(|&&b| a < split || (b as usize) < split));
+                out.offsets.push(out.indices.len() as u32);
+            }
+            out
+        };
+        let mut grid = CellGrid::new();
+        let mut got = NeighbourList::default();
+        grid.build_split(&x, &y, r, &per, split, &mut got);
+        prop_assert_eq!(&got, &expect(&x, &y));
+        // Renumber each group in cell order, as the fluid scene does, and search again.
+        grid.bin(&x, &y, r, &per, split);
+        let order = grid.cell_order().to_vec();
+        let perm: Vec<usize> = order.iter().map(|&i| i as usize).filter(|&i| i < split)
+            .chain(order.iter().map(|&i| i as usize).filter(|&i| i >= split)).collect();
+        x = perm.iter().map(|&i| x[i]).collect();
+        y = perm.iter().map(|&i| y[i]).collect();
+        grid.build_split(&x, &y, r, &per, split, &mut got);
+        prop_assert!(grid.is_ordered());
+        prop_assert_eq!(&got, &expect(&x, &y));
+    }
+
     #[test]
     fn cell_grid_equals_brute_force_with_periodic_axes(
         pts in prop::collection::vec((0.0f64..1.0, 0.0f64..2.0), 0..300),

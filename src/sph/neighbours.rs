@@ -22,16 +22,14 @@ pub struct Periodicity {
 impl Periodicity {
     pub const NONE: Periodicity = Periodicity { x: None, y: None };
 
-    /// The minimum-image separation for a raw separation `(dx, dy)`, m.
+    /// The minimum-image separation for a raw separation `(dx, dy)` of two positions inside
+    /// the periodic box (so |dx| < length; [`Periodicity::wrap`] keeps them there), m.
+    ///
+    /// One compare-and-subtract per axis rather than `dx − L·round(dx/L)`: `round` is a libm
+    /// call on baseline x86-64 and this runs for every candidate pair.
     #[inline]
-    pub fn delta(&self, mut dx: f64, mut dy: f64) -> (f64, f64) {
-        if let Some((_, l)) = self.x {
-            dx -= l * (dx / l).round();
-        }
-        if let Some((_, l)) = self.y {
-            dy -= l * (dy / l).round();
-        }
-        (dx, dy)
+    pub fn delta(&self, dx: f64, dy: f64) -> (f64, f64) {
+        (image(dx, self.x), image(dy, self.y))
     }
 
     /// Wraps a position back into the periodic box, m.
@@ -54,6 +52,48 @@ impl Periodicity {
 
     pub fn is_periodic(&self) -> bool {
         self.x.is_some() || self.y.is_some()
+    }
+
+    /// The minimum-image rule with the axes resolved once, for per-pair loops.
+    pub fn min_image(&self) -> MinImage {
+        let l = [
+            self.x.map_or(0.0, |(_, l)| l),
+            self.y.map_or(0.0, |(_, l)| l),
+        ];
+        MinImage {
+            l,
+            half: [0.5 * l[0], 0.5 * l[1]],
+        }
+    }
+}
+
+/// [`Periodicity::delta`] without an `Option` to test per pair: a non-periodic axis has period
+/// 0, for which the compare-and-subtract is the identity. Written as selects so the compiler
+/// emits no jump (on a non-periodic axis the comparison is a coin toss per pair).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MinImage {
+    l: [f64; 2],
+    half: [f64; 2],
+}
+
+impl MinImage {
+    /// The minimum-image separation of two positions inside the periodic box, m.
+    #[inline(always)]
+    pub fn delta(&self, dx: f64, dy: f64) -> (f64, f64) {
+        (
+            select_image(dx, self.l[0], self.half[0]),
+            select_image(dy, self.l[1], self.half[1]),
+        )
+    }
+}
+
+#[inline(always)]
+fn select_image(d: f64, l: f64, half: f64) -> f64 {
+    let d = if d > half { d - l } else { d };
+    if d < -half {
+        d + l
+    } else {
+        d
     }
 }
 
@@ -98,7 +138,15 @@ pub struct CellGrid {
     cell_start: Vec<u32>,
     /// Particle indices sorted by cell (stable: ascending index within a cell).
     sorted: Vec<u32>,
+    /// Particles of the first group (index < split) in each cell: they lead the cell's slice.
+    cell_first: Vec<u32>,
     cell_of: Vec<u32>,
+    /// Index where the second group (fixed particles that need only first-group neighbours)
+    /// starts; the particle count when there is one group.
+    split: usize,
+    /// Whether each group's particles are in cell order (cell index non-decreasing with
+    /// particle index): the gather then emits ascending lists without sorting.
+    ordered: bool,
     /// Counting-sort cursors, kept to avoid allocating on every rebuild.
     fill: Vec<u32>,
     /// Per-chunk gather buffers (counts, indices, scratch), reused across rebuilds.
@@ -131,8 +179,14 @@ impl CellGrid {
         &self.sorted
     }
 
-    /// Bins particles at `(x[i], y[i])` into cells of side ≥ `radius`.
-    fn bin(&mut self, x: &[f64], y: &[f64], radius: f64, per: &Periodicity) {
+    /// Whether the last binning found every group in cell order (lists then need no sort).
+    pub fn is_ordered(&self) -> bool {
+        self.ordered
+    }
+
+    /// Bins particles at `(x[i], y[i])` into cells of side ≥ `radius`; particles from `split`
+    /// on form the second group. [`CellGrid::cell_order`] then gives the particles in cell order.
+    pub fn bin(&mut self, x: &[f64], y: &[f64], radius: f64, per: &Periodicity, split: usize) {
         let n = x.len();
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for i in 0..n {
@@ -205,11 +259,23 @@ impl CellGrid {
         self.sorted.resize(n, 0);
         self.fill.clear();
         self.fill.extend_from_slice(&self.cell_start[..ncell]);
+        let split = split.min(n);
+        self.split = split;
+        self.cell_first.clear();
+        self.cell_first.resize(ncell, 0);
+        let mut ordered = true;
         for (i, &c) in self.cell_of.iter().enumerate() {
+            if i > 0 && i != split && c < self.cell_of[i - 1] {
+                ordered = false;
+            }
+            if i < split {
+                self.cell_first[c as usize] += 1;
+            }
             let slot = &mut self.fill[c as usize];
             self.sorted[*slot as usize] = i as u32;
             *slot += 1;
         }
+        self.ordered = ordered;
     }
 
     /// Builds the neighbour lists of all particles: pairs with separation r < `radius`
@@ -222,12 +288,32 @@ impl CellGrid {
         per: &Periodicity,
         out: &mut NeighbourList,
     ) {
+        self.build_split(x, y, radius, per, x.len(), out);
+    }
+
+    /// Like [`CellGrid::build`], for a scene whose particles from `split` on are fixed (walls)
+    /// and interact only with the first group: their lists hold first-group neighbours only,
+    /// the first group's lists hold both groups. Lists stay ascending; when each group is
+    /// stored in cell order (see [`CellGrid::cell_order`]) they come out ascending without a
+    /// per-particle sort.
+    pub fn build_split(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        radius: f64,
+        per: &Periodicity,
+        split: usize,
+        out: &mut NeighbourList,
+    ) {
         let n = x.len();
         assert_eq!(n, y.len(), "x and y must have equal length");
-        self.bin(x, y, radius, per);
+        self.bin(x, y, radius, per, split);
+        let split = self.split;
         let r2 = radius * radius;
         let dims = self.dims;
         let wrap = [per.x.is_some(), per.y.is_some()];
+        let ordered = self.ordered;
+        let img = per.min_image();
 
         let mut chunks = std::mem::take(&mut self.chunks);
         chunks.resize_with(n.div_ceil(CHUNK), ChunkBuf::default);
@@ -243,39 +329,49 @@ impl CellGrid {
             counts.clear();
             idx.clear();
             for a in start..end {
-                scratch.clear();
+                let before = idx.len();
+                // Candidates go straight into idx when they come out ascending, else via scratch.
+                let list: &mut Vec<u32> = if ordered { idx } else { scratch };
+                if !ordered {
+                    list.clear();
+                }
                 let c = grid.cell_of[a] as usize;
-                let (cx, cy) = ((c % dims[0]) as isize, (c / dims[0]) as isize);
-                for oy in -1isize..=1 {
-                    let Some(ny) = wrap_axis(cy + oy, dims[1], wrap[1]) else {
-                        continue;
-                    };
-                    for ox in -1isize..=1 {
-                        let Some(nx) = wrap_axis(cx + ox, dims[0], wrap[0]) else {
-                            continue;
-                        };
-                        // A periodic axis with one cell: visit it once, not three times.
-                        if (dims[0] == 1 && ox != 0) || (dims[1] == 1 && oy != 0) {
-                            continue;
-                        }
-                        let cell = ny * dims[0] + nx;
-                        let s = grid.cell_start[cell] as usize;
+                let block = Block::around(c, dims, wrap);
+                let (xa, ya) = (x[a], y[a]);
+                // Branch-free append: every candidate is written, the length advances only
+                // for a neighbour (about 1 candidate in 3 is one: a test would mispredict).
+                let visit = |range: &[u32], list: &mut Vec<u32>| {
+                    let base = list.len();
+                    list.resize(base + range.len(), 0);
+                    let mut len = base;
+                    for &b in range {
+                        let bu = b as usize;
+                        let (dx, dy) = img.delta(xa - x[bu], ya - y[bu]);
+                        list[len] = b;
+                        len += ((dx * dx + dy * dy < r2) & (bu != a)) as usize;
+                    }
+                    list.truncate(len);
+                };
+                // First group, then (for first-group particles) the second group, each over
+                // the block's cells in ascending cell order.
+                for cell in block.cells() {
+                    let s = grid.cell_start[cell] as usize;
+                    visit(&grid.sorted[s..s + grid.cell_first[cell] as usize], list);
+                }
+                if a < split {
+                    for cell in block.cells() {
+                        let s = grid.cell_start[cell] as usize + grid.cell_first[cell] as usize;
                         let e = grid.cell_start[cell + 1] as usize;
-                        for &b in &grid.sorted[s..e] {
-                            let bu = b as usize;
-                            if bu == a {
-                                continue;
-                            }
-                            let (dx, dy) = per.delta(x[a] - x[bu], y[a] - y[bu]);
-                            if dx * dx + dy * dy < r2 {
-                                scratch.push(b);
-                            }
-                        }
+                        visit(&grid.sorted[s..e], list);
                     }
                 }
-                scratch.sort_unstable();
-                counts.push(scratch.len() as u32);
-                idx.extend_from_slice(scratch);
+                if ordered {
+                    counts.push((idx.len() - before) as u32);
+                } else {
+                    scratch.sort_unstable();
+                    counts.push(scratch.len() as u32);
+                    idx.extend_from_slice(scratch);
+                }
             }
         });
 
@@ -292,6 +388,74 @@ impl CellGrid {
             out.indices.extend_from_slice(&buf.idx);
         }
         self.chunks = chunks;
+    }
+}
+
+/// The (up to) 3×3 block of cells around a cell, in ascending cell index: rows and columns are
+/// sorted after periodic wrapping, so a group stored in cell order is visited in index order.
+struct Block {
+    rows: [usize; 3],
+    cols: [usize; 3],
+    nr: usize,
+    nc: usize,
+    width: usize,
+}
+
+impl Block {
+    #[inline]
+    fn around(c: usize, dims: [usize; 2], wrap: [bool; 2]) -> Self {
+        let axis = |i: usize, n: usize, periodic: bool| {
+            let mut v = [0usize; 3];
+            let mut k = 0;
+            if n == 1 {
+                // A single cell on this axis (periodic or not): visit it once.
+                v[0] = 0;
+                return (v, 1);
+            }
+            for o in -1isize..=1 {
+                if let Some(j) = wrap_axis(i as isize + o, n, periodic) {
+                    v[k] = j;
+                    k += 1;
+                }
+            }
+            v[..k].sort_unstable();
+            (v, k)
+        };
+        let (cols, nc) = axis(c % dims[0], dims[0], wrap[0]);
+        let (rows, nr) = axis(c / dims[0], dims[1], wrap[1]);
+        Self {
+            rows,
+            cols,
+            nr,
+            nc,
+            width: dims[0],
+        }
+    }
+
+    #[inline]
+    fn cells(&self) -> impl Iterator<Item = usize> + '_ {
+        self.rows[..self.nr].iter().flat_map(move |&r| {
+            self.cols[..self.nc]
+                .iter()
+                .map(move |&c| r * self.width + c)
+        })
+    }
+}
+
+/// Minimum image of a separation along one axis (identity on a non-periodic axis).
+#[inline]
+fn image(d: f64, axis: Option<(f64, f64)>) -> f64 {
+    match axis {
+        Some((_, l)) => {
+            if d > 0.5 * l {
+                d - l
+            } else if d < -0.5 * l {
+                d + l
+            } else {
+                d
+            }
+        }
+        None => d,
     }
 }
 

@@ -14,6 +14,7 @@
 //! Particle order inside the scene is fluid first, then walls; `id` maps back to the caller's
 //! order, which snapshots keep.
 
+mod pairs;
 mod run;
 mod sim;
 
@@ -101,6 +102,15 @@ pub struct FluidParams {
     pub max_density_deviation: f64,
     /// Δt collapse: diverged when Δt < this fraction of the first step's Δt. Default 1e-3.
     pub min_dt_fraction: f64,
+    /// Verlet skin s as a fraction of h: neighbour lists hold pairs within (support + s) and
+    /// are rebuilt only once some fluid particle has moved more than s/2 since the last build
+    /// (Verlet 1967). Pairs beyond the support add exact zeros, so results do not depend on s.
+    /// 0 = rebuild every evaluation. Default 0.25.
+    pub neighbour_skin: f64,
+    /// Renumber particles in cell order at each neighbour rebuild (fluid and walls separately),
+    /// so neighbours sit close in memory and lists come out sorted without a sort. Changes only
+    /// the order of floating-point sums. Default true.
+    pub reorder: bool,
 }
 
 impl Default for FluidParams {
@@ -128,6 +138,8 @@ impl Default for FluidParams {
             time_step: TimeStepControl::default(),
             max_density_deviation: 0.2,
             min_dt_fraction: 1e-3,
+            neighbour_skin: 0.25,
+            reorder: true,
         }
     }
 }
@@ -225,6 +237,13 @@ impl FluidParams {
         }
         positive("max_density_deviation", self.max_density_deviation)?;
         non_negative("min_dt_fraction", self.min_dt_fraction)?;
+        non_negative("neighbour_skin", self.neighbour_skin)?;
+        if self.neighbour_skin > 2.0 {
+            return Err(bad(
+                "neighbour_skin",
+                format!("{} h is more than 2 h", self.neighbour_skin),
+            ));
+        }
         Ok(())
     }
 }
@@ -255,6 +274,23 @@ impl Plan {
             adami_walls: has_walls && p.wall == WallMode::Adami2012,
             reflect: has_container && matches!(p.wall, WallMode::Seed { .. }),
             shifting: p.shifting > 0.0,
+        }
+    }
+
+    /// The same scheme with every optional term of the pair loops switched on — viscosity,
+    /// artificial viscosity, transport velocity, shifting, gravity, and δ-SPH with continuity
+    /// density. With the scene's zero coefficients the extra terms add exact zeros, so results
+    /// are bit-identical to the planned path: this is the all-terms baseline the plan is
+    /// benchmarked (`tait bench plan`) and tested against.
+    pub fn all_terms(self) -> Self {
+        Self {
+            viscosity: true,
+            artificial_viscosity: true,
+            delta_sph: !self.summation_density,
+            transport_velocity: true,
+            gravity: true,
+            shifting: true,
+            ..self
         }
     }
 

@@ -211,12 +211,14 @@ impl FluidSim {
 
     /// The stable Δt now and its limit.
     pub fn stable_time_step(&self) -> (f64, DtLimit) {
-        let (mut vmax, mut amax): (f64, f64) = (0.0, 0.0);
+        // Squared maxima, one square root each at the end (hypot is a libm call per particle).
+        let (mut v2, mut a2): (f64, f64) = (0.0, 0.0);
         for a in 0..self.nf {
-            vmax = vmax.max(self.vx[a].hypot(self.vy[a]));
+            v2 = v2.max(self.vx[a] * self.vx[a] + self.vy[a] * self.vy[a]);
             let d = &self.deriv[a];
-            amax = amax.max(d.a[0].hypot(d.a[1]));
+            a2 = a2.max(d.a[0] * d.a[0] + d.a[1] * d.a[1]);
         }
+        let (vmax, amax) = (v2.sqrt(), a2.sqrt());
         let p = &self.params;
         timestep::choose(&p.time_step, p.h, p.c0, vmax, p.nu, amax)
     }

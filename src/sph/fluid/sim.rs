@@ -2,15 +2,16 @@
 //! evaluation: neighbour search, density, equation of state, wall extrapolation and the fused
 //! momentum/continuity gather loop.
 
+use super::pairs::{continuity, momentum, summation, Cb, ContinuityConsts, MomentumConsts, Nb};
 use super::{FluidError, FluidParams, FluidProblem, Plan, PressureForm, WallMode};
+use crate::const_bools;
 use crate::sph::boundary::adami2012_wall::{self, WallInputs, WallState};
 use crate::sph::boundary::seed_reflect::{self, Aabb};
 use crate::sph::integrate::System;
 use crate::sph::kernel::Kernel;
 use crate::sph::neighbours::{CellGrid, NeighbourList, Periodicity};
 use crate::sph::physics::{
-    adami2013_transport_velocity as tvf, continuity, delta_sph, lind2012_shifting as shifting,
-    monaghan_artificial_viscosity, morris1997_viscosity, pressure, tait_eos::TaitEos,
+    adami2013_transport_velocity as tvf, lind2012_shifting as shifting, tait_eos::TaitEos,
 };
 use crate::sph::snapshot::{Field, ParticleKind, Snapshot};
 use crate::with_kernel;
@@ -68,6 +69,21 @@ pub struct FluidSim {
     wall_drho: Vec<f64>,
     grid: CellGrid,
     pub(crate) nl: NeighbourList,
+    /// Fluid positions at the last neighbour rebuild (the Verlet skin's reference), m.
+    xb: Vec<f64>,
+    yb: Vec<f64>,
+    /// Whether `nl` is valid for the current particle numbering.
+    built: bool,
+    /// Neighbour rebuilds so far.
+    pub(crate) rebuilds: u64,
+    /// Scratch for renumbering: the permutation and the cycle marks.
+    perm: Vec<u32>,
+    done: Vec<bool>,
+    /// Per-evaluation neighbour records of the pair loops (fluid then walls).
+    nbs: Vec<Nb>,
+    cbs: Vec<Cb>,
+    /// Positions packed as pairs for the summation-density loop, m.
+    pos: Vec<[f64; 2]>,
     /// Fluid particles put back by the seed's reflection so far.
     pub(crate) reflections: u64,
     /// Simulated time reached, s, and steps taken (a later `run` continues from here).
@@ -159,6 +175,15 @@ impl FluidSim {
             wall_drho: vec![0.0; n - nf],
             grid: CellGrid::new(),
             nl: NeighbourList::default(),
+            xb: vec![0.0; nf],
+            yb: vec![0.0; nf],
+            built: false,
+            rebuilds: 0,
+            perm: Vec::with_capacity(n),
+            done: Vec::with_capacity(n),
+            nbs: vec![Nb::default(); n],
+            pos: Vec::with_capacity(n),
+            cbs: vec![Cb::default(); n],
             reflections: 0,
             time: 0.0,
             steps: 0,
@@ -185,6 +210,18 @@ impl FluidSim {
         &self.plan
     }
 
+    /// Switches to the all-terms loop ([`Plan::all_terms`]) and re-evaluates: the baseline of
+    /// the planned path, for benchmarks and tests.
+    pub fn use_all_terms(&mut self) {
+        self.plan = self.plan.all_terms();
+        self.eval();
+    }
+
+    /// Neighbour-list rebuilds so far (with a Verlet skin, fewer than evaluations).
+    pub fn rebuilds(&self) -> u64 {
+        self.rebuilds
+    }
+
     pub fn fluid_count(&self) -> usize {
         self.nf
     }
@@ -203,12 +240,13 @@ impl FluidSim {
         self.steps
     }
 
-    /// Fluid velocities in scene order (fluid particles only), m/s.
+    /// Fluid velocities in the scene's current numbering (fluid particles only; particles are
+    /// renumbered in cell order as they move, so pair these with [`FluidSim::fluid_position`]), m/s.
     pub fn fluid_velocity(&self) -> (&[f64], &[f64]) {
         (&self.vx[..self.nf], &self.vy[..self.nf])
     }
 
-    /// Fluid positions in scene order, m.
+    /// Fluid positions in the scene's current numbering, m.
     pub fn fluid_position(&self) -> (&[f64], &[f64]) {
         (&self.x[..self.nf], &self.y[..self.nf])
     }
@@ -252,39 +290,110 @@ impl FluidSim {
         out
     }
 
+    /// Neighbour lists reach support + skin, m.
+    fn reach<K: Kernel>(&self, k: &K) -> f64 {
+        k.radius() + self.params.neighbour_skin * self.params.h
+    }
+
+    /// Whether some fluid particle moved more than half the skin since the last rebuild (then a
+    /// pair could have come within the support unlisted: each of the two moved ≤ s/2).
+    fn needs_rebuild(&self) -> bool {
+        let half = 0.5 * self.params.neighbour_skin * self.params.h;
+        if !self.built || half <= 0.0 {
+            return true;
+        }
+        let lim = half * half;
+        let (x, y, xb, yb, per) = (&self.x, &self.y, &self.xb, &self.yb, &self.per);
+        (0..self.nf).into_par_iter().with_min_len(1024).any(|a| {
+            let (dx, dy) = per.delta(x[a] - xb[a], y[a] - yb[a]);
+            dx * dx + dy * dy > lim
+        })
+    }
+
+    /// Rebuilds the neighbour lists, first renumbering particles in cell order when enabled.
+    fn rebuild(&mut self, reach: f64) {
+        let nf = self.nf;
+        if self.params.reorder {
+            self.grid.bin(&self.x, &self.y, reach, &self.per, nf);
+            if !self.grid.is_ordered() {
+                self.renumber();
+            }
+        }
+        self.grid
+            .build_split(&self.x, &self.y, reach, &self.per, nf, &mut self.nl);
+        self.xb.copy_from_slice(&self.x[..nf]);
+        self.yb.copy_from_slice(&self.y[..nf]);
+        self.built = true;
+        self.rebuilds += 1;
+    }
+
+    /// Renumbers fluid particles (and walls, among themselves) in the cell order of the last
+    /// binning; every per-particle array follows, `id` keeps the caller's numbering.
+    fn renumber(&mut self) {
+        let nf = self.nf;
+        let order = self.grid.cell_order();
+        self.perm.clear();
+        self.perm
+            .extend(order.iter().filter(|&&i| (i as usize) < nf));
+        self.perm
+            .extend(order.iter().filter(|&&i| (i as usize) >= nf));
+        let (perm, done) = (&self.perm, &mut self.done);
+        let (pf, pw) = perm.split_at(nf);
+        for v in [
+            &mut self.x,
+            &mut self.y,
+            &mut self.vx,
+            &mut self.vy,
+            &mut self.mass,
+            &mut self.rho,
+            &mut self.p,
+            &mut self.vol,
+            &mut self.rho0,
+        ] {
+            permute(v, perm, 0, done);
+        }
+        permute(&mut self.id, perm, 0, done);
+        for v in [
+            &mut self.tx,
+            &mut self.ty,
+            &mut self.x0,
+            &mut self.y0,
+            &mut self.vx0,
+            &mut self.vy0,
+        ] {
+            permute(v, pf, 0, done);
+        }
+        permute(&mut self.deriv, pf, 0, done);
+        permute(&mut self.walls, pw, nf, done);
+        permute(&mut self.wall_v, pw, nf, done);
+        permute(&mut self.wall_drho, pw, nf, done);
+    }
+
     fn eval_with<K: Kernel>(&mut self, k: &K) {
         let n = self.x.len();
         let nf = self.nf;
-        self.grid
-            .build(&self.x, &self.y, k.radius(), &self.per, &mut self.nl);
+        if self.needs_rebuild() {
+            self.rebuild(self.reach(k));
+        }
         let per = self.per;
         let nl = &self.nl;
         let (x, y) = (&self.x, &self.y);
 
         // Density and volume.
         if self.plan.summation_density {
-            let w0 = k.w(0.0);
             let mass = &self.mass;
             let rho0 = self.params.rho0;
-            self.vol
-                .par_iter_mut()
-                .zip(self.rho.par_iter_mut())
-                .enumerate()
-                .for_each(|(a, (v, r))| {
-                    let mut s = w0;
-                    for &b in nl.of(a) {
-                        let (dx, dy) = per.delta(x[a] - x[b as usize], y[a] - y[b as usize]);
-                        s += k.w((dx * dx + dy * dy).sqrt());
-                    }
-                    if a < nf {
-                        *v = 1.0 / s;
-                        *r = mass[a] * s;
-                    } else {
-                        // Walls keep their lattice volume m/ρ₀ (as PySPH's TVF scheme does):
-                        // outer wall layers lack neighbours, so 1/ΣW would overstate them.
-                        *v = mass[a] / rho0;
-                    }
-                });
+            self.pos.clear();
+            self.pos
+                .extend(x.iter().zip(y.iter()).map(|(&a, &b)| [a, b]));
+            let (pos, img) = (&self.pos, per.min_image());
+            let (vol_f, rho_f) = (&mut self.vol[..nf], &mut self.rho[..nf]);
+            const_bools!(summation, [K], (k, &img, pos, mass, nl, vol_f, rho_f); per.is_periodic());
+            // Walls keep their lattice volume m/ρ₀ (as PySPH's TVF scheme does): outer wall
+            // layers lack neighbours, so 1/ΣW would overstate them.
+            for a in nf..n {
+                self.vol[a] = mass[a] / rho0;
+            }
         } else {
             for a in 0..nf {
                 self.vol[a] = self.mass[a] / self.rho[a];
@@ -337,99 +446,60 @@ impl FluidSim {
             }
         }
 
-        // Fused fluid gather loop.
+        // Neighbour records, then the fused momentum loop specialised on the plan.
         let prm = &self.params;
         let plan = self.plan;
-        let eps2 = 0.01 * prm.h * prm.h;
-        let pb = prm.transport_velocity.unwrap_or(0.0);
-        let g_body = if plan.gravity { prm.gravity } else { [0.0; 2] };
-        let alpha = prm.artificial_viscosity;
-        let symmetric = prm.pressure_form == PressureForm::Symmetric;
         let (vx, vy, tx, ty) = (&self.vx, &self.vy, &self.tx, &self.ty);
         let (mass, rho, p, vol, walls) = (&self.mass, &self.rho, &self.p, &self.vol, &self.walls);
         let wall_v = &self.wall_v;
-        let nu = prm.nu;
-        let (h, c0) = (prm.h, prm.c0);
-        let w_dx = k.w(prm.dx);
-        self.deriv.par_iter_mut().enumerate().for_each(|(a, d)| {
-            let va = [vx[a], vy[a]];
-            let (rho_a, p_a, vol_a) = (rho[a], p[a], vol[a]);
-            let inv_m = 1.0 / mass[a];
-            let eta_a = nu * rho_a;
-            let stress_a = if plan.transport_velocity {
-                tvf::stress(rho_a, va, [tx[a], ty[a]])
+        let tvf_on = plan.transport_velocity;
+        self.nbs.par_iter_mut().enumerate().for_each(|(i, r)| {
+            let fluid = i < nf;
+            let v = if fluid {
+                [vx[i], vy[i]]
             } else {
-                [0.0; 4]
+                wall_v[i - nf]
             };
-            let (mut acc, mut ab, mut gc) = ([0.0f64; 2], [0.0f64; 2], [0.0f64; 2]);
-            for &bb in nl.of(a) {
-                let b = bb as usize;
-                let (dx, dy) = per.delta(x[a] - x[b], y[a] - y[b]);
-                let r2 = dx * dx + dy * dy;
-                let r = r2.sqrt();
-                let fw = k.dw_over_r(r);
-                let g = [fw * dx, fw * dy];
-                let f_ab = fw * r2;
-                let wall = b >= nf;
-                let (rho_b, p_b, vol_b) = (rho[b], p[b], vol[b]);
-                if plan.shifting {
-                    let c = shifting::pair_weight(vol_b, k.w(r), w_dx);
-                    gc[0] += c * g[0];
-                    gc[1] += c * g[1];
-                }
-                let vv = vol_a * vol_a + vol_b * vol_b;
-                let cp = if symmetric {
-                    pressure::symmetric(mass[b], p_a, rho_a, p_b, rho_b)
+            *r = Nb {
+                x: x[i],
+                y: y[i],
+                v,
+                vn: if fluid { v } else { walls[i - nf].v_noslip },
+                rho: rho[i],
+                p: p[i],
+                vol: vol[i],
+                mass: mass[i],
+                p_rho2: p[i] / (rho[i] * rho[i]),
+                stress: if fluid && tvf_on {
+                    tvf::stress(rho[i], v, [tx[i], ty[i]])
                 } else {
-                    pressure::hu_adams(inv_m, vv, p_a, rho_a, p_b, rho_b)
-                };
-                acc[0] += cp * g[0];
-                acc[1] += cp * g[1];
-                // Velocity of b as a kinematic neighbour (walls: prescribed).
-                let vb = if wall { wall_v[b - nf] } else { [vx[b], vy[b]] };
-                if plan.viscosity {
-                    let vbv = if wall { walls[b - nf].v_noslip } else { vb };
-                    let c = morris1997_viscosity::coefficient(
-                        inv_m,
-                        vv,
-                        eta_a,
-                        nu * rho_b,
-                        f_ab,
-                        r2 + eps2,
-                    );
-                    acc[0] += c * (va[0] - vbv[0]);
-                    acc[1] += c * (va[1] - vbv[1]);
-                }
-                if plan.transport_velocity {
-                    let c = tvf::background(inv_m, vv, pb);
-                    ab[0] += c * g[0];
-                    ab[1] += c * g[1];
-                    if !wall {
-                        let sb = tvf::stress(rho_b, vb, [tx[b], ty[b]]);
-                        let f = tvf::stress_force(inv_m, vv, &stress_a, &sb, g);
-                        acc[0] += f[0];
-                        acc[1] += f[1];
-                    }
-                }
-                let vab = [va[0] - vb[0], va[1] - vb[1]];
-                if plan.artificial_viscosity {
-                    let c = monaghan_artificial_viscosity::coefficient(
-                        mass[b],
-                        alpha,
-                        c0,
-                        0.5 * (rho_a + rho_b),
-                        h,
-                        vab[0] * dx + vab[1] * dy,
-                        r2 + eps2,
-                    );
-                    acc[0] += c * g[0];
-                    acc[1] += c * g[1];
-                }
-            }
-            d.a = [acc[0] + g_body[0], acc[1] + g_body[1]];
-            d.ab = ab;
-            d.gc = gc;
+                    [0.0; 4]
+                },
+                fluid: if fluid { 1.0 } else { 0.0 },
+            };
         });
+        let consts = MomentumConsts {
+            img: per.min_image(),
+            eps2: 0.01 * prm.h * prm.h,
+            nu: prm.nu,
+            pb: prm.transport_velocity.unwrap_or(0.0),
+            alpha_c0_h: prm.artificial_viscosity * prm.c0 * prm.h,
+            w_dx: k.w(prm.dx),
+            g_body: if plan.gravity { prm.gravity } else { [0.0; 2] },
+        };
+        let symmetric = prm.pressure_form == PressureForm::Symmetric;
+        let (nbs, deriv) = (&self.nbs, &mut self.deriv);
+        const_bools!(
+            momentum,
+            [K],
+            (k, &consts, nbs, nl, deriv);
+            plan.viscosity,
+            plan.artificial_viscosity,
+            plan.transport_velocity,
+            plan.shifting,
+            symmetric,
+            per.is_periodic()
+        );
     }
 
     /// dρ/dt of every fluid particle (continuity + δ-SPH) and of seed-mode boundary particles at
@@ -453,42 +523,36 @@ impl FluidSim {
         let (x, y, vx, vy) = (&self.x, &self.y, &self.tx, &self.ty);
         let (mass, rho, vol) = (&self.mass, &self.rho, &self.vol);
         let prm = &self.params;
-        let eps2 = 0.01 * prm.h * prm.h;
-        let delta_hc = prm.delta_sph * prm.h * prm.c0;
-        let delta = self.plan.delta_sph;
-        let gravity = self.plan.gravity;
-        let grav = prm.gravity;
-        let eos = self.eos;
-        self.deriv.par_iter_mut().enumerate().for_each(|(a, d)| {
-            let (rho_a, va) = (rho[a], [vx[a], vy[a]]);
-            let mut drho = 0.0;
-            for &bb in nl.of(a) {
-                let b = bb as usize;
-                let (dx, dy) = per.delta(x[a] - x[b], y[a] - y[b]);
-                let r2 = dx * dx + dy * dy;
-                let fw = k.dw_over_r(r2.sqrt());
-                let g = [fw * dx, fw * dy];
-                let wall = b >= nf;
-                // Wall particles never move: their prescribed velocity is a no-slip datum
-                // (viscous term), not a displacement, so it does not compress the fluid.
-                let vk = if wall {
-                    va
-                } else {
-                    [va[0] - vx[b], va[1] - vy[b]]
-                };
-                drho += continuity::pair(mass[b], vk[0] * g[0] + vk[1] * g[1]);
-                if delta && !wall {
-                    let mut rho_b = rho[b];
-                    if gravity {
-                        // Fourtakas et al. (2019): diffuse only the non-hydrostatic part.
-                        let gx = -(grav[0] * dx + grav[1] * dy); // g·x_ba, x_ba = −x_ab
-                        rho_b -= delta_sph::hydrostatic_difference(eos.rho0, eos.b, eos.gamma, gx);
-                    }
-                    drho += delta_sph::pair(delta_hc, vol[b], rho_a, rho_b, fw * r2, r2 + eps2);
-                }
-            }
-            d.drho = drho;
+        self.cbs.par_iter_mut().enumerate().for_each(|(i, r)| {
+            let fluid = i < nf;
+            *r = Cb {
+                x: x[i],
+                y: y[i],
+                u: if fluid { [vx[i], vy[i]] } else { [0.0; 2] },
+                rho: rho[i],
+                vol: vol[i],
+                mass: mass[i],
+                fluid: if fluid { 1.0 } else { 0.0 },
+            };
         });
+        let consts = ContinuityConsts {
+            img: per.min_image(),
+            eps2: 0.01 * prm.h * prm.h,
+            delta_hc: prm.delta_sph * prm.h * prm.c0,
+            gravity: prm.gravity,
+            rho0: self.eos.rho0,
+            b: self.eos.b,
+            gamma: self.eos.gamma,
+        };
+        let (cbs, deriv) = (&self.cbs, &mut self.deriv);
+        const_bools!(
+            continuity,
+            [K],
+            (k, &consts, cbs, nl, deriv);
+            self.plan.delta_sph,
+            self.plan.gravity && self.plan.delta_sph,
+            per.is_periodic()
+        );
         // Seed walls: boundary densities follow the continuity equation from fluid neighbours.
         if !self.plan.adami_walls && nf < n {
             self.wall_drho
@@ -596,8 +660,9 @@ impl System for FluidSim {
         let (mut sx, mut sy) = (0.0, 0.0);
         let d_coef = if self.plan.shifting {
             let umax = (0..nf)
-                .map(|a| self.vx[a].hypot(self.vy[a]))
-                .fold(0.0f64, f64::max);
+                .map(|a| self.vx[a] * self.vx[a] + self.vy[a] * self.vy[a])
+                .fold(0.0f64, f64::max)
+                .sqrt();
             self.params.shifting * self.params.h * umax * dt
         } else {
             0.0
@@ -656,6 +721,32 @@ impl System for FluidSim {
         }
         if self.plan.reflect {
             self.reflect_all();
+        }
+    }
+}
+
+/// Applies a permutation in place: new position i takes the element at old position
+/// `perm[i] − offset` (`perm` holds particle indices, `offset` the index of `v[0]`, e.g. n_fluid
+/// for per-wall arrays), following cycles so nothing is allocated once `done` has grown.
+fn permute<T: Copy>(v: &mut [T], perm: &[u32], offset: usize, done: &mut Vec<bool>) {
+    debug_assert_eq!(v.len(), perm.len());
+    done.clear();
+    done.resize(perm.len(), false);
+    for start in 0..perm.len() {
+        if done[start] {
+            continue;
+        }
+        let first = v[start];
+        let mut j = start;
+        loop {
+            done[j] = true;
+            let k = perm[j] as usize - offset;
+            if k == start {
+                v[j] = first;
+                break;
+            }
+            v[j] = v[k];
+            j = k;
         }
     }
 }

@@ -13,6 +13,18 @@ pub struct QuinticSpline {
     sigma: f64,
 }
 
+impl QuinticSpline {
+    /// The brackets 3 − q, 2 − q, 1 − q (clamped at 0 by the callers), and 1 inside the support
+    /// r < 3h, 0 outside: a multiplier rather than a test, so no jump is emitted and W is exactly
+    /// 0 at and beyond the support even where q rounds to just below 3.
+    #[inline(always)]
+    fn brackets(&self, r: f64) -> (f64, f64, f64, f64) {
+        let q = r * self.inv_h;
+        let inside = u8::from(r < self.radius) as f64;
+        (3.0 - q, 2.0 - q, 1.0 - q, inside)
+    }
+}
+
 impl Kernel for QuinticSpline {
     const SUPPORT: f64 = 3.0;
 
@@ -35,49 +47,28 @@ impl Kernel for QuinticSpline {
         self.radius
     }
 
+    /// Branch-free: each bracket is clamped at 0 instead of tested and the support enters as a
+    /// 0/1 factor, so the kernel costs the same at every r and never mispredicts; a clamped
+    /// bracket adds an exact 0, so values equal the piecewise form bit for bit.
     #[inline]
     fn w(&self, r: f64) -> f64 {
-        if r >= self.radius {
-            return 0.0;
-        }
-        let q = r * self.inv_h;
-        if q >= 3.0 {
-            return 0.0;
-        }
         let p5 = |t: f64| {
+            let t = t.max(0.0);
             let t2 = t * t;
             t2 * t2 * t
         };
-        let mut s = p5(3.0 - q);
-        if q < 2.0 {
-            s -= 6.0 * p5(2.0 - q);
-        }
-        if q < 1.0 {
-            s += 15.0 * p5(1.0 - q);
-        }
-        self.sigma * s
+        let (a, b, c, inside) = self.brackets(r);
+        inside * self.sigma * (p5(a) - 6.0 * p5(b) + 15.0 * p5(c))
     }
 
     #[inline]
     fn dw(&self, r: f64) -> f64 {
-        if r >= self.radius {
-            return 0.0;
-        }
-        let q = r * self.inv_h;
-        if q >= 3.0 {
-            return 0.0;
-        }
         let p4 = |t: f64| {
+            let t = t.max(0.0);
             let t2 = t * t;
             t2 * t2
         };
-        let mut s = -5.0 * p4(3.0 - q);
-        if q < 2.0 {
-            s += 30.0 * p4(2.0 - q);
-        }
-        if q < 1.0 {
-            s -= 75.0 * p4(1.0 - q);
-        }
-        self.sigma * self.inv_h * s
+        let (a, b, c, inside) = self.brackets(r);
+        inside * self.sigma * self.inv_h * (-5.0 * p4(a) + 30.0 * p4(b) - 75.0 * p4(c))
     }
 }

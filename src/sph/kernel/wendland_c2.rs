@@ -34,33 +34,23 @@ impl Kernel for WendlandC2 {
         self.radius
     }
 
+    /// Branch-free: the bracket is clamped at 0 and the support enters as a 0/1 factor.
     #[inline]
     fn w(&self, r: f64) -> f64 {
-        if r >= self.radius {
-            return 0.0;
-        }
         let q = r * self.inv_h;
-        if q < 2.0 {
-            let t = 1.0 - 0.5 * q;
-            let t2 = t * t;
-            self.sigma * t2 * t2 * (1.0 + 2.0 * q)
-        } else {
-            0.0
-        }
+        // The support as a 0/1 factor: exactly 0 at r ≥ 2h even where q rounds below 2.
+        let inside = u8::from(r < self.radius) as f64;
+        let t = (1.0 - 0.5 * q).max(0.0);
+        let t2 = t * t;
+        inside * self.sigma * t2 * t2 * (1.0 + 2.0 * q)
     }
 
     #[inline]
     fn dw(&self, r: f64) -> f64 {
-        if r >= self.radius {
-            return 0.0;
-        }
         // d/dq[(1 − q/2)⁴(1 + 2q)] = −5q(1 − q/2)³
         let q = r * self.inv_h;
-        if q < 2.0 {
-            let t = 1.0 - 0.5 * q;
-            -5.0 * self.sigma * self.inv_h * q * t * t * t
-        } else {
-            0.0
-        }
+        let inside = u8::from(r < self.radius) as f64;
+        let t = (1.0 - 0.5 * q).max(0.0);
+        inside * -5.0 * self.sigma * self.inv_h * q * t * t * t
     }
 }

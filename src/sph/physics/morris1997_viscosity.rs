@@ -6,8 +6,43 @@
 //!
 //! The returned scalar multiplies v_ab (m/s) to give an acceleration (m/s²).
 
+//!
+//! With one kinematic viscosity ν for the fluid, η̃_ab = 2νρ_aρ_b/(ρ_a + ρ_b); the pair loop
+//! supplies 1/(ρ_a + ρ_b) and 1/(r² + ε²) it shares with other terms, so this costs no division
+//! (and ν = 0 gives exactly 0, not 0/0).
+
+/// `inv_rho_sum` = 1/(ρ_a + ρ_b) (m³/kg), `f_ab` = x_ab·∇_a W_ab (1/m²), `inv_r2_eps` =
+/// 1/(r² + ε²) (1/m²), ν in m²/s.
 #[inline]
-pub fn coefficient(inv_m_a: f64, vv: f64, eta_a: f64, eta_b: f64, f_ab: f64, r2_eps: f64) -> f64 {
-    let eta_ab = 2.0 * eta_a * eta_b / (eta_a + eta_b);
-    inv_m_a * vv * eta_ab * f_ab / r2_eps
+#[allow(clippy::too_many_arguments)]
+pub fn coefficient(
+    inv_m_a: f64,
+    vv: f64,
+    nu: f64,
+    rho_a: f64,
+    rho_b: f64,
+    inv_rho_sum: f64,
+    f_ab: f64,
+    inv_r2_eps: f64,
+) -> f64 {
+    let eta_ab = 2.0 * nu * rho_a * rho_b * inv_rho_sum;
+    inv_m_a * vv * eta_ab * f_ab * inv_r2_eps
+}
+
+#[cfg(test)]
+mod tests {
+    /// Equals the written-out Morris form 2η_aη_b/(η_a + η_b)·(1/m_a)(V_a² + V_b²) f/(r² + ε²)
+    /// with η = ρν, to rounding (1e-14 relative).
+    #[test]
+    fn equals_the_harmonic_mean_form() {
+        let (inv_m, vv, nu, ra, rb, f, r2e) = (2.5, 3.0e-7, 0.01, 1003.0, 997.5, -40.0, 2.0e-4);
+        let got = super::coefficient(inv_m, vv, nu, ra, rb, 1.0 / (ra + rb), f, 1.0 / r2e);
+        let (ea, eb) = (nu * ra, nu * rb);
+        let want = inv_m * vv * (2.0 * ea * eb / (ea + eb)) * f / r2e;
+        assert!((got - want).abs() <= 1e-14 * want.abs(), "{got} vs {want}");
+        assert_eq!(
+            super::coefficient(inv_m, vv, 0.0, ra, rb, 1.0 / (ra + rb), f, 1.0 / r2e),
+            0.0
+        );
+    }
 }

@@ -1,0 +1,293 @@
+//! The pair loops of one evaluation, monomorphised on the plan.
+//!
+//! Each term a scene may need is a `const bool` parameter of the loop, so a run compiles (once,
+//! before its first step) to the loop holding exactly its terms: no branch per particle pair
+//! decides whether viscosity, artificial viscosity, transport velocity or shifting apply
+//! (issue 5, "physics plans"). [`Plan::all_terms`](super::Plan) selects the loop with every term
+//! on, the baseline the planned loop is benchmarked and tested against: with zero coefficients
+//! the extra terms add exact zeros.
+//!
+//! What a pair needs of neighbour b is packed in one record ([`Nb`], [`Cb`]) filled once per
+//! evaluation, so a pair costs one bounds check and one or two cache lines (particles are
+//! renumbered in cell order, so the records of a neighbourhood are close in memory).
+//!
+//! Divisions are the costliest arithmetic in the loop; each pair shares two: one for 1/r and
+//! 1/(r² + ε²) together, one for 1/(ρ_a + ρ_b) (the density-weighted pressure of Hu & Adams, the
+//! harmonic viscosity mean and the mean density of artificial viscosity).
+
+use super::sim::Deriv;
+use crate::sph::kernel::Kernel;
+use crate::sph::neighbours::{MinImage, NeighbourList};
+use crate::sph::physics::{
+    adami2013_transport_velocity as tvf, continuity as cont, delta_sph,
+    lind2012_shifting as shifting, monaghan_artificial_viscosity as av,
+    morris1997_viscosity as visc, pressure,
+};
+use rayon::prelude::*;
+
+/// A neighbour as the momentum loop sees it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct Nb {
+    /// Position, m.
+    pub x: f64,
+    pub y: f64,
+    /// Kinematic velocity (fluid: v; wall: its prescribed velocity), m/s.
+    pub v: [f64; 2],
+    /// Velocity the viscous term sees (fluid: v; wall: the no-slip 2v_w − ṽ of Adami 2012), m/s.
+    pub vn: [f64; 2],
+    /// Density, kg/m³; pressure, Pa; volume, m²; mass, kg (per unit depth).
+    pub rho: f64,
+    pub p: f64,
+    pub vol: f64,
+    pub mass: f64,
+    /// p/ρ², Pa·m⁶/kg² (symmetric pressure form).
+    pub p_rho2: f64,
+    /// Transport-velocity artificial stress A = ρ v ⊗ (ṽ − v), Pa (zero for walls).
+    pub stress: [f64; 4],
+    /// 1 for fluid, 0 for walls: the artificial-stress term is fluid–fluid only.
+    pub fluid: f64,
+}
+
+/// A neighbour as the continuity loop sees it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub(crate) struct Cb {
+    pub x: f64,
+    pub y: f64,
+    /// Advection velocity (fluid: ṽ; wall: 0, walls never move), m/s.
+    pub u: [f64; 2],
+    pub rho: f64,
+    pub vol: f64,
+    pub mass: f64,
+    /// 1 for fluid, 0 for walls: δ-SPH diffusion is fluid–fluid only.
+    pub fluid: f64,
+}
+
+/// Summation density (Adami et al. 2013, Eq. 4): ρ_a = m_a Σ_b W_ab with the self term, and
+/// the volume V_a = 1/Σ_b W_ab (m²), over fluid and wall neighbours, for the fluid particles
+/// `0..vol.len()`.
+pub(crate) fn summation<K: Kernel, const PER: bool>(
+    k: &K,
+    img: &MinImage,
+    pos: &[[f64; 2]],
+    mass: &[f64],
+    nl: &NeighbourList,
+    vol: &mut [f64],
+    rho: &mut [f64],
+) {
+    let w0 = k.w(0.0);
+    vol.par_iter_mut()
+        .zip(rho.par_iter_mut())
+        .with_min_len(64)
+        .enumerate()
+        .for_each(|(a, (v, r))| {
+            let pa = pos[a];
+            let mut s = w0;
+            for &b in nl.of(a) {
+                let pb = pos[b as usize];
+                let (dx, dy) = separation::<PER>(img, pa[0] - pb[0], pa[1] - pb[1]);
+                s += k.w((dx * dx + dy * dy).sqrt());
+            }
+            *v = 1.0 / s;
+            *r = mass[a] * s;
+        });
+}
+
+/// Scene constants of the momentum loop.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct MomentumConsts {
+    pub img: MinImage,
+    /// ε² = 0.01h², m².
+    pub eps2: f64,
+    /// Kinematic viscosity ν, m²/s.
+    pub nu: f64,
+    /// Transport-velocity background pressure p_b, Pa.
+    pub pb: f64,
+    /// Artificial viscosity α·c₀·h, m²/s.
+    pub alpha_c0_h: f64,
+    /// W(Δx) of the shifting anti-clumping term, 1/m².
+    pub w_dx: f64,
+    /// Body force, m/s².
+    pub g_body: [f64; 2],
+}
+
+/// Sets `deriv[a].{a, ab, gc}` for every fluid particle a (records `nbs` cover fluid then walls).
+///
+/// Terms (each cited where its coefficient is defined, `physics/`):
+/// - pressure, Hu & Adams (2006) −(1/m_a)Σ(V_a²+V_b²)p̃_ab∇W with p̃_ab = (ρ_b p_a + ρ_a p_b)/(ρ_a+ρ_b),
+///   or symmetric (`SYM`) −Σ m_b(p_a/ρ_a² + p_b/ρ_b²)∇W (Monaghan 1992);
+/// - `VISC`: Morris et al. (1997) (1/m_a)Σ(V_a²+V_b²)η̃_ab (x_ab·∇W)/(r²+ε²) v_ab,
+///   η̃_ab = 2η_aη_b/(η_a+η_b) = 2νρ_aρ_b/(ρ_a+ρ_b);
+/// - `AV`: Monaghan (1992) −Σ m_b Π_ab ∇W, Π_ab = −α c₀ h (v_ab·x_ab)/((r²+ε²) ρ̄_ab) when
+///   approaching;
+/// - `TVF`: Adami et al. (2013) background pressure and artificial stress;
+/// - `SHIFT`: the concentration gradient of Lind et al. (2012).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn momentum<
+    K: Kernel,
+    const VISC: bool,
+    const AV: bool,
+    const TVF: bool,
+    const SHIFT: bool,
+    const SYM: bool,
+    const PER: bool,
+>(
+    k: &K,
+    c: &MomentumConsts,
+    nbs: &[Nb],
+    nl: &NeighbourList,
+    deriv: &mut [Deriv],
+) {
+    let nf = deriv.len();
+    deriv
+        .par_iter_mut()
+        .with_min_len(64)
+        .enumerate()
+        .for_each(|(a, d)| {
+            let me = &nbs[a];
+            let inv_m = 1.0 / me.mass;
+            let (mut acc, mut ab, mut gc) = ([0.0f64; 2], [0.0f64; 2], [0.0f64; 2]);
+            for &bb in nl.of(a) {
+                let nb = &nbs[bb as usize];
+                let (dx, dy) = separation::<PER>(&c.img, me.x - nb.x, me.y - nb.y);
+                let r2 = dx * dx + dy * dy;
+                let r = r2.sqrt();
+                let r2e = r2 + c.eps2;
+                // One division for 1/r and 1/(r² + ε²); r = 0 (coincident particles) gives no
+                // gradient, as ∇W(0) = 0.
+                let inv = if r > 0.0 { 1.0 / (r * r2e) } else { 0.0 };
+                let fw = k.dw(r) * (inv * r2e);
+                let inv_r2e = inv * r;
+                let g = [fw * dx, fw * dy];
+                let vv = me.vol * me.vol + nb.vol * nb.vol;
+                let inv_rs = if SYM && !VISC && !AV {
+                    0.0
+                } else {
+                    1.0 / (me.rho + nb.rho)
+                };
+                let cp = if SYM {
+                    pressure::symmetric(nb.mass, me.p_rho2, nb.p_rho2)
+                } else {
+                    pressure::hu_adams(inv_m, vv, me.p, me.rho, nb.p, nb.rho, inv_rs)
+                };
+                acc[0] += cp * g[0];
+                acc[1] += cp * g[1];
+                if VISC {
+                    let cv = visc::coefficient(
+                        inv_m,
+                        vv,
+                        c.nu,
+                        me.rho,
+                        nb.rho,
+                        inv_rs,
+                        fw * r2,
+                        inv_r2e,
+                    );
+                    acc[0] += cv * (me.v[0] - nb.vn[0]);
+                    acc[1] += cv * (me.v[1] - nb.vn[1]);
+                }
+                if TVF {
+                    let cb = tvf::background(inv_m, vv, c.pb);
+                    ab[0] += cb * g[0];
+                    ab[1] += cb * g[1];
+                    let f = tvf::stress_force(inv_m, vv, &me.stress, &nb.stress, g);
+                    // Fluid–fluid only: a wall neighbour (fluid = 0) adds an exact 0.
+                    acc[0] += nb.fluid * f[0];
+                    acc[1] += nb.fluid * f[1];
+                }
+                if AV {
+                    let vx = (me.v[0] - nb.v[0]) * dx + (me.v[1] - nb.v[1]) * dy;
+                    let ca = av::coefficient(nb.mass, c.alpha_c0_h, vx, inv_r2e, inv_rs);
+                    acc[0] += ca * g[0];
+                    acc[1] += ca * g[1];
+                }
+                if SHIFT {
+                    let cs = shifting::pair_weight(nb.vol, k.w(r), c.w_dx);
+                    gc[0] += cs * g[0];
+                    gc[1] += cs * g[1];
+                }
+            }
+            debug_assert!(a < nf);
+            d.a = [acc[0] + c.g_body[0], acc[1] + c.g_body[1]];
+            d.ab = ab;
+            d.gc = gc;
+        });
+}
+
+/// Scene constants of the continuity loop.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ContinuityConsts {
+    pub img: MinImage,
+    pub eps2: f64,
+    /// δ h c₀, m²/s.
+    pub delta_hc: f64,
+    /// Body force, m/s² (Fourtakas hydrostatic correction of δ-SPH).
+    pub gravity: [f64; 2],
+    /// Tait ρ₀ (kg/m³), B (Pa), γ.
+    pub rho0: f64,
+    pub b: f64,
+    pub gamma: f64,
+}
+
+/// dρ_a/dt of every fluid particle: continuity Σ_b m_b v_ab·∇_a W_ab (Monaghan 1992; walls count
+/// with v_b = 0) plus, with `DELTA`, δ-SPH diffusion over fluid neighbours (Antuono et al. 2010),
+/// with `GRAV` on the non-hydrostatic part of ρ_b − ρ_a only (Fourtakas et al. 2019).
+pub(crate) fn continuity<K: Kernel, const DELTA: bool, const GRAV: bool, const PER: bool>(
+    k: &K,
+    c: &ContinuityConsts,
+    cbs: &[Cb],
+    nl: &NeighbourList,
+    drho: &mut [Deriv],
+) {
+    drho.par_iter_mut()
+        .with_min_len(64)
+        .enumerate()
+        .for_each(|(a, d)| {
+            let me = &cbs[a];
+            let mut s = 0.0;
+            for &bb in nl.of(a) {
+                let nb = &cbs[bb as usize];
+                let (dx, dy) = separation::<PER>(&c.img, me.x - nb.x, me.y - nb.y);
+                let r2 = dx * dx + dy * dy;
+                let fw = k.dw_over_r(r2.sqrt());
+                let g = [fw * dx, fw * dy];
+                let vk = [me.u[0] - nb.u[0], me.u[1] - nb.u[1]];
+                s += cont::pair(nb.mass, vk[0] * g[0] + vk[1] * g[1]);
+                if DELTA {
+                    let mut rho_b = nb.rho;
+                    if GRAV {
+                        let gx = -(c.gravity[0] * dx + c.gravity[1] * dy); // g·x_ba
+                        rho_b -= delta_sph::hydrostatic_difference(c.rho0, c.b, c.gamma, gx);
+                    }
+                    s += nb.fluid
+                        * delta_sph::pair(c.delta_hc, nb.vol, me.rho, rho_b, fw * r2, r2 + c.eps2);
+                }
+            }
+            d.drho = s;
+        });
+}
+
+/// x_a − x_b, by the minimum image only when some axis is periodic (`PER`): on a closed domain
+/// the pair loop does no image arithmetic at all.
+#[inline(always)]
+pub(crate) fn separation<const PER: bool>(img: &MinImage, dx: f64, dy: f64) -> (f64, f64) {
+    if PER {
+        img.delta(dx, dy)
+    } else {
+        (dx, dy)
+    }
+}
+
+/// Calls `$f::<K, b1, b2, …>(args)` with each runtime bool turned into a const generic argument:
+/// the match happens once per pass, the loop inside is specialised.
+#[macro_export]
+#[doc(hidden)]
+macro_rules! const_bools {
+    ($f:ident, [$($done:tt)*], ($($arg:expr),*) ;) => { $f::<$($done)*>($($arg),*) };
+    ($f:ident, [$($done:tt)*], ($($arg:expr),*) ; $b:expr $(, $rest:expr)*) => {
+        if $b {
+            $crate::const_bools!($f, [$($done)* , true], ($($arg),*) ; $($rest),*)
+        } else {
+            $crate::const_bools!($f, [$($done)* , false], ($($arg),*) ; $($rest),*)
+        }
+    };
+}
