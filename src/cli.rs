@@ -73,13 +73,17 @@ enum Command {
         #[arg(long)]
         max_jobs: Option<usize>,
     },
-    /// Score a final particle state (final.json shape, e.g. a peer's output converted by
-    /// bench/peers/pysph_to_final_json.py) against a case's steady reference, with Tait's code.
+    /// Score particle states (final.json shape, e.g. a peer's output converted by
+    /// bench/peers/pysph_to_final_json.py) against a case's reference, with Tait's code: one
+    /// final state for a steady reference (cavity: Ghia), or every output over time for
+    /// Taylor–Green (the max of the peak-speed decay error over the files, as a run takes it
+    /// over its snapshots).
     Score {
-        /// The case the state belongs to (file or shipped name).
+        /// The case the states belong to (file or shipped name).
         case: String,
-        /// A final.json-shaped file.
-        file: PathBuf,
+        /// final.json-shaped files.
+        #[arg(required = true, num_args = 1..)]
+        files: Vec<PathBuf>,
     },
     /// Measurements: medians of repeated runs, side by side.
     Bench {
@@ -127,7 +131,7 @@ pub fn main() -> ExitCode {
             data,
             max_jobs,
         } => cmd_serve(addr, data, max_jobs),
-        Command::Score { case, file } => cmd_score(&case, &file),
+        Command::Score { case, files } => cmd_score(&case, &files),
         Command::Schema => {
             println!(
                 "{}",
@@ -166,16 +170,19 @@ fn cmd_serve(
     }
 }
 
-fn cmd_score(arg: &str, file: &Path) -> ExitCode {
+fn cmd_score(arg: &str, files: &[PathBuf]) -> ExitCode {
     let case = match load(arg) {
         Ok(c) => c,
         Err(e) => return fail(e),
     };
-    let snap = match crate::io::json::read_final_json(file) {
-        Ok(s) => s,
-        Err(e) => return fail(e),
-    };
-    match run::score_steady(&case, &snap) {
+    let mut snaps = Vec::with_capacity(files.len());
+    for f in files {
+        match crate::io::json::read_final_json(f) {
+            Ok(s) => snaps.push(s),
+            Err(e) => return fail(e),
+        }
+    }
+    match run::score_states(&case, &snaps) {
         Ok(errors) => {
             println!(
                 "{}",

@@ -1,16 +1,20 @@
 #!/usr/bin/env python3
-"""Converts a PySPH output file (.hdf5 or .npz) into Tait's final.json shape, so Tait's own
-scoring code (`tait score CASE FILE`) measures the peer exactly as it measures Tait.
+"""Converts PySPH output files (.hdf5 or .npz) into Tait's final.json shape, so Tait's own
+scoring code (`tait score CASE FILE...`) measures the peer exactly as it measures Tait.
 
-Usage: pysph_to_final_json.py PYSPH_OUTPUT OUT.json   (run inside the PySPH venv)
+Usage (inside the PySPH venv):
+  pysph_to_final_json.py PYSPH_OUTPUT OUT.json            one state (e.g. the cavity's last)
+  pysph_to_final_json.py --each OUT_DIR PYSPH_OUTPUT...   every state, OUT_DIR/<stem>.json
+                                                          (Taylor-Green: scored over time)
 """
 import json
+import os
 import sys
 
 from pysph.solver.utils import load
 
 
-def main(src, dst):
+def convert(src, dst):
     data = load(src)
     arrays = data["arrays"]
     t = float(data["solver_data"]["t"])
@@ -26,5 +30,18 @@ def main(src, dst):
         json.dump({"time": t, "particles": out}, f)
 
 
+def main(argv):
+    if len(argv) >= 3 and argv[0] == "--each":
+        out_dir = argv[1]
+        os.makedirs(out_dir, exist_ok=True)
+        for src in argv[2:]:
+            stem = os.path.splitext(os.path.basename(src))[0]
+            convert(src, os.path.join(out_dir, stem + ".json"))
+    elif len(argv) == 2:
+        convert(argv[0], argv[1])
+    else:
+        sys.exit(__doc__)
+
+
 if __name__ == "__main__":
-    main(sys.argv[1], sys.argv[2])
+    main(sys.argv[1:])

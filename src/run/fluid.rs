@@ -21,6 +21,17 @@ use std::path::Path;
 /// walls: 3 844 particles × 22 000 steps in 85 s), particle-steps/s, for `check`'s estimate.
 const THROUGHPUT: f64 = 1.0e6;
 
+/// The fluid scene a case describes, ready to step (what `run` steps; benchmarks time it).
+pub fn build_sim(case: &Case) -> Result<FluidSim, RunError> {
+    match &case.physics {
+        crate::cases::model::Physics::Fluid(spec) => Ok(build(case, spec)?.0),
+        _ => Err(RunError::Setup(format!(
+            "{} is not a fluid case",
+            case.name
+        ))),
+    }
+}
+
 fn build(case: &Case, spec: &FluidSpec) -> Result<(FluidSim, f64), RunError> {
     let dx = spacing(case);
     let mut problem = spec.problem(case, dx).map_err(RunError::Setup)?;
@@ -120,6 +131,13 @@ fn front_x(s: &Snapshot) -> Option<f64> {
         .reduce(f64::max)
 }
 
+/// Taylor–Green error of one state: |max_fluid |v| / (U e^{−8π²νt/L²}) − 1|, with U the case's
+/// reference velocity, ν its viscosity and L the domain width (a run keeps the max over its
+/// snapshots; `tait score` applies the same to a peer's outputs).
+pub fn taylor_green_error(s: &Snapshot, u: f64, nu: f64, l: f64) -> Option<f64> {
+    peak_speed(s).map(|m| (m / taylor_green::peak_speed(u, nu, l, s.time) - 1.0).abs())
+}
+
 fn peak_speed(s: &Snapshot) -> Option<f64> {
     let vx = &s.field("vx")?.values;
     let vy = &s.field("vy")?.values;
@@ -156,7 +174,7 @@ pub fn run(
     let (l, nu, u) = (d.height(), spec.viscosity, spec.reference_velocity);
     let f = spec.gravity[0];
     let ctl = super::control(case);
-    let (pois_exact, cou_exact, tg_exact);
+    let (pois_exact, cou_exact);
     // Dam break: (T, Z) of the front at every snapshot, column width a, T = t√(2g/a).
     let front: RefCell<Vec<(f64, f64)>> = RefCell::new(Vec::new());
     let column_a = spec.fluid_region.map_or(d.width(), |r| r.width());
@@ -178,9 +196,8 @@ pub fn run(
         }
         FluidReference::TaylorGreen => {
             let lw = d.width();
-            tg_exact = move |t: f64| taylor_green::peak_speed(u, nu, lw, t);
             Some(Box::new(move |s: &Snapshot| {
-                peak_speed(s).map(|m| (m / tg_exact(s.time) - 1.0).abs())
+                taylor_green_error(s, u, nu, lw)
             }))
         }
         FluidReference::MartinMoyce => {

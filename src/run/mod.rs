@@ -127,6 +127,34 @@ pub fn score_steady(case: &Case, snap: &Snapshot) -> Result<BTreeMap<String, f64
     }
 }
 
+/// Scores a peer's states with Tait's code: a transient reference (Taylor–Green's peak-speed
+/// decay) takes the max over all `states` (each at its own time, as a run does over its
+/// snapshots); a steady reference scores the one final state ([`score_steady`]).
+pub fn score_states(case: &Case, states: &[Snapshot]) -> Result<BTreeMap<String, f64>, RunError> {
+    use crate::cases::fluid::FluidReference;
+    match &case.physics {
+        Physics::Fluid(spec) if spec.reference == FluidReference::TaylorGreen => {
+            let (u, nu, l) = (spec.reference_velocity, spec.viscosity, case.domain.width());
+            let mut worst: Option<f64> = None;
+            for s in states {
+                let e = fluid::taylor_green_error(s, u, nu, l).ok_or_else(|| {
+                    RunError::Setup(format!("state at t = {} has no vx/vy fields", s.time))
+                })?;
+                worst = Some(worst.map_or(e, |w: f64| w.max(e)));
+            }
+            let worst = worst.ok_or_else(|| RunError::Setup("no states to score".to_owned()))?;
+            Ok(BTreeMap::from([("peak_speed_decay_rel".to_owned(), worst)]))
+        }
+        _ => match states {
+            [one] => score_steady(case, one),
+            _ => Err(RunError::Setup(format!(
+                "a steady reference scores one final state, got {} files",
+                states.len()
+            ))),
+        },
+    }
+}
+
 /// The runner's stop and output rules, as the case states them.
 pub(crate) fn control(case: &Case) -> crate::sph::runner::Control {
     let steady = case.run.stop == crate::cases::model::StopRule::Steady;
