@@ -114,6 +114,43 @@ enum BenchCommand {
         #[arg(long, default_value = "docs/benchmarks")]
         out: PathBuf,
     },
+    /// Cost of one full fluid step against N (a periodic Taylor–Green box by default), at each
+    /// thread count, with each size's peak memory; then the DualSPHysics dam-break replica from
+    /// t = 0 to its end. Writes throughput.csv / .json / .svg and prints markdown tables.
+    Throughput {
+        /// The case swept over N (file or shipped name; its `resolution.nx` is replaced).
+        #[arg(long, default_value = "taylor_green")]
+        case: String,
+        /// Particles across the domain: 32, 100, 316, 1000 are N ≈ 10³ … 10⁶ for the box.
+        #[arg(long, value_delimiter = ',', default_value = "32,100,316,1000")]
+        nx: Vec<u32>,
+        /// Rayon pool sizes, each measured in every repetition.
+        #[arg(long, value_delimiter = ',', default_value = "1,2")]
+        threads: Vec<usize>,
+        /// Timed repetitions per size and thread count (the median is reported).
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+        /// Particle-steps per timed repetition: steps = this / N, at least 3 (after a warm-up
+        /// of a fifth as many, at least 2).
+        #[arg(long, default_value_t = 2.0e6)]
+        particle_steps: f64,
+        /// The DualSPHysics replica run from t = 0 to its t_end at each thread count ("none" to
+        /// skip).
+        #[arg(long, default_value = "bench_dam_break")]
+        dam_break: String,
+        /// Full dam-break runs per thread count (the median is reported).
+        #[arg(long, default_value_t = 1)]
+        dam_repeat: usize,
+        #[arg(long, default_value = "docs/benchmarks")]
+        out: PathBuf,
+        /// Internal: measure one size in this process (NX, 0 = the case's own) and print its
+        /// result as one JSON line; the parent runs each size so in a child of its own.
+        #[arg(long, hide = true)]
+        single: Option<u32>,
+        /// Internal, with --single: run from t = 0 to the case's t_end instead of fixed steps.
+        #[arg(long, hide = true)]
+        to_end: bool,
+    },
 }
 
 /// Entry point of the `tait` binary.
@@ -196,6 +233,69 @@ fn cmd_score(arg: &str, files: &[PathBuf]) -> ExitCode {
 
 fn cmd_bench(what: BenchCommand) -> ExitCode {
     match what {
+        BenchCommand::Throughput {
+            case,
+            nx,
+            threads,
+            repeat,
+            particle_steps,
+            dam_break,
+            dam_repeat,
+            out,
+            single,
+            to_end,
+        } => {
+            let spec = |nx: Option<u32>, repeat: usize, to_end: bool| run::throughput::SingleSpec {
+                nx,
+                threads: threads.clone(),
+                repeat,
+                particle_steps,
+                to_end,
+            };
+            if let Some(n) = single {
+                let c = match load(&case) {
+                    Ok(c) => c,
+                    Err(e) => return fail(e),
+                };
+                let sp = spec((n > 0).then_some(n), repeat, to_end);
+                return match run::throughput::measure_single(&c, &sp, |m| eprintln!("{m}")) {
+                    Ok(r) => {
+                        println!("{}", serde_json::to_string(&r).unwrap_or_default());
+                        ExitCode::SUCCESS
+                    }
+                    Err(e) => fail(e),
+                };
+            }
+            let mut raw = Vec::new();
+            for &n in &nx {
+                match throughput_child(&case, &spec(Some(n), repeat, false)) {
+                    Ok(r) => raw.push(r),
+                    Err(e) => return fail(e),
+                }
+            }
+            let dam = if dam_break == "none" {
+                None
+            } else {
+                match throughput_child(&dam_break, &spec(None, dam_repeat, true)) {
+                    Ok(r) => Some(r),
+                    Err(e) => return fail(e),
+                }
+            };
+            let rep = run::throughput::report(&raw, dam.as_ref());
+            print!("{}", run::throughput::markdown(&rep));
+            let mut all = raw.clone();
+            all.extend(dam);
+            if let Err(e) = std::fs::create_dir_all(&out) {
+                return fail(format!("{}: {e}", out.display()));
+            }
+            match run::throughput::write(&out, &rep, &all) {
+                Ok(()) => {
+                    println!("wrote {}/throughput.{{csv,json,svg}}", out.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => fail(e),
+            }
+        }
         BenchCommand::Accuracy { only, out } => {
             println!(
                 "| case | n | particles | steps | wall s | particle-steps/s | error | status |"
@@ -252,6 +352,42 @@ fn cmd_bench(what: BenchCommand) -> ExitCode {
             }
         }
     }
+}
+
+/// Runs one `bench throughput` measurement in a child process of this binary (so its peak
+/// memory is its own) and reads the JSON line it prints; its progress goes to our stderr.
+fn throughput_child(
+    case: &str,
+    spec: &run::throughput::SingleSpec,
+) -> Result<run::throughput::SingleResult, String> {
+    let exe = std::env::current_exe().map_err(|e| format!("finding this binary: {e}"))?;
+    let threads: Vec<String> = spec.threads.iter().map(|t| t.to_string()).collect();
+    let mut cmd = std::process::Command::new(exe);
+    cmd.args(["bench", "throughput", "--case", case])
+        .args(["--single", &spec.nx.unwrap_or(0).to_string()])
+        .args(["--threads", &threads.join(",")])
+        .args(["--repeat", &spec.repeat.to_string()])
+        .args(["--particle-steps", &spec.particle_steps.to_string()])
+        .stderr(std::process::Stdio::inherit());
+    if spec.to_end {
+        cmd.arg("--to-end");
+    }
+    let out = cmd
+        .output()
+        .map_err(|e| format!("running the measurement of {case}: {e}"))?;
+    if !out.status.success() {
+        return Err(format!(
+            "measurement of {case} at nx = {:?} failed ({})",
+            spec.nx, out.status
+        ));
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let line = text
+        .lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or("");
+    serde_json::from_str(line).map_err(|e| format!("reading the measurement of {case}: {e}"))
 }
 
 /// Prints a one-line error and returns exit code 2 (bad input).

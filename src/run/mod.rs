@@ -13,6 +13,7 @@
 pub mod bench;
 pub mod fluid;
 pub mod heat;
+pub mod throughput;
 pub mod validate;
 
 use crate::cases::model::Physics;
