@@ -21,6 +21,7 @@ use std::time::Instant;
 /// boundary), steps, and particle-steps/s at 1 and 2 threads, as quoted in issue 5.
 pub const DUALSPHYSICS_PARTICLES: f64 = 21_001.0;
 pub const DUALSPHYSICS_STEPS: f64 = 1_571.0;
+pub const DUALSPHYSICS_T_END: f64 = 0.05;
 pub const DUALSPHYSICS_RATE: [(usize, f64); 2] = [(1, 1.06e6), (2, 1.46e6)];
 
 /// What one child process is asked to measure.
@@ -57,6 +58,8 @@ pub struct SingleResult {
     pub nx: Option<u32>,
     pub fluid: usize,
     pub boundary: usize,
+    /// The case's `run.t_end`, s.
+    pub t_end: Option<f64>,
     /// Peak resident set (VmHWM) once the scene is built and before the first step, KiB.
     pub hwm_after_build_kib: u64,
     /// Peak resident set at the end of the child, KiB.
@@ -236,6 +239,7 @@ pub fn measure_single(
         nx: spec.nx,
         fluid,
         boundary,
+        t_end: c.run.t_end,
         hwm_after_build_kib,
         hwm_kib: peak_rss_kib(),
         timings,
@@ -294,8 +298,8 @@ pub struct DamBreakRow {
     pub fluid_particle_steps_per_second: f64,
     /// particle_steps_per_second over DualSPHysics' figure at this thread count.
     pub rate_ratio: f64,
-    /// DualSPHysics' implied wall time (21 001 × 1 571 / its rate) over ours: the same physical
-    /// problem, end to end.
+    /// DualSPHysics' implied wall time (21 001 × 1 571 / its rate, scaled by t_end / 0.05 s
+    /// when the case ends elsewhere) over ours: the same physical problem, end to end.
     pub time_to_solution_ratio: f64,
 }
 
@@ -371,6 +375,7 @@ pub fn report(sizes: &[SingleResult], dam: Option<&SingleResult>) -> ThroughputR
                         rate_ratio: rate / theirs,
                         time_to_solution_ratio: DUALSPHYSICS_PARTICLES * DUALSPHYSICS_STEPS
                             / theirs
+                            * d.t_end.map_or(f64::NAN, |t| t / DUALSPHYSICS_T_END)
                             / wall,
                     }
                 })
