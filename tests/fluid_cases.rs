@@ -131,3 +131,43 @@ fn taylor_green_shifting_keeps_the_decay_coarse() {
     assert!(with <= 0.03, "with shifting {with}");
     assert!(with * 10.0 < without, "{with} vs {without}");
 }
+
+/// A peer's Taylor–Green outputs are scored with the run's own measure: `score_states` (what
+/// `tait score` calls) over a Tait run's snapshots gives exactly the error the run reported.
+#[test]
+#[cfg_attr(debug_assertions, ignore)]
+fn taylor_green_states_score_as_the_run_scores_them() {
+    use tait::sph::observer::Observer;
+    use tait::sph::snapshot::Snapshot;
+    struct Keep(Vec<Snapshot>);
+    impl Observer for Keep {
+        fn wants_snapshot(&self) -> bool {
+            true
+        }
+        fn on_snapshot(&mut self, s: &Snapshot) {
+            self.0.push(s.clone());
+        }
+    }
+    let mut c = case("taylor_green");
+    c.resolution.nx = Some(16);
+    c.run.t_end = Some(0.3);
+    c.output.vtk = false;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut keep = Keep(Vec::new());
+    let s = run_case(
+        &c,
+        &RunOptions {
+            out_dir: dir.path().to_owned(),
+        },
+        &mut keep,
+        &CancelToken::new(),
+    )
+    .expect("run");
+    assert!(keep.0.len() >= 4, "{} snapshots", keep.0.len());
+    let scored = tait::run::score_states(&c, &keep.0).expect("scores");
+    let e = s.errors["peak_speed_decay_rel"];
+    assert!(e > 0.0 && e.is_finite());
+    assert_eq!(scored["peak_speed_decay_rel"], e);
+    // A steady reference refuses a series.
+    assert!(tait::run::score_states(&case("lid_driven_cavity"), &keep.0).is_err());
+}
