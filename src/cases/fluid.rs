@@ -87,6 +87,74 @@ pub struct FluidSpec {
     /// Reference solution the run is scored against. Default `none`.
     #[serde(default)]
     pub reference: FluidReference,
+    /// Perturbed start: each fluid particle's initial position moved off its lattice site by a
+    /// uniform random offset in ±fraction·dx per axis (deterministic for a seed). Initial
+    /// velocities and densities are then evaluated at the moved positions. Default: none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub initial_jitter: Option<InitialJitter>,
+}
+
+/// A deterministic perturbation of the initial fluid lattice.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct InitialJitter {
+    /// Largest offset per axis as a fraction of the particle spacing dx, within [0, 0.25]
+    /// (lattice sites sit dx/2 from the walls, so a particle never starts outside the container).
+    pub fraction: f64,
+    /// Seed of the pseudo-random offsets (SplitMix64); the same seed gives the same start.
+    #[serde(default = "default_jitter_seed")]
+    pub seed: u64,
+}
+
+fn default_jitter_seed() -> u64 {
+    1
+}
+
+/// Largest [`InitialJitter::fraction`]: dx/2 (the lattice site's distance to a wall) halved, so a
+/// jittered particle stays at least dx/4 inside the container.
+pub const MAX_JITTER_FRACTION: f64 = 0.25;
+
+/// SplitMix64 (Steele, Lea & Flood 2014): a tiny, well-mixed deterministic generator; enough for
+/// perturbing a lattice, no crate needed.
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [−1, 1) (53 random bits).
+    fn symmetric(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * (2.0 / (1u64 << 53) as f64) - 1.0
+    }
+}
+
+/// Moves every fluid particle (`fluid[i]`) by a uniform offset in ±`fraction`·`dx` per axis, then
+/// clamps it into `[lo + dx/4, hi − dx/4]` of `domain` on each axis (a no-op for fractions ≤ 0.25
+/// from cell-centred sites; kept so no start can ever be outside the container). m.
+pub fn jitter_positions(
+    x: &mut [f64],
+    y: &mut [f64],
+    fluid: &[bool],
+    domain: &Domain,
+    dx: f64,
+    jitter: InitialJitter,
+) {
+    let mut rng = SplitMix64(jitter.seed);
+    let amp = jitter.fraction.clamp(0.0, MAX_JITTER_FRACTION) * dx;
+    let margin = 0.25 * dx;
+    for i in 0..x.len() {
+        if !fluid[i] {
+            continue;
+        }
+        let (ox, oy) = (amp * rng.symmetric(), amp * rng.symmetric());
+        x[i] = (x[i] + ox).clamp(domain.min[0] + margin, domain.max[0] - margin);
+        y[i] = (y[i] + oy).clamp(domain.min[1] + margin, domain.max[1] - margin);
+    }
 }
 
 fn default_gamma() -> f64 {
@@ -334,6 +402,10 @@ impl FluidSpec {
                     ParticleKind::Boundary
                 });
             }
+        }
+        if let Some(j) = self.initial_jitter {
+            let fluid: Vec<bool> = kind.iter().map(|k| *k == ParticleKind::Fluid).collect();
+            jitter_positions(&mut x, &mut y, &fluid, &d, dx, j);
         }
         let mut p = FluidProblem::lattice(x, y, kind, params);
         p.vx = vx;

@@ -204,9 +204,10 @@ pub struct RunSpec {
     /// Step (or iteration) budget; reaching it ends the run `completed` (default 10⁷).
     #[serde(default = "default_max_steps")]
     pub max_steps: u64,
-    /// Fraction of the stability limit each step takes, 0 < f ≤ 1. Heat: of the explicit-Euler
-    /// limit 2/‖A‖ (default 0.9). Fluids: scales the CFL 0.25, viscous 0.125 and force 0.25
-    /// coefficients (Morris et al. 1997; Adami et al. 2012) and any fixed step (default 1).
+    /// Fraction of the stability limit each step takes. Heat: of the explicit-Euler limit 2/‖A‖,
+    /// 0 < f ≤ 1 (default 0.9). Fluids: scales the CFL 0.25, viscous 0.125 and force 0.25
+    /// coefficients (Morris et al. 1997; Adami et al. 2012) and any fixed step, 0 < f ≤ 10
+    /// (default 1; above 1 only to stress the scheme, see `docs/stability.md`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dt_factor: Option<f64>,
 }

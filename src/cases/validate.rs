@@ -68,6 +68,10 @@ impl Checker {
 /// Largest particle count a single case may ask for (the service may set a lower limit).
 pub const MAX_PARTICLES: u64 = 20_000_000;
 
+/// Largest `run.dt_factor` of a fluid case (CFL coefficient 0.25·10 = 2.5, past any stable
+/// explicit step).
+pub const MAX_FLUID_DT_FACTOR: f64 = 10.0;
+
 /// Checks everything that does not need the particles laid out.
 pub fn validate(case: &Case) -> Vec<FieldError> {
     let mut c = Checker::default();
@@ -154,8 +158,18 @@ pub fn validate(case: &Case) -> Vec<FieldError> {
         c.fail("run.max_steps", "must be ≥ 1, got 0");
     }
     if let Some(f) = run.dt_factor {
-        if f.is_nan() || f <= 0.0 || f > 1.0 {
-            c.fail("run.dt_factor", format!("must be within (0, 1], got {f}"));
+        // Heat's limit 2/‖A‖ is exact (beyond it explicit Euler is unstable by construction);
+        // the fluid coefficients are conservative rules of thumb, so a stress test may exceed
+        // them (the CFL sweep of `tait stress`).
+        let hi = match case.physics {
+            Physics::Heat(_) => 1.0,
+            Physics::Fluid(_) => MAX_FLUID_DT_FACTOR,
+        };
+        if f.is_nan() || f <= 0.0 || f > hi {
+            c.fail(
+                "run.dt_factor",
+                format!("must be within (0, {hi}], got {f}"),
+            );
         }
     }
     if let Some(s) = case.output.snapshot_interval {
@@ -239,6 +253,14 @@ fn validate_fluid(f: &FluidSpec, c: &mut Checker) {
     }
     for (i, g) in f.gravity.iter().enumerate() {
         c.finite(&format!("physics.fluid.gravity[{i}]"), *g);
+    }
+    if let Some(j) = f.initial_jitter {
+        c.within(
+            "physics.fluid.initial_jitter.fraction",
+            j.fraction,
+            0.0,
+            super::fluid::MAX_JITTER_FRACTION,
+        );
     }
     // Couplings the numerics reject (FluidParams::validate) are reported at run/check time with
     // the same field names.
