@@ -56,6 +56,21 @@ enum Command {
         #[arg(long, default_value = "runs/validate")]
         out: PathBuf,
     },
+    /// Run the numerical-stability stress suite (CFL sweep, long run, perturbed starts, high
+    /// Reynolds, the seed's parameters) and print the report table; writes stress.json and
+    /// stress.md into the results folder.
+    Stress {
+        /// Shorter variants (10⁴-step long run, fewer factors, one jitter seed).
+        #[arg(long)]
+        quick: bool,
+        /// Only this scenario group (cfl, long, jitter, high_re, seed), or else only the runs
+        /// whose case name or edits contain this.
+        #[arg(long)]
+        only: Option<String>,
+        /// Where the runs' results and the report go.
+        #[arg(long, default_value = "runs/stress")]
+        out: PathBuf,
+    },
     /// Print the JSON Schema of case files.
     Schema,
     /// Serve the REST + WebSocket API (the main job). Flags override the environment
@@ -121,6 +136,7 @@ pub fn main() -> ExitCode {
         Command::Cases { name } => cmd_cases(name.as_deref()),
         Command::Validate { full, only, out } => cmd_validate(full, only.as_deref(), &out),
         Command::Bench { what } => cmd_bench(what),
+        Command::Stress { quick, only, out } => cmd_stress(quick, only, out),
         #[cfg(feature = "service")]
         Command::Serve {
             addr,
@@ -414,6 +430,28 @@ fn cmd_validate(full: bool, only: Option<&str>, out: &Path) -> ExitCode {
             let failed = rows.iter().filter(|r| !r.passed()).count();
             println!("\n{} passed, {} failed", rows.len() - failed, failed);
             if failed == 0 {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}
+
+fn cmd_stress(quick: bool, only: Option<String>, out: PathBuf) -> ExitCode {
+    println!("{}", run::stress::TABLE_HEADER);
+    let opts = run::stress::StressOptions { quick, only, out };
+    match run::stress::run_stress(&opts, |r| println!("{}", run::stress::row_markdown(r))) {
+        Err(e) => fail(e),
+        Ok(report) => {
+            let md = run::stress::markdown(&report);
+            // The summaries after the table (the table itself was printed row by row).
+            if let Some(i) = md.find("\n## ").or_else(|| md.find("\nNaN in")) {
+                print!("{}", &md[i..]);
+            }
+            println!("wrote {}/stress.{{json,md}}", opts.out.display());
+            // Divergences are results; NaN reaching a results file is the one failure.
+            if report.nan_free {
                 ExitCode::SUCCESS
             } else {
                 ExitCode::from(1)

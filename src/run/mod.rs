@@ -13,6 +13,7 @@
 pub mod bench;
 pub mod fluid;
 pub mod heat;
+pub mod stress;
 pub mod validate;
 
 use crate::cases::model::Physics;
