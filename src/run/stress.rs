@@ -168,21 +168,26 @@ pub struct CflResult {
 
 /// A perturbed start against the unperturbed one, per seed and error name.
 ///
-/// "Same answer": |e_jittered − e_unjittered| at the final state ≤ the larger of the two runs'
-/// own band widths over their last 20 % of simulated time. The particle flow's error wanders
-/// within that band by itself (the cavity's final-state error at 25² moves by ~1.3 % of U with the
-/// time it is scored at, README), so a smaller difference is indistinguishable from noise.
+/// "Same answer": the error's mean over the last 20 % of simulated time (9 snapshots) differs
+/// between the jittered and the unjittered run by at most half the larger of the two runs' own
+/// ranges over that window. The particle flow's error wanders within that range by itself (the
+/// cavity's final-state error at 25² moves by ~1.3 % of U with the time it is scored at,
+/// README), so a jittered mean that close is indistinguishable from the unjittered answer; a
+/// single final value would compare two draws of that noise.
 #[derive(Debug, Clone, Serialize)]
 pub struct JitterResult {
     pub case: String,
     pub seed: u64,
     pub error: String,
-    /// Final-state error of the unjittered and of the jittered run (fractions).
+    /// Window-mean error of the unjittered and of the jittered run (fractions).
     pub unjittered: f64,
     pub jittered: f64,
-    /// |jittered − unjittered|.
+    /// Final-state errors (fractions).
+    pub unjittered_final: f64,
+    pub jittered_final: f64,
+    /// |jittered − unjittered| (window means).
     pub difference: f64,
-    /// max(band width unjittered, band width jittered).
+    /// ½ max(range unjittered, range jittered) over the window.
     pub tolerance: f64,
     /// Both runs completed and `difference ≤ tolerance`.
     pub same_answer: bool,
@@ -301,14 +306,21 @@ fn bands(scores: &[(f64, BTreeMap<String, f64>)], from: f64) -> BTreeMap<String,
             let band = b.entry(k.clone()).or_insert(Band {
                 min: f64::INFINITY,
                 max: f64::NEG_INFINITY,
+                mean: 0.0,
+                samples: 0,
                 last: f64::NAN,
                 last_time: f64::NAN,
             });
             band.min = band.min.min(*v);
             band.max = band.max.max(*v);
+            band.mean += *v;
+            band.samples += 1;
             band.last = *v;
             band.last_time = *t;
         }
+    }
+    for band in b.values_mut() {
+        band.mean /= band.samples.max(1) as f64;
     }
     b
 }
@@ -318,6 +330,9 @@ fn bands(scores: &[(f64, BTreeMap<String, f64>)], from: f64) -> BTreeMap<String,
 pub struct Band {
     pub min: f64,
     pub max: f64,
+    /// Mean over the window's snapshots.
+    pub mean: f64,
+    pub samples: usize,
     /// At the last snapshot (the final state).
     pub last: f64,
     /// s.
@@ -440,21 +455,32 @@ fn cfl_cases(quick: bool) -> Result<Vec<(&'static str, Case, String)>, StressErr
     Ok(v)
 }
 
-fn long_run(quick: bool) -> Result<Plan, StressError> {
+/// The long cavity runs: the shipped scheme (quintic h = dx) and Wendland C2 h = 1.5dx (the
+/// kernel the coarse Re = 1000 validation needs), 25², Re = 100.
+fn long_runs(quick: bool) -> Result<Vec<Plan>, StressError> {
     let steps = if quick { LONG_STEPS_QUICK } else { LONG_STEPS };
-    let mut c = load("lid_driven_cavity")?;
-    nx(&mut c, 25);
-    // The step budget ends the run; t_end only has to lie beyond it (Δt = 9.1e-4 s at 25²).
-    c.run.t_end = Some(1.0e9);
-    c.run.max_steps = steps;
-    c.output.snapshot_interval = Some(100.0);
-    quiet(&mut c, 100);
-    Ok(Plan {
-        scenario: "long",
-        case: c,
-        base: "lid_driven_cavity",
-        edits: format!("Re = 100, 25², {steps} steps"),
-    })
+    let mut v = Vec::new();
+    for (kernel, h, what) in [
+        (KernelKind::Quintic, 1.0, "quintic h = dx (as shipped)"),
+        (KernelKind::WendlandC2, 1.5, "Wendland C2 h = 1.5dx"),
+    ] {
+        let mut c = load("lid_driven_cavity")?;
+        nx(&mut c, 25);
+        c.kernel.kind = kernel;
+        c.kernel.h_over_dx = h;
+        // The step budget ends the run; t_end only has to lie beyond it (Δt = 9.1e-4 s at 25²).
+        c.run.t_end = Some(1.0e9);
+        c.run.max_steps = steps;
+        c.output.snapshot_interval = Some(100.0);
+        quiet(&mut c, 100);
+        v.push(Plan {
+            scenario: "long",
+            case: c,
+            base: "lid_driven_cavity",
+            edits: format!("Re = 100, 25², {what}, {steps} steps"),
+        });
+    }
+    Ok(v)
 }
 
 /// Per case: the unjittered run first, then one per seed.
@@ -668,8 +694,39 @@ fn walk(v: &serde_json::Value, path: &str, bad: &mut Vec<String>) {
     }
 }
 
+/// Runs one stress case into `dir` and measures it (what every row of the report is made of).
+/// `score`: also score every snapshot against the reference and fill [`StressRow::bands`].
+pub fn run_one(
+    scenario: &str,
+    base: &str,
+    edits: &str,
+    case: &Case,
+    dir: &Path,
+    score: bool,
+) -> Result<StressRow, StressError> {
+    run_in(
+        Plan {
+            scenario: "",
+            case: case.clone(),
+            base: "",
+            edits: edits.to_owned(),
+        },
+        dir.to_owned(),
+        score,
+    )
+    .map(|mut r| {
+        r.scenario = scenario.to_owned();
+        r.case = base.to_owned();
+        r
+    })
+}
+
 fn run_plan(plan: Plan, index: usize, out: &Path, score: bool) -> Result<StressRow, StressError> {
     let dir = out.join(format!("{index:03}_{}", plan.case.name));
+    run_in(plan, dir, score)
+}
+
+fn run_in(plan: Plan, dir: PathBuf, score: bool) -> Result<StressRow, StressError> {
     let mut sampler = Sampler {
         rho0: match &plan.case.physics {
             Physics::Fluid(f) => f.density,
@@ -782,8 +839,10 @@ pub fn run_stress(
         cfl.push(res);
     }
 
-    let long = long_run(opts.quick)?;
-    if want("long", long.base, &long.edits) {
+    for long in long_runs(opts.quick)? {
+        if !want("long", long.base, &long.edits) {
+            continue;
+        }
         let mut row = run_plan(long, rows.len(), out, false)?;
         if let Some(k) = row.kinetic_energy {
             row.note = format!(
@@ -810,14 +869,14 @@ pub fn run_stress(
                 let mut notes = Vec::new();
                 for (name, bb) in &b.bands {
                     let jb = row.bands.get(name);
-                    let jittered = jb.map_or(f64::NAN, |j| j.last);
-                    let difference = (jittered - bb.last).abs();
-                    let tolerance = bb.width().max(jb.map_or(0.0, Band::width));
+                    let jittered = jb.map_or(f64::NAN, |j| j.mean);
+                    let difference = (jittered - bb.mean).abs();
+                    let tolerance = 0.5 * bb.width().max(jb.map_or(0.0, Band::width));
                     let same = ok && difference <= tolerance;
                     notes.push(format!(
-                        "{name}: {:.2} % vs {:.2} %, |Δ| {:.2} % (band {:.2} %){}",
+                        "{name} end-window mean {:.2} % vs {:.2} % unjittered, |Δ| {:.2} % (½ range {:.2} %){}",
                         100.0 * jittered,
-                        100.0 * bb.last,
+                        100.0 * bb.mean,
                         100.0 * difference,
                         100.0 * tolerance,
                         if same { "" } else { " **differs**" }
@@ -826,8 +885,10 @@ pub fn run_stress(
                         case: row.case.clone(),
                         seed,
                         error: name.clone(),
-                        unjittered: bb.last,
+                        unjittered: bb.mean,
                         jittered,
+                        unjittered_final: bb.last,
+                        jittered_final: jb.map_or(f64::NAN, |j| j.last),
                         difference,
                         tolerance,
                         same_answer: same,
@@ -945,15 +1006,17 @@ pub fn markdown(r: &StressReport) -> String {
         }
     }
     if !r.jitter.is_empty() {
-        s.push_str("\n## Perturbed starts (±0.1·dx)\n\n| case | seed | error | unjittered | jittered | \\|Δ\\| | tolerance (band) | same answer |\n|---|---|---|---|---|---|---|---|\n");
+        s.push_str("\n## Perturbed starts (±0.1·dx)\n\n| case | seed | error | unjittered (end-window mean / final) | jittered (mean / final) | \\|Δ mean\\| | tolerance (½ range) | same answer |\n|---|---|---|---|---|---|---|---|\n");
         for j in &r.jitter {
             s.push_str(&format!(
-                "| {} | {} | {} | {:.3} % | {:.3} % | {:.3} % | {:.3} % | {} |\n",
+                "| {} | {} | {} | {:.3} % / {:.3} % | {:.3} % / {:.3} % | {:.3} % | {:.3} % | {} |\n",
                 j.case,
                 j.seed,
                 j.error,
                 100.0 * j.unjittered,
+                100.0 * j.unjittered_final,
                 100.0 * j.jittered,
+                100.0 * j.jittered_final,
                 100.0 * j.difference,
                 100.0 * j.tolerance,
                 if j.same_answer { "yes" } else { "**no**" }
