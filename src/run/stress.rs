@@ -55,7 +55,7 @@ pub struct StressOptions {
 pub const GROUPS: [&str; 5] = ["cfl", "long", "jitter", "high_re", "seed"];
 
 /// Time-step factors of the CFL sweep, in order; the sweep of a case stops at its first
-/// divergence. (`run.dt_factor` scales the CFL 0.25, viscous 0.125 and force 0.25 coefficients.)
+/// divergence at a factor ≥ 1. (`run.dt_factor` scales the CFL 0.25, viscous 0.125 and force 0.25 coefficients.)
 pub const CFL_FACTORS: [f64; 9] = [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 10.0];
 const CFL_FACTORS_QUICK: [f64; 4] = [1.0, 2.0, 4.0, 8.0];
 
@@ -158,9 +158,9 @@ impl KeStats {
 #[derive(Debug, Clone, Serialize)]
 pub struct CflResult {
     pub case: String,
-    /// Largest factor that completed, before the first divergence.
+    /// Largest factor that completed (the sweep stops at the first divergence at a factor ≥ 1).
     pub largest_stable: Option<f64>,
-    /// First factor that diverged (None: every factor tried completed).
+    /// Smallest factor that diverged (None: every factor tried completed).
     pub first_diverged: Option<f64>,
     /// The detector's reason at `first_diverged`.
     pub reason: Option<String>,
@@ -827,12 +827,14 @@ pub fn run_stress(
             let ok = stable(&row.status);
             if ok {
                 res.largest_stable = Some(f);
-            } else {
+            } else if res.first_diverged.is_none() {
                 res.first_diverged = Some(f);
                 res.reason.clone_from(&row.reason);
             }
             push(row, &mut rows);
-            if !ok {
+            // A divergence below the default factor does not end the sweep: the default is always
+            // tried (a shorter step is not always the luckier one, docs/stability.md).
+            if !ok && f >= 1.0 {
                 break;
             }
         }
@@ -992,7 +994,7 @@ pub fn markdown(r: &StressReport) -> String {
         s.push('\n');
     }
     if !r.cfl.is_empty() {
-        s.push_str("\n## CFL sweep\n\n| case | largest stable dt_factor | first diverged | reason |\n|---|---|---|---|\n");
+        s.push_str("\n## CFL sweep\n\n| case | largest stable dt_factor | smallest diverged | reason |\n|---|---|---|---|\n");
         for c in &r.cfl {
             s.push_str(&format!(
                 "| {} | {} | {} | {} |\n",
