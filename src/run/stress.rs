@@ -455,8 +455,9 @@ fn cfl_cases(quick: bool) -> Result<Vec<(&'static str, Case, String)>, StressErr
     Ok(v)
 }
 
-/// The long cavity runs: the shipped scheme (quintic h = dx) and Wendland C2 h = 1.5dx (the
-/// kernel the coarse Re = 1000 validation needs), 25², Re = 100.
+/// The long cavity runs at Re = 100: the shipped scheme at 25² with quintic h = dx and with
+/// Wendland C2 h = 1.5dx (the kernel the coarse Re = 1000 validation needs), and the seed's
+/// cavity with its reflecting walls.
 fn long_runs(quick: bool) -> Result<Vec<Plan>, StressError> {
     let steps = if quick { LONG_STEPS_QUICK } else { LONG_STEPS };
     let mut v = Vec::new();
@@ -480,6 +481,19 @@ fn long_runs(quick: bool) -> Result<Vec<Plan>, StressError> {
             edits: format!("Re = 100, 25², {what}, {steps} steps"),
         });
     }
+    // The seed's walls (fixed boundary particles + reflection) at Re = 100, as shipped (20²,
+    // c₀ = 10U, Δt = 0.148 s): whether a wall that reflects holds where the Adami wall leaks.
+    let mut c = load("lid_driven_cavity_seed")?;
+    c.run.t_end = Some(1.0e12);
+    c.run.max_steps = steps;
+    c.output.snapshot_interval = Some(10_000.0);
+    quiet(&mut c, 100);
+    v.push(Plan {
+        scenario: "long",
+        case: c,
+        base: "lid_driven_cavity_seed",
+        edits: format!("Re = 100, 20², the seed's walls, c₀ = 10U, {steps} steps"),
+    });
     Ok(v)
 }
 
