@@ -230,3 +230,41 @@ fn a_short_long_run_keeps_density_bounded_and_kinetic_energy_steady() {
         }
     }
 }
+
+#[test]
+fn tait_stress_prints_the_table_and_writes_stress_json_and_md() {
+    // One quick CFL sweep (bench dam break, column 25×50, t = 0.2 s, factors 1, 2, 4, 8).
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tait"))
+        .args(["stress", "--quick", "--only", "column 25×50", "--out"])
+        .arg(dir.path())
+        .output()
+        .expect("runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.starts_with("| scenario | case, edits |"), "{stdout}");
+    assert!(
+        stdout.contains("| cfl | bench_dam_break: column 25×50"),
+        "{stdout}"
+    );
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("stress.json")).expect("json"))
+            .expect("parses");
+    assert_eq!(report["nan_free"], true);
+    let rows = report["rows"].as_array().expect("rows");
+    assert!(!rows.is_empty() && rows.iter().all(|r| r["scenario"] == "cfl"));
+    // The sweep stops at its first divergence at a factor ≥ 1 and names the cause.
+    let last = rows.last().expect("a row");
+    if last["status"] == "diverged" {
+        assert!(last["reason"]
+            .as_str()
+            .is_some_and(|r| r.contains("diverged at step")));
+    }
+    assert_eq!(report["cfl"][0]["case"], "bench_dam_break");
+    let md = std::fs::read_to_string(dir.path().join("stress.md")).expect("md");
+    assert!(md.contains("## CFL sweep") && md.contains("NaN in any output: none"));
+}
