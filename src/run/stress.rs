@@ -55,7 +55,8 @@ pub struct StressOptions {
 pub const GROUPS: [&str; 5] = ["cfl", "long", "jitter", "high_re", "seed"];
 
 /// Time-step factors of the CFL sweep, in order; the sweep of a case stops at its first
-/// divergence at a factor ≥ 1. (`run.dt_factor` scales the CFL 0.25, viscous 0.125 and force 0.25 coefficients.)
+/// divergence at a factor ≥ 1. (`run.dt_factor` scales the CFL 0.25, viscous 0.125 and force
+/// 0.25 coefficients.)
 pub const CFL_FACTORS: [f64; 9] = [0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 10.0];
 const CFL_FACTORS_QUICK: [f64; 4] = [1.0, 2.0, 4.0, 8.0];
 
