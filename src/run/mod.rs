@@ -13,6 +13,7 @@
 pub mod bench;
 pub mod fluid;
 pub mod heat;
+pub mod stress;
 pub mod throughput;
 pub mod validate;
 
