@@ -120,6 +120,23 @@ enum BenchCommand {
         #[arg(long, default_value = "runs/bench")]
         out: PathBuf,
     },
+    /// The planned path (only the terms a scene needs) against the all-terms path on scenes
+    /// that need few terms: medians of alternating runs and the difference of their final states.
+    Plan {
+        /// Shipped fluid cases to time.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "poiseuille,couette,hydrostatic_tank"
+        )]
+        cases: Vec<String>,
+        /// Steps per run.
+        #[arg(long, default_value_t = 2000)]
+        steps: u64,
+        /// Runs of each path (the median is reported).
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+    },
     /// Run time against error: each reference case over a resolution sweep; writes
     /// accuracy.csv / .json / .svg.
     Accuracy {
@@ -312,6 +329,31 @@ fn cmd_bench(what: BenchCommand) -> ExitCode {
                 Err(e) => fail(e),
             }
         }
+        BenchCommand::Plan {
+            cases,
+            steps,
+            repeat,
+        } => match run::bench::plan(&cases, steps, repeat) {
+            Ok(rows) => {
+                println!("| case | particles | steps | planned s | all-terms s | all-terms / planned | max state difference | planned scheme |");
+                println!("|---|---|---|---|---|---|---|---|");
+                for r in rows {
+                    println!(
+                        "| {} | {} | {} | {:.3} | {:.3} | {:.2}× | {:.1e} | {} |",
+                        r.case,
+                        r.particles,
+                        r.steps,
+                        r.planned_seconds,
+                        r.all_terms_seconds,
+                        r.speedup,
+                        r.max_difference,
+                        r.planned
+                    );
+                }
+                ExitCode::SUCCESS
+            }
+            Err(e) => fail(e),
+        },
         BenchCommand::Accuracy { only, out } => {
             println!(
                 "| case | n | particles | steps | wall s | particle-steps/s | error | status |"

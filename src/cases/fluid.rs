@@ -24,7 +24,8 @@ pub struct FluidSpec {
     /// Reference speed U (lid speed, peak velocity), m/s: sets the default sound speed and the
     /// velocity residual's scale.
     pub reference_velocity: f64,
-    /// Artificial sound speed c₀, m/s. Default 10·U.
+    /// Artificial sound speed c₀, m/s. Default √(γB/ρ₀) when `eos_stiffness` B is given, else
+    /// 10·U.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sound_speed: Option<f64>,
     /// Tait exponent γ. Default 7 (1 = the linear law of the transport-velocity scheme).
@@ -262,9 +263,15 @@ impl FluidReference {
 }
 
 impl FluidSpec {
-    /// c₀, m/s.
+    /// c₀, m/s: `sound_speed`; else, when only the Tait stiffness B is given, the sound speed it
+    /// implies, √(γB/ρ₀) (so Δt, δ-SPH and artificial viscosity match the equation of state);
+    /// else 10·U.
     pub fn c0(&self) -> f64 {
-        self.sound_speed.unwrap_or(10.0 * self.reference_velocity)
+        match (self.sound_speed, self.eos_stiffness) {
+            (Some(c), _) => c,
+            (None, Some(b)) => (self.gamma * b / self.density).sqrt(),
+            (None, None) => 10.0 * self.reference_velocity,
+        }
     }
 
     fn periodic(&self, e: Edge) -> bool {

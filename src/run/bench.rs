@@ -239,3 +239,97 @@ pub fn accuracy(
     .map_err(io)?;
     Ok(rows)
 }
+
+/// One line of the planned-against-all-terms comparison.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PlanRow {
+    pub case: String,
+    /// The planned scheme, as the run reports it.
+    pub planned: String,
+    pub particles: usize,
+    pub steps: u64,
+    /// Median wall time of the planned path, s.
+    pub planned_seconds: f64,
+    /// Median wall time of the all-terms path ([`crate::sph::fluid::Plan::all_terms`]), s.
+    pub all_terms_seconds: f64,
+    /// all-terms / planned.
+    pub speedup: f64,
+    /// Largest difference of any position or field between the two final states (0: the
+    /// extra terms added exact zeros).
+    pub max_difference: f64,
+}
+
+/// Times `steps` steps of each fluid case on the planned path and on the all-terms path,
+/// alternating (`repeat` runs each, medians), and checks both end in the same state.
+pub fn plan(cases: &[String], steps: u64, repeat: usize) -> Result<Vec<PlanRow>, String> {
+    use crate::sph::fluid::RunControl;
+    use std::time::Instant;
+    let mut rows = Vec::new();
+    for name in cases {
+        let case = load(name)?;
+        let ctl = RunControl {
+            case: case.name.clone(),
+            t_end: f64::INFINITY,
+            max_steps: steps,
+            output_interval: f64::INFINITY,
+            ..RunControl::default()
+        };
+        let (mut tp, mut ta) = (Vec::new(), Vec::new());
+        let mut finals = [None, None];
+        let mut planned = String::new();
+        let mut particles = 0;
+        for _ in 0..repeat.max(1) {
+            for (slot, all) in [false, true].into_iter().enumerate() {
+                let mut sim = super::fluid::build_sim(&case).map_err(|e| e.to_string())?;
+                if all {
+                    sim.use_all_terms();
+                } else {
+                    planned = sim.plan().describe(sim.params());
+                    particles = sim.fluid_count() + sim.boundary_count();
+                }
+                let started = Instant::now();
+                let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+                let secs = started.elapsed().as_secs_f64();
+                if term.steps != steps {
+                    return Err(format!(
+                        "{name}: stopped after {} of {steps} steps: {:?} {}",
+                        term.steps,
+                        term.status,
+                        term.reason.unwrap_or_default()
+                    ));
+                }
+                if all { &mut ta } else { &mut tp }.push(secs);
+                finals[slot] = Some(sim.snapshot(sim.steps(), sim.time()));
+            }
+        }
+        let (Some(a), Some(b)) = (&finals[0], &finals[1]) else {
+            return Err("no run".into());
+        };
+        let mut diff: f64 = 0.0;
+        for (u, v) in a.x.iter().zip(&b.x).chain(a.y.iter().zip(&b.y)) {
+            diff = diff.max((u - v).abs());
+        }
+        for (fa, fb) in a.fields.iter().zip(&b.fields) {
+            for (u, v) in fa.values.iter().zip(&fb.values) {
+                diff = diff.max((u - v).abs());
+            }
+        }
+        let (p, al) = (median(tp), median(ta));
+        rows.push(PlanRow {
+            case: case.name.clone(),
+            planned,
+            particles,
+            steps,
+            planned_seconds: p,
+            all_terms_seconds: al,
+            speedup: al / p,
+            max_difference: diff,
+        });
+    }
+    Ok(rows)
+}
+
+fn load(name: &str) -> Result<crate::cases::Case, String> {
+    let text = shipped(name).ok_or_else(|| format!("no shipped case named {name}"))?;
+    parse_case(text).map_err(|e| format!("{name}: {e}"))
+}

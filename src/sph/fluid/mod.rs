@@ -307,6 +307,12 @@ impl Plan {
             p.kernel.name(),
             p.h / p.dx
         );
+        if self.viscosity {
+            s.push_str(", viscosity");
+        }
+        if self.gravity {
+            s.push_str(", body force");
+        }
         if self.transport_velocity {
             s.push_str(", transport velocity");
         }
