@@ -181,3 +181,50 @@ fn planned_path_equals_the_all_terms_path_bit_for_bit() {
         assert_eq!(max_difference(&planned, &all), 0.0, "{name}");
     }
 }
+
+#[test]
+fn wall_guard_mirrors_a_particle_back_and_counts_it() {
+    // One fluid particle next to the lid flung upwards at 0.8 c₀ (8 m/s, 8 U): it reaches the wall line within
+    // a few steps, before the wall's pressure can stop it. Without the guard the detector ends
+    // the run naming the crossing; with it the particle is mirrored back, counted, and the run
+    // goes on with every fluid particle inside the unit square.
+    let n = 12;
+    let fling = |wall_guard| {
+        let mut p = cavity(
+            n,
+            3,
+            1.0,
+            FluidParams {
+                wall_guard,
+                ..cavity_params(n)
+            },
+        );
+        let top = (0..p.x.len())
+            .filter(|&i| p.kind[i] == tait::sph::snapshot::ParticleKind::Fluid)
+            .max_by(|&a, &b| p.y[a].total_cmp(&p.y[b]))
+            .expect("fluid");
+        p.vy[top] = 8.0;
+        let mut sim = FluidSim::new(p).expect("valid");
+        let ctl = RunControl {
+            t_end: f64::INFINITY,
+            max_steps: 40,
+            output_interval: 1e9,
+            ..RunControl::default()
+        };
+        let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+        (term, sim)
+    };
+    let (term, sim) = fling(false);
+    assert_eq!(term.status, Status::Diverged);
+    let why = term.reason.unwrap_or_default();
+    assert!(why.contains("crossed a wall"), "{why}");
+    assert_eq!(sim.wall_guard_reflections(), 0);
+    let (term, sim) = fling(true);
+    assert_eq!(term.status, Status::Completed, "{:?}", term.reason);
+    assert!(sim.wall_guard_reflections() >= 1);
+    let (x, y) = sim.fluid_position();
+    assert!(x
+        .iter()
+        .zip(y)
+        .all(|(&a, &b)| (0.0..=1.0).contains(&a) && (0.0..=1.0).contains(&b)));
+}

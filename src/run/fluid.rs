@@ -228,6 +228,15 @@ pub fn run(
             (term, last, None)
         }
     };
+    let mut events = BTreeMap::new();
+    for (name, n) in [
+        ("wall_guard_reflections", sim.wall_guard_reflections()),
+        ("seed_wall_reflections", sim.reflections()),
+    ] {
+        if n > 0 {
+            events.insert(name.to_owned(), n);
+        }
+    }
     let mut errors = BTreeMap::new();
     let mut rows: Vec<ProfileRow> = Vec::new();
     match spec.reference {
@@ -320,5 +329,6 @@ pub fn run(
         particles,
         method,
         errors,
+        events,
     })
 }

@@ -138,5 +138,6 @@ pub fn run(
         particles,
         method,
         errors,
+        events: std::collections::BTreeMap::new(),
     })
 }

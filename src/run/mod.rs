@@ -66,6 +66,11 @@ pub struct Summary {
     pub particle_steps_per_second: f64,
     /// How the case was solved.
     pub method: String,
+    /// Corrections the solver made on the way, by name (e.g. `wall_guard_reflections`: fluid
+    /// particles mirrored back inside Adami walls; `seed_wall_reflections`: the seed walls'
+    /// reflections). Absent when there were none.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub events: BTreeMap<String, u64>,
 }
 
 /// What a case will cost, without running it.
@@ -196,6 +201,8 @@ pub struct Outcome {
     pub particles: ParticleCounts,
     pub method: String,
     pub errors: BTreeMap<String, f64>,
+    /// See [`Summary::events`].
+    pub events: BTreeMap<String, u64>,
 }
 
 /// Runs `case`, writing the results folder; `observer` sees everything the files see.
@@ -246,6 +253,7 @@ pub fn run_case(
             0.0
         },
         method: outcome.method,
+        events: outcome.events,
     };
     json::write_json(&dir.join("summary.json"), &summary)?;
     Ok(summary)

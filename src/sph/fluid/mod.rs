@@ -111,6 +111,13 @@ pub struct FluidParams {
     /// so neighbours sit close in memory and lists come out sorted without a sort. Changes only
     /// the order of floating-point sums. Default true.
     pub reorder: bool,
+    /// Adami walls with a container: a fluid particle found outside the container after a
+    /// drift is mirrored back inside with its normal velocity reversed (the seed's elastic
+    /// reflection), and counted ([`FluidSim::wall_guard_reflections`]), instead of ending the
+    /// run as a wall crossing. Near a lid's corners a particle can be driven through the wall
+    /// by 10⁻⁶–10⁻⁴ m after 10⁴–10⁵ steps (docs/stability.md); the wall's pressure cannot push
+    /// back a particle that is already past it. Default true.
+    pub wall_guard: bool,
 }
 
 impl Default for FluidParams {
@@ -140,6 +147,7 @@ impl Default for FluidParams {
             min_dt_fraction: 1e-3,
             neighbour_skin: 0.25,
             reorder: true,
+            wall_guard: true,
         }
     }
 }
@@ -259,6 +267,8 @@ pub struct Plan {
     pub gravity: bool,
     pub adami_walls: bool,
     pub reflect: bool,
+    /// Mirror particles found outside the container back in (Adami walls, [`FluidParams::wall_guard`]).
+    pub wall_guard: bool,
     pub shifting: bool,
 }
 
@@ -273,6 +283,7 @@ impl Plan {
             gravity: p.gravity != [0.0, 0.0],
             adami_walls: has_walls && p.wall == WallMode::Adami2012,
             reflect: has_container && matches!(p.wall, WallMode::Seed { .. }),
+            wall_guard: has_container && has_walls && p.wall == WallMode::Adami2012 && p.wall_guard,
             shifting: p.shifting > 0.0,
         }
     }

@@ -9,6 +9,7 @@ use crate::sph::observer::{CancelToken, Observer, RunInfo, Status, StepReport, T
 use crate::sph::runner::Scheme;
 use crate::sph::snapshot::Snapshot;
 use crate::with_kernel;
+use rayon::prelude::*;
 
 /// Names of the residuals in [`StepReport::residuals`], in order.
 pub const RESIDUAL_NAMES: [&str; 3] = ["velocity_change", "kinetic_energy", "density_deviation"];
@@ -168,43 +169,49 @@ impl FluidSim {
         (ke, dev)
     }
 
-    /// The first unphysical fluid particle, as a reason string (without the step prefix).
+    /// The first (lowest-numbered in the scene's order) unphysical fluid particle, as a reason
+    /// string without the step prefix; the scan runs in parallel.
     pub(crate) fn divergence(&self) -> Option<String> {
+        (0..self.nf)
+            .into_par_iter()
+            .with_min_len(2048)
+            .find_map_first(|a| self.particle_problem(a))
+    }
+
+    /// Why fluid particle `a` is unphysical, if it is.
+    fn particle_problem(&self, a: usize) -> Option<String> {
         let dom = &self.domain;
-        for a in 0..self.nf {
-            let (x, y, u, v, r) = (self.x[a], self.y[a], self.vx[a], self.vy[a], self.rho[a]);
-            let id = self.id[a];
-            if !(x.is_finite() && y.is_finite() && u.is_finite() && v.is_finite() && r.is_finite())
-            {
-                return Some(format!(
-                    "particle {id}: non-finite state (x={x}, y={y}, vx={u}, vy={v}, rho={r})"
-                ));
-            }
-            let out_x = self.per.x.is_none() && (x < dom.min[0] || x > dom.max[0]);
-            let out_y = self.per.y.is_none() && (y < dom.min[1] || y > dom.max[1]);
-            if out_x || out_y {
-                return Some(format!(
-                    "particle {id}: left the domain at ({x:.6e}, {y:.6e}) m"
-                ));
-            }
-            if let Some(c) = self.container {
-                if self.plan.adami_walls {
-                    let ix = self.per.x.is_some() || (x >= c.min[0] && x <= c.max[0]);
-                    let iy = self.per.y.is_some() || (y >= c.min[1] && y <= c.max[1]);
-                    if !(ix && iy) {
-                        return Some(format!(
-                            "particle {id}: crossed a wall at ({x:.6e}, {y:.6e}) m"
-                        ));
-                    }
+        let (x, y, u, v, r) = (self.x[a], self.y[a], self.vx[a], self.vy[a], self.rho[a]);
+        let id = self.id[a];
+        if !(x.is_finite() && y.is_finite() && u.is_finite() && v.is_finite() && r.is_finite()) {
+            return Some(format!(
+                "particle {id}: non-finite state (x={x}, y={y}, vx={u}, vy={v}, rho={r})"
+            ));
+        }
+        let out_x = self.per.x.is_none() && (x < dom.min[0] || x > dom.max[0]);
+        let out_y = self.per.y.is_none() && (y < dom.min[1] || y > dom.max[1]);
+        if out_x || out_y {
+            return Some(format!(
+                "particle {id}: left the domain at ({x:.6e}, {y:.6e}) m"
+            ));
+        }
+        if let Some(c) = self.container {
+            if self.plan.adami_walls {
+                let ix = self.per.x.is_some() || (x >= c.min[0] && x <= c.max[0]);
+                let iy = self.per.y.is_some() || (y >= c.min[1] && y <= c.max[1]);
+                if !(ix && iy) {
+                    return Some(format!(
+                        "particle {id}: crossed a wall at ({x:.6e}, {y:.6e}) m"
+                    ));
                 }
             }
-            let dev = (r / self.params.rho0 - 1.0).abs();
-            if dev > self.params.max_density_deviation {
-                return Some(format!(
-                    "particle {id}: density deviation |rho/rho0 - 1| = {dev:.3e} above the bound {:.3e}",
-                    self.params.max_density_deviation
-                ));
-            }
+        }
+        let dev = (r / self.params.rho0 - 1.0).abs();
+        if dev > self.params.max_density_deviation {
+            return Some(format!(
+                "particle {id}: density deviation |rho/rho0 - 1| = {dev:.3e} above the bound {:.3e}",
+                self.params.max_density_deviation
+            ));
         }
         None
     }
@@ -212,12 +219,18 @@ impl FluidSim {
     /// The stable Δt now and its limit.
     pub fn stable_time_step(&self) -> (f64, DtLimit) {
         // Squared maxima, one square root each at the end (hypot is a libm call per particle).
-        let (mut v2, mut a2): (f64, f64) = (0.0, 0.0);
-        for a in 0..self.nf {
-            v2 = v2.max(self.vx[a] * self.vx[a] + self.vy[a] * self.vy[a]);
-            let d = &self.deriv[a];
-            a2 = a2.max(d.a[0] * d.a[0] + d.a[1] * d.a[1]);
-        }
+        let (vx, vy, deriv) = (&self.vx, &self.vy, &self.deriv);
+        let (v2, a2) = (0..self.nf)
+            .into_par_iter()
+            .with_min_len(2048)
+            .map(|a| {
+                let d = &deriv[a];
+                (
+                    vx[a] * vx[a] + vy[a] * vy[a],
+                    d.a[0] * d.a[0] + d.a[1] * d.a[1],
+                )
+            })
+            .reduce(|| (0.0, 0.0), |p, q| (p.0.max(q.0), p.1.max(q.1)));
         let (vmax, amax) = (v2.sqrt(), a2.sqrt());
         let p = &self.params;
         timestep::choose(&p.time_step, p.h, p.c0, vmax, p.nu, amax)

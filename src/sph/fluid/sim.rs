@@ -17,6 +17,10 @@ use crate::sph::snapshot::{Field, ParticleKind, Snapshot};
 use crate::with_kernel;
 use rayon::prelude::*;
 
+/// Smallest share of an elementwise pass a rayon task takes (below it, splitting costs more
+/// than it saves).
+const PAR_MIN: usize = 2048;
+
 /// Time derivatives of one fluid particle.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(crate) struct Deriv {
@@ -86,6 +90,8 @@ pub struct FluidSim {
     pos: Vec<[f64; 2]>,
     /// Fluid particles put back by the seed's reflection so far.
     pub(crate) reflections: u64,
+    /// Fluid particles put back inside Adami walls by the wall guard so far.
+    pub(crate) guard_reflections: u64,
     /// Simulated time reached, s, and steps taken (a later `run` continues from here).
     pub(crate) time: f64,
     pub(crate) steps: u64,
@@ -185,6 +191,7 @@ impl FluidSim {
             pos: Vec::with_capacity(n),
             cbs: vec![Cb::default(); n],
             reflections: 0,
+            guard_reflections: 0,
             time: 0.0,
             steps: 0,
             dt_first: None,
@@ -254,6 +261,12 @@ impl FluidSim {
     /// Number of seed-mode reflections applied so far.
     pub fn reflections(&self) -> u64 {
         self.reflections
+    }
+
+    /// Number of particles the wall guard put back inside Adami walls so far
+    /// ([`FluidParams::wall_guard`]).
+    pub fn wall_guard_reflections(&self) -> u64 {
+        self.guard_reflections
     }
 
     /// The state in the caller's particle order, with fields `vx`, `vy` (m/s), `rho` (kg/m³),
@@ -579,14 +592,15 @@ impl FluidSim {
     /// below ρ₀: no wall suction).
     fn advance_density(&mut self, dt: f64, from_saved: bool) {
         let nf = self.nf;
-        for a in 0..nf {
-            let base = if from_saved {
-                self.rho0[a]
-            } else {
-                self.rho[a]
-            };
-            self.rho[a] = base + dt * self.deriv[a].drho;
-        }
+        let (rho0, deriv) = (&self.rho0, &self.deriv);
+        self.rho[..nf]
+            .par_iter_mut()
+            .with_min_len(PAR_MIN)
+            .enumerate()
+            .for_each(|(a, r)| {
+                let base = if from_saved { rho0[a] } else { *r };
+                *r = base + dt * deriv[a].drho;
+            });
         if !self.plan.adami_walls {
             for i in nf..self.x.len() {
                 let base = if from_saved {
@@ -599,12 +613,17 @@ impl FluidSim {
         }
     }
 
-    /// Applies the seed's reflection to every fluid particle outside the container.
-    fn reflect_all(&mut self) {
-        let (Some(c), WallMode::Seed { restitution }) = (self.container, self.params.wall) else {
-            return;
+    /// Mirrors every fluid particle outside the container back inside (the seed's reflection
+    /// with its restitution, or the wall guard's elastic one); returns how many it moved.
+    fn reflect_all(&mut self, restitution: f64) -> u64 {
+        let Some(c) = self.container else {
+            return 0;
         };
+        let mut moved = 0;
         for a in 0..self.nf {
+            if c.contains(self.x[a], self.y[a]) {
+                continue;
+            }
             let mut pos = [self.x[a], self.y[a]];
             let mut vel = [self.vx[a], self.vy[a]];
             if seed_reflect::reflect(&c, restitution, &mut pos, &mut vel) {
@@ -612,8 +631,20 @@ impl FluidSim {
                 self.y[a] = pos[1];
                 self.vx[a] = vel[0];
                 self.vy[a] = vel[1];
-                self.reflections += 1;
+                moved += 1;
             }
+        }
+        moved
+    }
+
+    /// The reflections of the plan after a position update.
+    fn keep_inside(&mut self) {
+        if self.plan.reflect {
+            if let WallMode::Seed { restitution } = self.params.wall {
+                self.reflections += self.reflect_all(restitution);
+            }
+        } else if self.plan.wall_guard {
+            self.guard_reflections += self.reflect_all(1.0);
         }
     }
 }
@@ -640,16 +671,21 @@ impl System for FluidSim {
     fn drift(&mut self, dt: f64) {
         let nf = self.nf;
         let tv = self.plan.transport_velocity;
-        for a in 0..nf {
-            let (mut tx, mut ty) = (self.vx[a], self.vy[a]);
-            if tv {
-                // ṽ = v + Δt_step/2 · a_b; with KDK the drift spans the whole step.
-                let d = &self.deriv[a];
-                tx += 0.5 * dt * d.ab[0];
-                ty += 0.5 * dt * d.ab[1];
-            }
-            self.tx[a] = tx;
-            self.ty[a] = ty;
+        {
+            let (vx, vy, deriv) = (&self.vx[..nf], &self.vy[..nf], &self.deriv);
+            self.tx
+                .par_iter_mut()
+                .zip(self.ty.par_iter_mut())
+                .with_min_len(PAR_MIN)
+                .enumerate()
+                .for_each(|(a, (tx, ty))| {
+                    (*tx, *ty) = (vx[a], vy[a]);
+                    if tv {
+                        // ṽ = v + Δt_step/2 · a_b; with KDK the drift spans the whole step.
+                        *tx += 0.5 * dt * deriv[a].ab[0];
+                        *ty += 0.5 * dt * deriv[a].ab[1];
+                    }
+                });
         }
         if !self.plan.summation_density {
             // Density follows the particles' actual (advection) motion.
@@ -657,36 +693,40 @@ impl System for FluidSim {
             self.advance_density(dt, false);
         }
         // Particle shifting (Lind et al. 2012): δr = −A·h·U·Δt ∇C, capped at 0.1 h.
-        let (mut sx, mut sy) = (0.0, 0.0);
-        let d_coef = if self.plan.shifting {
-            let umax = (0..nf)
-                .map(|a| self.vx[a] * self.vx[a] + self.vy[a] * self.vy[a])
-                .fold(0.0f64, f64::max)
+        let shift = self.plan.shifting;
+        let d_coef = if shift {
+            let (vx, vy) = (&self.vx[..nf], &self.vy[..nf]);
+            let umax = vx
+                .par_iter()
+                .zip(vy.par_iter())
+                .with_min_len(PAR_MIN)
+                .map(|(u, v)| u * u + v * v)
+                .reduce(|| 0.0, f64::max)
                 .sqrt();
             self.params.shifting * self.params.h * umax * dt
         } else {
             0.0
         };
         let cap = shifting::MAX_FRACTION_OF_H * self.params.h;
-        for a in 0..nf {
-            if self.plan.shifting {
-                let g = self.deriv[a].gc;
-                (sx, sy) = (-d_coef * g[0], -d_coef * g[1]);
-                let m = sx.hypot(sy);
-                if m > cap {
-                    (sx, sy) = (sx * cap / m, sy * cap / m);
+        let (tx, ty, deriv, per) = (&self.tx, &self.ty, &self.deriv, self.per);
+        self.x[..nf]
+            .par_iter_mut()
+            .zip(self.y[..nf].par_iter_mut())
+            .with_min_len(PAR_MIN)
+            .enumerate()
+            .for_each(|(a, (x, y))| {
+                let (mut sx, mut sy) = (0.0, 0.0);
+                if shift {
+                    let g = deriv[a].gc;
+                    (sx, sy) = (-d_coef * g[0], -d_coef * g[1]);
+                    let m = (sx * sx + sy * sy).sqrt();
+                    if m > cap {
+                        (sx, sy) = (sx * cap / m, sy * cap / m);
+                    }
                 }
-            }
-            let (nx, ny) = self.per.wrap(
-                self.x[a] + dt * self.tx[a] + sx,
-                self.y[a] + dt * self.ty[a] + sy,
-            );
-            self.x[a] = nx;
-            self.y[a] = ny;
-        }
-        if self.plan.reflect {
-            self.reflect_all();
-        }
+                (*x, *y) = per.wrap(*x + dt * tx[a] + sx, *y + dt * ty[a] + sy);
+            });
+        self.keep_inside();
     }
 
     fn save(&mut self) {
@@ -719,9 +759,7 @@ impl System for FluidSim {
             self.vx[a] = self.vx0[a] + dt * d.a[0];
             self.vy[a] = self.vy0[a] + dt * d.a[1];
         }
-        if self.plan.reflect {
-            self.reflect_all();
-        }
+        self.keep_inside();
     }
 }
 

@@ -13,12 +13,51 @@ pub fn pair(delta_h_c0: f64, v_b: f64, rho_a: f64, rho_b: f64, f_ab: f64, r2_eps
 /// (Fourtakas et al. 2019, Eq. 13): ρ^H_ba = ρ₀[(ρ₀ g·x_ba / B + 1)^{1/γ} − 1], kg/m³, with
 /// g·x_ba (m²/s²) the body-force potential difference from a to b. Without it δ-SPH diffuses
 /// the hydrostatic stratification where the kernel is truncated (walls, free surface).
+///
+/// Within a kernel support u = ρ₀ g·x_ba / B is tiny (the dam break of DualSPHysics: |u| ≤ 3·10⁻⁴),
+/// so for |u| ≤ 10⁻³ the power is its binomial series (1 + u)^{1/γ} − 1 = Σ_{k=1..5} C(1/γ, k) uᵏ:
+/// the truncation |C(1/γ, 6)|u⁶ is below 10⁻¹⁵ of the leading term u/γ (γ ≥ 1), i.e. rounding —
+/// a few multiplications instead of a `powf` per pair.
 #[inline]
 pub fn hydrostatic_difference(rho0: f64, b: f64, gamma: f64, g_dot_xba: f64) -> f64 {
-    let s = (rho0 * g_dot_xba / b + 1.0).max(1e-6);
+    let u = rho0 * g_dot_xba / b;
     if gamma == 1.0 {
-        rho0 * (s - 1.0)
-    } else {
-        rho0 * (s.powf(1.0 / gamma) - 1.0)
+        return rho0 * u.max(1e-6 - 1.0);
+    }
+    if u.abs() <= 1e-3 {
+        // Horner form of Σ_{k=1..5} C(n, k) uᵏ, C(n, k) = C(n, k−1)(n − k + 1)/k, n = 1/γ.
+        let n = 1.0 / gamma;
+        let c1 = n;
+        let c2 = c1 * (n - 1.0) / 2.0;
+        let c3 = c2 * (n - 2.0) / 3.0;
+        let c4 = c3 * (n - 3.0) / 4.0;
+        let c5 = c4 * (n - 4.0) / 5.0;
+        return rho0 * u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5))));
+    }
+    let s = (u + 1.0).max(1e-6);
+    rho0 * (s.powf(1.0 / gamma) - 1.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::hydrostatic_difference;
+
+    /// The series branch equals the closed form where both are accurate: against `powf` to
+    /// 1e-12 relative at |u| up to the 1e-3 switch (the closed form itself loses digits
+    /// to cancellation in s^{1/γ} − 1 there: ~1e-16/u relative), and is continuous at the switch.
+    #[test]
+    fn series_matches_the_closed_form() {
+        let (rho0, b, gamma) = (1000.0, 1.116e6, 7.0);
+        for u in [-1e-3, -3e-4, -1e-5, 1e-7, 2.5e-4, 1e-3] {
+            let gx = u * b / rho0;
+            let got = hydrostatic_difference(rho0, b, gamma, gx);
+            let want = rho0 * ((1.0 + u).powf(1.0 / gamma) - 1.0);
+            assert!(
+                (got - want).abs() <= 1e-12 * want.abs() + 1e-13,
+                "u = {u}: {got} vs {want}"
+            );
+        }
+        let at = |u: f64| hydrostatic_difference(rho0, b, gamma, u * b / rho0);
+        assert!((at(1e-3 * (1.0 + 1e-12)) - at(1e-3)).abs() < 1e-9 * at(1e-3).abs());
     }
 }
