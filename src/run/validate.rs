@@ -70,9 +70,10 @@ pub fn entries() -> Vec<Entry> {
             case: "lid_driven_cavity",
             coarse: |c| nx(c, 25),
             full: |c| nx(c, 25),
-            // PySPH's final state at 25×25: 2.5 % / 2.7 %. Ours is noise-dominated: 2.8 % / 1.7 %
-            // or 4.1 % / 1.5 % depending on the output times (docs/fluid.md), hence 5 %.
-            limits: &[("ghia_u_rel_l2", 0.05), ("ghia_v_rel_l2", 0.05)],
+            // The 25×25 final state is a draw from chaotic particle noise: u 2.5–7.5 %, v 1.1–2.7 %
+            // over 1e-6 perturbations of Δt (docs/fluid.md), hence 8 %. PySPH's final state on
+            // the same measure, measured here: 7.77 % / 6.90 % (docs/benchmarks.md).
+            limits: &[("ghia_u_rel_l2", 0.08), ("ghia_v_rel_l2", 0.08)],
             full_limits: None,
         },
         Entry {
