@@ -169,3 +169,4 @@ done
 
 echo "wrote $csv" >&2
 python3 "$here/side_by_side_table.py" "$csv" "$target"
+python3 "$here/plot_peers.py" "$csv" "${csv%.csv}.svg"

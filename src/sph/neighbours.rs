@@ -29,7 +29,7 @@ impl Periodicity {
     /// call on baseline x86-64 and this runs for every candidate pair.
     #[inline]
     pub fn delta(&self, dx: f64, dy: f64) -> (f64, f64) {
-        (image(dx, self.x), image(dy, self.y))
+        self.min_image().delta(dx, dy)
     }
 
     /// Wraps a position back into the periodic box, m.
@@ -439,23 +439,6 @@ impl Block {
                 .iter()
                 .map(move |&c| r * self.width + c)
         })
-    }
-}
-
-/// Minimum image of a separation along one axis (identity on a non-periodic axis).
-#[inline]
-fn image(d: f64, axis: Option<(f64, f64)>) -> f64 {
-    match axis {
-        Some((_, l)) => {
-            if d > 0.5 * l {
-                d - l
-            } else if d < -0.5 * l {
-                d + l
-            } else {
-                d
-            }
-        }
-        None => d,
     }
 }
 
