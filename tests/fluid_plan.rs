@@ -105,9 +105,10 @@ fn verlet_skin_changes_no_bit_of_the_result() {
 #[test]
 fn renumbering_in_cell_order_changes_only_rounding() {
     // Renumbering changes the order of each particle's neighbour sum, i.e. rounding at 1e-16
-    // relative. Over 300 steps of a laminar (non-chaotic, Re = 160) cavity such differences
-    // stay many orders below the flow (U = 1 m/s, ρ₀ = 1): 1e-9 in any field or position is a
-    // bound a real permutation bug (a field left unpermuted) would break by orders of magnitude.
+    // relative. The cavity's particle system amplifies such differences by an e-fold every
+    // ~0.3 s (docs/fluid.md), but 300 steps here are t ≈ 0.43 s, so they stay near 1e-15 against
+    // a flow of U = 1 m/s, ρ₀ = 1: 1e-9 in any field or position leaves a wide margin and is a
+    // bound a real permutation bug (a field left unpermuted) breaks by orders of magnitude.
     let make = |reorder| {
         cavity(
             16,
