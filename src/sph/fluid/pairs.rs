@@ -222,10 +222,8 @@ pub(crate) struct ContinuityConsts {
     pub delta_hc: f64,
     /// Body force, m/s² (Fourtakas hydrostatic correction of δ-SPH).
     pub gravity: [f64; 2],
-    /// Tait ρ₀ (kg/m³), B (Pa), γ.
-    pub rho0: f64,
-    pub b: f64,
-    pub gamma: f64,
+    /// The Fourtakas hydrostatic correction of the scene's Tait equation of state.
+    pub hydro: delta_sph::Hydrostatic,
 }
 
 /// dρ_a/dt of every fluid particle: continuity Σ_b m_b v_ab·∇_a W_ab (Monaghan 1992; walls count
@@ -256,7 +254,7 @@ pub(crate) fn continuity<K: Kernel, const DELTA: bool, const GRAV: bool, const P
                     let mut rho_b = nb.rho;
                     if GRAV {
                         let gx = -(c.gravity[0] * dx + c.gravity[1] * dy); // g·x_ba
-                        rho_b -= delta_sph::hydrostatic_difference(c.rho0, c.b, c.gamma, gx);
+                        rho_b -= c.hydro.difference(gx);
                     }
                     s += nb.fluid
                         * delta_sph::pair(c.delta_hc, nb.vol, me.rho, rho_b, fw * r2, r2 + c.eps2);

@@ -11,7 +11,8 @@ use crate::sph::integrate::System;
 use crate::sph::kernel::Kernel;
 use crate::sph::neighbours::{CellGrid, NeighbourList, Periodicity};
 use crate::sph::physics::{
-    adami2013_transport_velocity as tvf, lind2012_shifting as shifting, tait_eos::TaitEos,
+    adami2013_transport_velocity as tvf, delta_sph::Hydrostatic, lind2012_shifting as shifting,
+    tait_eos::TaitEos,
 };
 use crate::sph::snapshot::{Field, ParticleKind, Snapshot};
 use crate::with_kernel;
@@ -553,9 +554,7 @@ impl FluidSim {
             eps2: 0.01 * prm.h * prm.h,
             delta_hc: prm.delta_sph * prm.h * prm.c0,
             gravity: prm.gravity,
-            rho0: self.eos.rho0,
-            b: self.eos.b,
-            gamma: self.eos.gamma,
+            hydro: Hydrostatic::new(self.eos.rho0, self.eos.b, self.eos.gamma),
         };
         let (cbs, deriv) = (&self.cbs, &mut self.deriv);
         const_bools!(

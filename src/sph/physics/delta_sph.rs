@@ -20,22 +20,55 @@ pub fn pair(delta_h_c0: f64, v_b: f64, rho_a: f64, rho_b: f64, f_ab: f64, r2_eps
 /// a few multiplications instead of a `powf` per pair.
 #[inline]
 pub fn hydrostatic_difference(rho0: f64, b: f64, gamma: f64, g_dot_xba: f64) -> f64 {
-    let u = rho0 * g_dot_xba / b;
-    if gamma == 1.0 {
-        return rho0 * u.max(1e-6 - 1.0);
-    }
-    if u.abs() <= 1e-3 {
-        // Horner form of Σ_{k=1..5} C(n, k) uᵏ, C(n, k) = C(n, k−1)(n − k + 1)/k, n = 1/γ.
+    Hydrostatic::new(rho0, b, gamma).difference(g_dot_xba)
+}
+
+/// [`hydrostatic_difference`] with everything that depends only on the scene (ρ₀/B, 1/γ, the
+/// series coefficients) computed once, for the pair loop: no division per pair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Hydrostatic {
+    rho0: f64,
+    rho0_over_b: f64,
+    inv_gamma: f64,
+    linear: bool,
+    /// C(1/γ, k) for k = 1 … 5.
+    c: [f64; 5],
+}
+
+impl Hydrostatic {
+    /// ρ₀ kg/m³, B Pa, γ.
+    pub fn new(rho0: f64, b: f64, gamma: f64) -> Self {
         let n = 1.0 / gamma;
-        let c1 = n;
-        let c2 = c1 * (n - 1.0) / 2.0;
-        let c3 = c2 * (n - 2.0) / 3.0;
-        let c4 = c3 * (n - 3.0) / 4.0;
-        let c5 = c4 * (n - 4.0) / 5.0;
-        return rho0 * u * (c1 + u * (c2 + u * (c3 + u * (c4 + u * c5))));
+        let mut c = [0.0; 5];
+        let mut ck = 1.0;
+        for (k, slot) in c.iter_mut().enumerate() {
+            // C(n, k) = C(n, k − 1)(n − k + 1)/k
+            ck *= (n - k as f64) / (k as f64 + 1.0);
+            *slot = ck;
+        }
+        Self {
+            rho0,
+            rho0_over_b: rho0 / b,
+            inv_gamma: n,
+            linear: gamma == 1.0,
+            c,
+        }
     }
-    let s = (u + 1.0).max(1e-6);
-    rho0 * (s.powf(1.0 / gamma) - 1.0)
+
+    /// ρ^H_ba, kg/m³, for g·x_ba in m²/s².
+    #[inline]
+    pub fn difference(&self, g_dot_xba: f64) -> f64 {
+        let u = self.rho0_over_b * g_dot_xba;
+        if self.linear {
+            return self.rho0 * u.max(1e-6 - 1.0);
+        }
+        if u.abs() <= 1e-3 {
+            let c = &self.c;
+            return self.rho0 * u * (c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * c[4]))));
+        }
+        let s = (u + 1.0).max(1e-6);
+        self.rho0 * (s.powf(self.inv_gamma) - 1.0)
+    }
 }
 
 #[cfg(test)]
