@@ -27,17 +27,10 @@ fn run(problem: FluidProblem, steps: u64, all_terms: bool) -> (Snapshot, FluidSi
 
 /// Largest |a − b| over every field and position, in the caller's particle order.
 fn max_difference(a: &Snapshot, b: &Snapshot) -> f64 {
-    let mut d: f64 = 0.0;
-    for (u, v) in a.x.iter().zip(&b.x).chain(a.y.iter().zip(&b.y)) {
-        d = d.max((u - v).abs());
-    }
     for (fa, fb) in a.fields.iter().zip(&b.fields) {
         assert_eq!(fa.name, fb.name);
-        for (u, v) in fa.values.iter().zip(&fb.values) {
-            d = d.max((u - v).abs());
-        }
     }
-    d
+    a.max_difference(b)
 }
 
 fn cavity_params(n: usize) -> FluidParams {

@@ -305,15 +305,7 @@ pub fn plan(cases: &[String], steps: u64, repeat: usize) -> Result<Vec<PlanRow>,
         let (Some(a), Some(b)) = (&finals[0], &finals[1]) else {
             return Err("no run".into());
         };
-        let mut diff: f64 = 0.0;
-        for (u, v) in a.x.iter().zip(&b.x).chain(a.y.iter().zip(&b.y)) {
-            diff = diff.max((u - v).abs());
-        }
-        for (fa, fb) in a.fields.iter().zip(&b.fields) {
-            for (u, v) in fa.values.iter().zip(&fb.values) {
-                diff = diff.max((u - v).abs());
-            }
-        }
+        let diff = a.max_difference(b);
         let (p, al) = (median(tp), median(ta));
         rows.push(PlanRow {
             case: case.name.clone(),

@@ -60,6 +60,27 @@ pub struct Snapshot {
 }
 
 impl Snapshot {
+    /// Largest |a − b| over positions and every field of two snapshots of the same particles
+    /// (fields paired by position in the list; they must have the same names).
+    pub fn max_difference(&self, other: &Snapshot) -> f64 {
+        let mut d: f64 = 0.0;
+        for (u, v) in self
+            .x
+            .iter()
+            .zip(&other.x)
+            .chain(self.y.iter().zip(&other.y))
+        {
+            d = d.max((u - v).abs());
+        }
+        for (fa, fb) in self.fields.iter().zip(&other.fields) {
+            debug_assert_eq!(fa.name, fb.name);
+            for (u, v) in fa.values.iter().zip(&fb.values) {
+                d = d.max((u - v).abs());
+            }
+        }
+        d
+    }
+
     pub fn len(&self) -> usize {
         self.x.len()
     }

@@ -121,7 +121,6 @@ pub(crate) struct MomentumConsts {
 ///   approaching;
 /// - `TVF`: Adami et al. (2013) background pressure and artificial stress;
 /// - `SHIFT`: the concentration gradient of Lind et al. (2012).
-#[allow(clippy::too_many_arguments)]
 pub(crate) fn momentum<
     K: Kernel,
     const VISC: bool,
@@ -137,7 +136,6 @@ pub(crate) fn momentum<
     nl: &NeighbourList,
     deriv: &mut [Deriv],
 ) {
-    let nf = deriv.len();
     deriv
         .par_iter_mut()
         .with_min_len(64)
@@ -206,7 +204,6 @@ pub(crate) fn momentum<
                     gc[1] += cs * g[1];
                 }
             }
-            debug_assert!(a < nf);
             d.a = [acc[0] + c.g_body[0], acc[1] + c.g_body[1]];
             d.ab = ab;
             d.gc = gc;
