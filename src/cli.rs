@@ -688,6 +688,17 @@ impl Observer for Progress {
     }
 
     fn on_step(&mut self, r: &StepReport) {
+        // The message is formatted only when it is shown (10 Hz on a terminal, every 2 s in a
+        // log), so a step costs no allocation here.
+        let every = if self.bar.is_some() {
+            Duration::from_millis(100)
+        } else {
+            Duration::from_secs(2)
+        };
+        if self.last_log.elapsed() < every {
+            return;
+        }
+        self.last_log = Instant::now();
         let res = r.residuals.first().copied().unwrap_or(f64::NAN);
         let msg = format!(
             "step {} t={:.4e}s dt={:.2e}s ({}) residual {:.3e}",
@@ -696,8 +707,7 @@ impl Observer for Progress {
         if let Some(b) = &self.bar {
             b.set_position((r.progress * 1000.0) as u64);
             b.set_message(msg);
-        } else if self.last_log.elapsed() > Duration::from_secs(2) {
-            self.last_log = Instant::now();
+        } else {
             eprintln!("{:5.1}% {msg}", r.progress * 100.0);
         }
     }

@@ -345,7 +345,7 @@ impl Observer for FileObserver {
         }
         if let Some(mut csv) = self.residuals.take() {
             let mut row = vec![report.step as f64, report.time, report.dt];
-            row.extend_from_slice(&report.residuals);
+            row.extend_from_slice(report.residuals);
             let r = csv.append(&row);
             self.keep(r);
             self.residuals = Some(csv);

@@ -59,7 +59,45 @@ pub struct StreamObserver {
     particles: Particles,
     started: Instant,
     last_flush: Option<Instant>,
-    last: Option<StepReport>,
+    /// The latest step not yet flushed (`pending`), sent at the end.
+    last: LastStep,
+}
+
+/// An owned copy of the latest [`StepReport`] not yet sent (its buffers are reused).
+#[derive(Debug, Default)]
+struct LastStep {
+    step: u64,
+    time: f64,
+    dt: f64,
+    dt_limit: String,
+    progress: f64,
+    residuals: Vec<f64>,
+    record: bool,
+    pending: bool,
+}
+
+impl LastStep {
+    fn set(&mut self, r: &StepReport) {
+        self.pending = true;
+        (self.step, self.time, self.dt, self.progress, self.record) =
+            (r.step, r.time, r.dt, r.progress, r.record);
+        self.dt_limit.clear();
+        self.dt_limit.push_str(r.dt_limit);
+        self.residuals.clear();
+        self.residuals.extend_from_slice(r.residuals);
+    }
+
+    fn report(&self) -> StepReport<'_> {
+        StepReport {
+            step: self.step,
+            time: self.time,
+            dt: self.dt,
+            dt_limit: &self.dt_limit,
+            progress: self.progress,
+            residuals: &self.residuals,
+            record: self.record,
+        }
+    }
 }
 
 impl StreamObserver {
@@ -79,7 +117,7 @@ impl StreamObserver {
                 particles: Particles::default(),
                 started: Instant::now(),
                 last_flush: None,
-                last: None,
+                last: LastStep::default(),
             },
             Taps {
                 events,
@@ -109,7 +147,7 @@ impl StreamObserver {
             step: r.step,
             simulated_time: r.time,
             dt: r.dt,
-            dt_limit: r.dt_limit.clone(),
+            dt_limit: r.dt_limit.to_owned(),
             residuals: self
                 .names
                 .iter()
@@ -157,7 +195,7 @@ impl Observer for StreamObserver {
             }
             let mut row = Vec::with_capacity(3 + r.residuals.len());
             row.extend_from_slice(&[r.step as f64, r.time, r.dt]);
-            row.extend_from_slice(&r.residuals);
+            row.extend_from_slice(r.residuals);
             self.pending.push(row);
         }
         let due = self
@@ -165,13 +203,10 @@ impl Observer for StreamObserver {
             .is_none_or(|t| t.elapsed() >= PROGRESS_INTERVAL);
         if due {
             self.flush(r);
-            self.last = None;
+            self.last.pending = false;
         } else {
-            // Kept so the final figures go out at the end; a clone of a small struct.
-            match &mut self.last {
-                Some(l) => l.clone_from(r),
-                None => self.last = Some(r.clone()),
-            }
+            // Kept so the final figures go out at the end (buffers reused after the first).
+            self.last.set(r);
         }
     }
 
@@ -199,8 +234,10 @@ impl Observer for StreamObserver {
     }
 
     fn on_end(&mut self, _end: &Termination) {
-        if let Some(r) = self.last.take() {
-            self.flush(&r);
+        if self.last.pending {
+            self.last.pending = false;
+            let last = std::mem::take(&mut self.last);
+            self.flush(&last.report());
         }
         if !self.pending.is_empty() {
             let rows = std::mem::take(&mut self.pending);

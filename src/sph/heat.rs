@@ -106,6 +106,8 @@ pub struct HeatProblem {
     residual_scale: f64,
     /// Whether diag(ρcV)·(−A) is symmetric, so conjugate gradient applies.
     symmetric: bool,
+    /// The last residual, as the slice the shared runner borrows.
+    last_residual: [f64; 1],
 }
 
 impl HeatProblem {
@@ -283,6 +285,7 @@ impl HeatProblem {
             dt_factor,
             residual_scale,
             symmetric,
+            last_residual: [f64::NAN],
         };
         p.update_rate();
         Ok(p)
@@ -461,14 +464,14 @@ impl HeatProblem {
                 step: it,
                 time: 0.0,
                 dt: 0.0,
-                dt_limit: "steady".to_owned(),
+                dt_limit: "steady",
                 // Fraction of the residual's drop to the tolerance, on a log scale.
                 progress: if r0 > tolerance && residual > 0.0 {
                     ((r0 / residual).ln() / (r0 / tolerance).ln()).clamp(0.0, 1.0)
                 } else {
                     1.0
                 },
-                residuals: vec![residual],
+                residuals: &[residual],
                 record: it % residual_every == 0,
             });
         };
@@ -510,8 +513,9 @@ impl Scheme for HeatProblem {
         Ok(())
     }
 
-    fn residuals(&mut self) -> Vec<f64> {
-        vec![self.residual()]
+    fn residuals(&mut self) -> &[f64] {
+        self.last_residual = [self.residual()];
+        &self.last_residual
     }
 
     fn snapshot(&self) -> Snapshot {

@@ -159,6 +159,19 @@ struct ChunkBuf {
     counts: Vec<u32>,
     idx: Vec<u32>,
     scratch: Vec<u32>,
+    /// Whether `idx` has had its headroom (see [`HEADROOM`]).
+    sized: bool,
+}
+
+/// Extra capacity, as a fraction of the first build's size, given once to the buffers that
+/// grow with the number of candidates and neighbours. A weakly-compressible flow keeps its
+/// density within a few per cent, so later builds stay inside it and a step allocates
+/// nothing (`tests/no_alloc.rs`); a buffer that does outgrow it doubles as usual.
+const HEADROOM: f64 = 0.5;
+
+/// Reserves [`HEADROOM`] beyond the current length.
+fn add_headroom(v: &mut Vec<u32>) {
+    v.reserve((v.len() as f64 * HEADROOM) as usize);
 }
 
 /// Particles per parallel chunk when gathering neighbour lists.
@@ -331,6 +344,7 @@ impl CellGrid {
                 counts,
                 idx,
                 scratch,
+                sized,
             } = buf;
             counts.clear();
             idx.clear();
@@ -379,11 +393,17 @@ impl CellGrid {
                     idx.extend_from_slice(scratch);
                 }
             }
+            if !*sized {
+                add_headroom(idx);
+                add_headroom(scratch);
+                *sized = true;
+            }
         });
 
         out.offsets.clear();
         out.offsets.reserve(n + 1);
         out.offsets.push(0);
+        let first = out.indices.capacity() == 0;
         out.indices.clear();
         let mut acc = 0u32;
         for buf in &chunks {
@@ -392,6 +412,9 @@ impl CellGrid {
                 out.offsets.push(acc);
             }
             out.indices.extend_from_slice(&buf.idx);
+        }
+        if first {
+            add_headroom(&mut out.indices);
         }
         self.chunks = chunks;
     }

@@ -27,20 +27,21 @@ pub struct RunInfo {
     pub residual_names: Vec<String>,
 }
 
-/// Progress after a step (or a solver iteration, for direct steady solves).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct StepReport {
+/// Progress after a step (or a solver iteration, for direct steady solves). Borrowed, so that
+/// reporting a step allocates nothing (issue 5: no allocation inside a step).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct StepReport<'a> {
     pub step: u64,
     /// Simulated time, s.
     pub time: f64,
     /// Time step just taken, s (0 for iterative steady solves).
     pub dt: f64,
     /// Which stability limit set Δt ("cfl", "viscous", "force", "conduction", "output", "end").
-    pub dt_limit: String,
+    pub dt_limit: &'a str,
     /// Fraction done, 0–1 (best estimate).
     pub progress: f64,
     /// Latest residual values, in the order of [`RunInfo::residual_names`].
-    pub residuals: Vec<f64>,
+    pub residuals: &'a [f64],
     /// Whether this report also closes a residual-history interval (the history keeps these).
     pub record: bool,
 }

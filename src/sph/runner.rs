@@ -12,8 +12,9 @@ pub trait Scheme {
     /// Advances the state by `dt` (s). `Err` carries a divergence reason (particle, cause).
     fn advance(&mut self, dt: f64) -> Result<(), String>;
     /// Residuals after the last step, in the order of [`RunInfo::residual_names`]; element 0 is
-    /// the steady-state residual compared against the tolerance.
-    fn residuals(&mut self) -> Vec<f64>;
+    /// the steady-state residual compared against the tolerance. Borrowed from the scheme's own
+    /// buffer: the step loop allocates nothing.
+    fn residuals(&mut self) -> &[f64];
     /// The current state as a snapshot (step and time are filled in by the runner).
     fn snapshot(&self) -> Snapshot;
 }
@@ -152,7 +153,7 @@ pub fn run<S: Scheme>(
             step,
             time: t,
             dt,
-            dt_limit: limit.to_owned(),
+            dt_limit: limit,
             progress,
             residuals: res,
             record: step % ctl.residual_every == 0,

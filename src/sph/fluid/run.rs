@@ -56,6 +56,9 @@ pub(crate) struct Probes {
     /// Sampled velocity at the last record.
     u: Vec<f64>,
     v: Vec<f64>,
+    /// The newest sample (swapped with `u`, `v` after each comparison).
+    su: Vec<f64>,
+    sv: Vec<f64>,
     grid: CellGrid,
     nl: NeighbourList,
     bx: Vec<f64>,
@@ -70,25 +73,27 @@ impl Probes {
             y: sim.y[..nf].to_vec(),
             u: vec![0.0; nf],
             v: vec![0.0; nf],
+            su: Vec::with_capacity(nf),
+            sv: Vec::with_capacity(nf),
             grid: CellGrid::new(),
             nl: NeighbourList::default(),
             bx: Vec::with_capacity(2 * nf),
             by: Vec::with_capacity(2 * nf),
         };
-        let (u, v) = p.sample(sim);
-        p.u = u;
-        p.v = v;
+        p.sample(sim);
+        std::mem::swap(&mut p.u, &mut p.su);
+        std::mem::swap(&mut p.v, &mut p.sv);
         p
     }
 
     /// Shepard-normalised kernel interpolation Σ_f v_f W / Σ_f W of the fluid velocity at the
-    /// probes, with the scene's kernel.
-    fn sample(&mut self, sim: &FluidSim) -> (Vec<f64>, Vec<f64>) {
+    /// probes, with the scene's kernel, into `su`, `sv` (reused: no allocation once warm).
+    fn sample(&mut self, sim: &FluidSim) {
         let (kind, h) = (sim.params.kernel, sim.params.h);
         with_kernel!(kind, h, |k| self.sample_with(&k, sim))
     }
 
-    fn sample_with<K: Kernel>(&mut self, k: &K, sim: &FluidSim) -> (Vec<f64>, Vec<f64>) {
+    fn sample_with<K: Kernel>(&mut self, k: &K, sim: &FluidSim) {
         let nf = sim.nf;
         self.bx.clear();
         self.by.clear();
@@ -99,7 +104,11 @@ impl Probes {
         self.grid
             .build(&self.bx, &self.by, k.radius(), &sim.per, &mut self.nl);
         let np = self.x.len();
-        let (mut u, mut v) = (vec![0.0; np], vec![0.0; np]);
+        self.su.clear();
+        self.sv.clear();
+        self.su.resize(np, 0.0);
+        self.sv.resize(np, 0.0);
+        let (u, v) = (&mut self.su, &mut self.sv);
         for i in 0..np {
             let q = nf + i;
             let (mut su, mut sv, mut sw) = (0.0, 0.0, 0.0);
@@ -119,18 +128,17 @@ impl Probes {
                 v[i] = sv / sw;
             }
         }
-        (u, v)
     }
 
     /// RMS change of the sampled field since the last call, m/s; remembers the new field.
     fn change(&mut self, sim: &FluidSim) -> f64 {
-        let (u, v) = self.sample(sim);
+        self.sample(sim);
         let mut s2 = 0.0;
-        for i in 0..u.len() {
-            s2 += (u[i] - self.u[i]).powi(2) + (v[i] - self.v[i]).powi(2);
+        for i in 0..self.su.len() {
+            s2 += (self.su[i] - self.u[i]).powi(2) + (self.sv[i] - self.v[i]).powi(2);
         }
-        self.u = u;
-        self.v = v;
+        std::mem::swap(&mut self.u, &mut self.su);
+        std::mem::swap(&mut self.v, &mut self.sv);
         (s2 / self.u.len().max(1) as f64).sqrt()
     }
 }
@@ -148,8 +156,9 @@ pub struct FluidResiduals {
 }
 
 impl FluidResiduals {
-    pub fn as_vec(&self) -> Vec<f64> {
-        vec![
+    /// The values in the order of [`RESIDUAL_NAMES`].
+    pub fn as_array(&self) -> [f64; 3] {
+        [
             self.velocity_change,
             self.kinetic_energy,
             self.density_deviation,
@@ -358,9 +367,9 @@ impl FluidSim {
                 step,
                 time: t,
                 dt,
-                dt_limit: lim.as_str().to_owned(),
+                dt_limit: lim.as_str(),
                 progress: (t / ctl.t_end).clamp(0.0, 1.0),
-                residuals: res.as_vec(),
+                residuals: &res.as_array(),
                 record,
             });
             if record && obs.wants_snapshot() && t < ctl.t_end * (1.0 - 1e-12) {
@@ -397,6 +406,8 @@ pub(crate) struct ResidualState {
     u_ref: f64,
     t_last: f64,
     last: FluidResiduals,
+    /// `last` as the slice the runner borrows.
+    values: [f64; 3],
 }
 
 impl FluidSim {
@@ -415,6 +426,7 @@ impl FluidSim {
                 kinetic_energy: ke,
                 density_deviation: dev,
             },
+            values: [f64::INFINITY, ke, dev],
         }));
     }
 }
@@ -437,12 +449,12 @@ impl Scheme for FluidSim {
         }
     }
 
-    fn residuals(&mut self) -> Vec<f64> {
+    fn residuals(&mut self) -> &[f64] {
         if self.residual_state.is_none() {
             self.configure_residuals(10, 1.0);
         }
         let Some(mut st) = self.residual_state.take() else {
-            return Vec::new();
+            return &[];
         };
         // Sample on the first call too, so the runner never sees the unset (infinite) value.
         if self.steps % st.every == 0 || st.last.velocity_change.is_infinite() {
@@ -456,9 +468,12 @@ impl Scheme for FluidSim {
             };
             st.t_last = self.time;
         }
-        let out = st.last.as_vec();
+        st.values = st.last.as_array();
         self.residual_state = Some(st);
-        out
+        match &self.residual_state {
+            Some(st) => &st.values,
+            None => &[],
+        }
     }
 
     fn snapshot(&self) -> Snapshot {
