@@ -76,6 +76,8 @@ fn main() {
                 }
             }
             "pc" => p.integrator = Integrator::PredictorCorrector,
+            "shift" => p.shifting = f,
+            "reach" => p.shifting_wall_reach = f,
             "continuity" => {
                 p.density = DensityMode::Continuity;
                 p.delta_sph = f;

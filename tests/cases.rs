@@ -206,6 +206,26 @@ fn dt_factor_scales_the_time_step_of_heat_and_fluid_cases() {
 }
 
 #[test]
+fn shifting_wall_reach_is_checked_with_its_path() {
+    let with = |r: f64| {
+        let mut v: serde_json::Value =
+            serde_json::from_str(include_str!("../cases/lid_driven_cavity.json")).unwrap();
+        v["physics"]["fluid"]["shifting_wall_reach"] = r.into();
+        errors(&v.to_string())
+    };
+    assert_eq!(with(0.0), Vec::<String>::new());
+    assert_eq!(with(2.0), Vec::<String>::new());
+    for bad in [-0.5, 2.5] {
+        let e = with(bad);
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert!(
+            e[0].starts_with("physics.fluid.shifting_wall_reach: must be within [0, 2]"),
+            "{e:?}"
+        );
+    }
+}
+
+#[test]
 fn neighbour_skin_is_checked_and_fluid_only() {
     let fluid = |skin: f64| {
         let mut v: serde_json::Value =

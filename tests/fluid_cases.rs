@@ -29,7 +29,7 @@ fn case(name: &str) -> tait::cases::Case {
 fn shipped_fluid_cases_parse_and_lay_out_the_stated_particles() {
     let c = check(&case("lid_driven_cavity")).expect("check");
     assert_eq!(c.particles.fluid, 2500);
-    // Three wall layers (quintic support 3h, h = dx) around a 50×50 square: 56² − 50².
+    // Three wall layers (Wendland C2 support 2h, h = 1.5dx: 3dx) around a 50×50 square: 56² − 50².
     assert_eq!(c.particles.boundary, 56 * 56 - 2500);
     let s = check(&case("lid_driven_cavity_seed")).expect("check");
     assert_eq!((s.particles.fluid, s.particles.boundary), (400, 160));
@@ -38,6 +38,28 @@ fn shipped_fluid_cases_parse_and_lay_out_the_stated_particles() {
     for name in ["poiseuille", "couette", "taylor_green"] {
         check(&case(name)).expect(name);
     }
+}
+
+#[test]
+fn closed_volume_needs_a_filled_walled_box_and_continuity() {
+    let with = |edit: &dyn Fn(&mut serde_json::Value)| {
+        let mut v: serde_json::Value =
+            serde_json::from_str(shipped("lid_driven_cavity").expect("shipped")).expect("json");
+        edit(&mut v);
+        parse_case(&v.to_string()).err().map(|e| e.to_string())
+    };
+    assert_eq!(with(&|_| {}), None, "the shipped cavity holds its volume");
+    let open = with(&|v| v["physics"]["fluid"]["edges"]["top"] = "free".into()).expect("rejected");
+    assert!(
+        open.contains("physics.fluid.closed_volume: needs walls on all four edges"),
+        "{open}"
+    );
+    let summation =
+        with(&|v| v["physics"]["fluid"]["density_form"] = "summation".into()).expect("rejected");
+    assert!(
+        summation.contains("physics.fluid.closed_volume: applies to continuity density"),
+        "{summation}"
+    );
 }
 
 #[test]
@@ -70,6 +92,53 @@ fn cavity_case_writes_ghia_errors_and_profiles() {
     let profiles = std::fs::read_to_string(dir.path().join("profiles.csv")).expect("profiles");
     assert_eq!(profiles.lines().count(), 31);
     assert!(dir.path().join("residuals.csv").exists());
+}
+
+/// The shipped cavity scheme (continuity + δ-SPH 0.5 + shifting A = 12, Wendland C2 h = 1.5dx,
+/// fixed fluid volume) at 25×25 to t = 10 s against Ghia. Measured 2.97 % / 0.95 %; without the
+/// volume constraint 2.91 % / 1.25 %, and 2.7–3.5 % / 1.0–2.0 % over t = 6 … 10 s (the final
+/// state is a draw from the particles' residual noise, docs/fluid.md): 5 % bounds that spread.
+#[test]
+#[cfg_attr(debug_assertions, ignore)]
+fn shipped_cavity_scheme_matches_ghia_at_25x25_within_5_percent() {
+    let mut c = case("lid_driven_cavity");
+    c.resolution.nx = Some(25);
+    c.output.vtk = false;
+    let (s, dir) = run(&c);
+    assert_eq!(s.status, "completed", "{:?}", s.reason);
+    let (eu, ev) = (s.errors["ghia_u_rel_l2"], s.errors["ghia_v_rel_l2"]);
+    assert!(eu < 0.05 && ev < 0.05, "u {eu}, v {ev}");
+    // No particle left the square (the walls hold without the transport velocity's push).
+    let f: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.path().join("final.json")).expect("final"),
+    )
+    .expect("json");
+    let p = &f["particles"];
+    let xs = p["x"].as_array().expect("x");
+    let ys = p["y"].as_array().expect("y");
+    let kinds = p["kind"].as_array().expect("kind");
+    let rhos = p["rho"].as_array().expect("rho");
+    let (mut fluid, mut inv_rho) = (0, 0.0);
+    for (((x, y), k), r) in xs.iter().zip(ys).zip(kinds).zip(rhos) {
+        if k.as_str() == Some("fluid") {
+            fluid += 1;
+            inv_rho += 1.0 / r.as_f64().expect("rho");
+            let (x, y) = (x.as_f64().expect("x"), y.as_f64().expect("y"));
+            assert!(
+                (0.0..=1.0).contains(&x) && (0.0..=1.0).contains(&y),
+                "{x} {y}"
+            );
+        }
+    }
+    assert_eq!(fluid, 625);
+    // The closed-volume constraint: with equal masses ρ₀dx², Σ m/ρ = V₀ = 1 m² means the
+    // harmonic mean density is ρ₀ = 1 — to rounding (1e-9; the unconstrained scheme drifts to
+    // 1.014 by t = 10 s at this resolution).
+    let harmonic = fluid as f64 / inv_rho;
+    assert!(
+        (harmonic - 1.0).abs() < 1e-9,
+        "harmonic mean density {harmonic}"
+    );
 }
 
 /// Couette through the case layer: transient and steady errors land in the summary.

@@ -1,5 +1,7 @@
-//! Lid-driven cavity at Re = 100 against Ghia, Ghia & Shin (1982), coarse (25×25, t = 10 s).
-//! The full 50×50 figure is in the report / `tait validate --full`.
+//! Lid-driven cavity at Re = 100 against Ghia, Ghia & Shin (1982), coarse (25×25, t = 10 s),
+//! with the transport-velocity scheme (Adami et al. 2013) built at the solver level. The shipped
+//! case's scheme (continuity + δ-SPH + shifting) is tested through the case layer in
+//! `tests/fluid_cases.rs`; the 50×50 and 100×100 figures are `tait validate [--full]`'s.
 mod fluid_support;
 
 use fluid_support::{cavity, ghia_errors};
@@ -29,7 +31,7 @@ fn tvf_cavity_params(n: usize) -> FluidParams {
 /// of this particle system is chaotic: rounding-level differences grow by e-folds every ~0.3 s
 /// (density deviation of two runs differing in summation order: 1e-15 at t = 0.1, 1e-9 at 2.8,
 /// O(1) by 4.6), so the t = 10 error is one draw from the flow's particle noise. Measured on the
-/// shipped 25² case over Δt perturbations of 1e-6: u 2.5–7.5 %, v 1.1–2.7 % (docs/fluid.md).
+/// 25² TVF case over Δt perturbations of 1e-6: u 2.5–7.5 %, v 1.1–2.7 % (docs/fluid.md).
 /// 8 % bounds that spread; a broken term (no viscosity, a sign error) gives > 20 %.
 #[test]
 #[cfg_attr(debug_assertions, ignore)]

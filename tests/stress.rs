@@ -15,7 +15,8 @@ fn case(name: &str) -> Case {
     parse_case(shipped(name).expect("shipped")).expect("valid")
 }
 
-/// The shipped Re = 100 cavity (TVF, quintic h = dx, fixed Δt) at n×n, to `t_end`, no VTK.
+/// The shipped Re = 100 cavity (continuity + δ-SPH + shifting, Wendland C2 h = 1.5dx, fixed Δt)
+/// at n×n, to `t_end`, no VTK.
 fn cavity(n: u32, t_end: f64) -> Case {
     let mut c = case("lid_driven_cavity");
     c.resolution.nx = Some(n);
@@ -209,9 +210,10 @@ fn a_short_long_run_keeps_density_bounded_and_kinetic_energy_steady() {
         row.non_finite_output
     );
     // Linear EOS with c₀ = 10U: Mach 0.1, so |ρ/ρ₀ − 1| ~ Ma² = 1 % in the bulk and a few times
-    // that at the lid corners; 0.1 is half the detector's divergence bound (0.2).
+    // that at the lid corners: 5 %. Measured 1.0 % (to t = 23 s) with the shipped closed-volume
+    // constraint; without it the continuity density drifts: 7.4 % by t = 23 s, 15.8 % by 34 s.
     assert!(
-        row.max_density_deviation < 0.1,
+        row.max_density_deviation < 0.05,
         "max |rho/rho0 - 1| = {}",
         row.max_density_deviation
     );

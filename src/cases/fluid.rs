@@ -63,9 +63,18 @@ pub struct FluidSpec {
     /// δ-SPH density-diffusion δ (continuity only). Default 0.
     #[serde(default)]
     pub delta_sph: f64,
+    /// The fluid fills its closed container: hold its volume Σ m/ρ at the initial value by
+    /// rescaling the continuity densities after each step (needs continuity density and walls
+    /// on all four edges). Default false.
+    #[serde(default)]
+    pub closed_volume: bool,
     /// Particle shifting (Lind et al. 2012) with coefficient A (D = A·h·U·Δt); 0 = off. Default 0.
     #[serde(default)]
     pub shifting: f64,
+    /// Within this distance of a wall, in h, a shift towards the wall is dropped (0 = never;
+    /// 0 … 2). Default 0.5.
+    #[serde(default = "default_shifting_wall_reach")]
+    pub shifting_wall_reach: f64,
     /// Clamp the Adami wall pressure at 0 (free-surface flows). Default false.
     #[serde(default)]
     pub wall_pressure_floor: bool,
@@ -161,6 +170,10 @@ pub fn jitter_positions(
 fn default_gamma() -> f64 {
     7.0
 }
+fn default_shifting_wall_reach() -> f64 {
+    crate::sph::physics::lind2012_shifting::WALL_NORMAL_REACH_OF_H
+}
+
 fn default_one() -> f64 {
     1.0
 }
@@ -306,8 +319,10 @@ impl FluidSpec {
                 .then(|| self.background_pressure.unwrap_or(self.density * c0 * c0)),
             artificial_viscosity: self.artificial_viscosity,
             delta_sph: self.delta_sph,
+            closed_volume: self.closed_volume,
             wall_pressure_floor: self.wall_pressure_floor,
             shifting: self.shifting,
+            shifting_wall_reach: self.shifting_wall_reach,
             wall: match self.walls {
                 FluidWalls::Adami2012 => WallMode::Adami2012,
                 FluidWalls::Seed => WallMode::Seed {

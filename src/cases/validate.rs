@@ -2,7 +2,7 @@
 //! reason (`physics.heat.material.conductivity: must be > 0, got -1`), all at once, before anything
 //! runs.
 
-use super::fluid::FluidSpec;
+use super::fluid::{DensityForm, FluidEdge, FluidSpec};
 use super::heat::{HeatEdge, HeatSpec, WallTreatment};
 use super::model::{Case, Physics, StopRule};
 use serde::Serialize;
@@ -254,6 +254,34 @@ fn validate_fluid(f: &FluidSpec, c: &mut Checker) {
     c.within("physics.fluid.restitution", f.restitution, 0.0, 1.0);
     c.non_negative("physics.fluid.artificial_viscosity", f.artificial_viscosity);
     c.non_negative("physics.fluid.delta_sph", f.delta_sph);
+    if f.closed_volume {
+        let walled = |e: &FluidEdge| matches!(e, FluidEdge::Wall | FluidEdge::MovingWall(_));
+        let e = &f.edges;
+        if !(walled(&e.left) && walled(&e.right) && walled(&e.bottom) && walled(&e.top)) {
+            c.fail(
+                "physics.fluid.closed_volume",
+                "needs walls on all four edges (a closed container the fluid fills)",
+            );
+        }
+        if f.density_form != DensityForm::Continuity {
+            c.fail(
+                "physics.fluid.closed_volume",
+                "applies to continuity density (summation density has no drift to hold)",
+            );
+        }
+        if f.fluid_region.is_some() {
+            c.fail(
+                "physics.fluid.closed_volume",
+                "the fluid must fill the container (no fluid_region)",
+            );
+        }
+    }
+    c.within(
+        "physics.fluid.shifting_wall_reach",
+        f.shifting_wall_reach,
+        0.0,
+        2.0,
+    );
     c.non_negative(
         "physics.fluid.eos_background_pressure",
         f.eos_background_pressure,

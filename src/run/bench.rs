@@ -127,12 +127,12 @@ pub fn default_sweeps() -> Vec<Sweep> {
         Sweep {
             case: "lid_driven_cavity",
             error: "ghia_u_rel_l2",
-            sizes: &[25, 50],
+            sizes: &[25, 35, 50, 100],
         },
         Sweep {
             case: "taylor_green",
             error: "peak_speed_decay_rel",
-            sizes: &[25, 50],
+            sizes: &[25, 50, 100],
         },
         Sweep {
             case: "poiseuille",

@@ -404,11 +404,9 @@ fn cfl_cases(quick: bool) -> Result<Vec<(&'static str, Case, String)>, StressErr
         "lid_driven_cavity_re1000",
         &|c| {
             nx(c, 50);
-            c.kernel.kind = KernelKind::WendlandC2;
-            c.kernel.h_over_dx = 1.5;
             c.run.t_end = Some(t);
         },
-        format!("50², Wendland C2 h = 1.5dx, t = {t} s"),
+        format!("50², t = {t} s"),
     )?;
     let t = tq(2000.0, 500.0);
     add(
@@ -456,21 +454,46 @@ fn cfl_cases(quick: bool) -> Result<Vec<(&'static str, Case, String)>, StressErr
     Ok(v)
 }
 
-/// The long cavity runs at Re = 100: the shipped scheme at 25² with quintic h = dx and with
-/// Wendland C2 h = 1.5dx (the kernel the coarse Re = 1000 validation needs), and the seed's
-/// cavity with its reflecting walls.
+/// The Re = 100 cavity with the transport-velocity scheme it shipped with before (Adami et al.
+/// 2013: summation density, background pressure ρ₀c₀², no δ-SPH or shifting) and `kernel` at
+/// h = `h_over_dx`·dx — the scheme the older rows of docs/stability.md were measured with.
+fn tvf_cavity(c: &mut Case, kernel: KernelKind, h_over_dx: f64) {
+    c.kernel.kind = kernel;
+    c.kernel.h_over_dx = h_over_dx;
+    if let Some(f) = fluid(c) {
+        f.density_form = crate::cases::fluid::DensityForm::Summation;
+        f.transport_velocity = true;
+        f.delta_sph = 0.0;
+        f.shifting = 0.0;
+    }
+}
+
+/// The long cavity runs at Re = 100 at 25²: the shipped scheme (continuity + δ-SPH + shifting,
+/// Wendland C2 h = 1.5dx), the transport-velocity scheme with quintic h = dx and with Wendland
+/// C2 h = 1.5dx, and the seed's cavity with its reflecting walls.
 fn long_runs(quick: bool) -> Result<Vec<Plan>, StressError> {
     let steps = if quick { LONG_STEPS_QUICK } else { LONG_STEPS };
     let mut v = Vec::new();
-    for (kernel, h, what) in [
-        (KernelKind::Quintic, 1.0, "quintic h = dx (as shipped)"),
-        (KernelKind::WendlandC2, 1.5, "Wendland C2 h = 1.5dx"),
-    ] {
+    type Edit = fn(&mut Case);
+    let variants: [(Edit, &str); 3] = [
+        (
+            |_| {},
+            "as shipped (continuity + δ-SPH + shifting, Wendland C2 h = 1.5dx)",
+        ),
+        (
+            |c| tvf_cavity(c, KernelKind::Quintic, 1.0),
+            "quintic h = dx (TVF, as shipped before)",
+        ),
+        (
+            |c| tvf_cavity(c, KernelKind::WendlandC2, 1.5),
+            "Wendland C2 h = 1.5dx (TVF)",
+        ),
+    ];
+    for (edit, what) in variants {
         let mut c = load("lid_driven_cavity")?;
         nx(&mut c, 25);
-        c.kernel.kind = kernel;
-        c.kernel.h_over_dx = h;
-        // The step budget ends the run; t_end only has to lie beyond it (Δt = 9.1e-4 s at 25²).
+        edit(&mut c);
+        // The step budget ends the run; t_end only has to lie beyond it (Δt ≤ 1.4e-3 s at 25²).
         c.run.t_end = Some(1.0e9);
         c.run.max_steps = steps;
         c.output.snapshot_interval = Some(100.0);
@@ -538,15 +561,27 @@ fn jitter_plans(quick: bool) -> Result<Vec<Vec<Plan>>, StressError> {
 fn high_re(quick: bool) -> Result<Vec<Plan>, StressError> {
     let t = if quick { 1.0 } else { 5.0 };
     let mut v = Vec::new();
-    // Re = 1000 as the coarse validation runs it, and with the shipped kernel (quintic h = dx).
-    for (kernel, h, what) in [
-        (KernelKind::WendlandC2, 1.5, "Wendland C2 h = 1.5dx"),
-        (KernelKind::Quintic, 1.0, "quintic h = dx (as shipped)"),
-    ] {
+    // Re = 1000 as shipped (and as the coarse validation runs it), and with the
+    // transport-velocity scheme it shipped with before in both kernels.
+    type Edit = fn(&mut Case);
+    let variants: [(Edit, &str); 3] = [
+        (
+            |_| {},
+            "as shipped (continuity + δ-SPH + shifting, Wendland C2 h = 1.5dx)",
+        ),
+        (
+            |c| tvf_cavity(c, KernelKind::WendlandC2, 1.5),
+            "Wendland C2 h = 1.5dx (TVF)",
+        ),
+        (
+            |c| tvf_cavity(c, KernelKind::Quintic, 1.0),
+            "quintic h = dx (TVF, as shipped before)",
+        ),
+    ];
+    for (edit, what) in variants {
         let mut c = load("lid_driven_cavity_re1000")?;
         nx(&mut c, 50);
-        c.kernel.kind = kernel;
-        c.kernel.h_over_dx = h;
+        edit(&mut c);
         c.run.t_end = Some(t);
         quiet(&mut c, 10);
         v.push(Plan {
@@ -558,8 +593,6 @@ fn high_re(quick: bool) -> Result<Vec<Plan>, StressError> {
     }
     let mut c = load("lid_driven_cavity_re1000")?;
     nx(&mut c, 50);
-    c.kernel.kind = KernelKind::WendlandC2;
-    c.kernel.h_over_dx = 1.5;
     c.run.t_end = Some(t);
     c.name = "lid_driven_cavity_re5000".to_owned();
     if let Some(f) = fluid(&mut c) {
@@ -572,7 +605,9 @@ fn high_re(quick: bool) -> Result<Vec<Plan>, StressError> {
         scenario: "high_re",
         case: c,
         base: "lid_driven_cavity_re1000",
-        edits: format!("Re = 5000 (ν = 2e-4), 50², Wendland C2 h = 1.5dx, t = {t} s, no reference"),
+        edits: format!(
+            "Re = 5000 (ν = 2e-4), 50², the shipped Re = 1000 scheme, t = {t} s, no reference"
+        ),
     });
     let t = if quick { 0.5 } else { 2.0 };
     let mut c = load("taylor_green")?;

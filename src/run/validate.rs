@@ -66,39 +66,40 @@ pub fn entries() -> Vec<Entry> {
             full_limits: None,
         },
         Entry {
-            label: "cavity Re=100 25×25 (TVF, Ghia)",
+            label: "cavity Re=100 25×25 (Ghia)",
             case: "lid_driven_cavity",
             coarse: |c| nx(c, 25),
             full: |c| nx(c, 25),
-            // The 25×25 final state is a draw from chaotic particle noise: u 2.5–7.5 %, v 1.1–2.7 %
-            // over 1e-6 perturbations of Δt (docs/fluid.md), hence 8 %. PySPH's final state on
-            // the same measure, measured here: 7.77 % / 6.90 % (docs/benchmarks.md).
-            limits: &[("ghia_u_rel_l2", 0.08), ("ghia_v_rel_l2", 0.08)],
+            // Continuity + δ-SPH + shifting, Wendland C2 h = 1.5dx, fixed volume: 2.97 % / 0.95 %
+            // on the final state (2.7–3.5 % / 1.0–2.0 % over t = 6 … 10 s without the volume
+            // constraint, docs/fluid.md), hence 5 %. PySPH's TVF final state on the same measure,
+            // measured here: 7.77 % / 6.90 %.
+            limits: &[("ghia_u_rel_l2", 0.05), ("ghia_v_rel_l2", 0.05)],
             full_limits: None,
         },
         Entry {
-            label: "cavity Re=100 50×50 (TVF, Ghia)",
+            label: "cavity Re=100 (Ghia)",
             case: "lid_driven_cavity",
+            // Coarse: the shipped 50×50 (0.51 % / 0.37 %), issue target 0.8 % / 1.0 % (PySPH's
+            // final state: 0.97 % / 2.0 %); full: 100×100 (0.26 % / 0.17 %), issue target 0.3 %
+            // each (PySPH 0.37 % / 0.41 %).
             coarse: |_| {},
-            full: |_| {},
-            // Issue target (PySPH's final state: 0.97 % / 2.0 %).
+            full: |c| nx(c, 100),
             limits: &[("ghia_u_rel_l2", 0.008), ("ghia_v_rel_l2", 0.010)],
-            full_limits: None,
+            full_limits: Some(&[("ghia_u_rel_l2", 0.003), ("ghia_v_rel_l2", 0.003)]),
         },
         Entry {
-            label: "cavity Re=1000 (TVF, Ghia)",
+            label: "cavity Re=1000 (Ghia)",
             case: "lid_driven_cavity_re1000",
             // Coarse: 50×50 to t = 10 s, far from the Re = 1000 steady state (the primary vortex
-            // is still spinning up), Wendland C2 h = 1.5dx (the shipped quintic h = dx diverges at
-            // 50×50: a particle crosses the lid at t = 3.3 s). Report only: measured 16.1 % /
-            // 19.4 % (docs/fluid.md), tolerance 25 %.
+            // is still spinning up). Report only: measured 13.3 % / 15.3 % (docs/fluid.md),
+            // tolerance 25 %.
             coarse: |c| {
                 nx(c, 50);
                 c.run.t_end = Some(10.0);
-                c.kernel.kind = crate::sph::kernel::KernelKind::WendlandC2;
-                c.kernel.h_over_dx = 1.5;
             },
-            // Full: the case as shipped, 100×100 to t = 50 s; the issue's target ≤ 3 % each.
+            // Full: the case as shipped, 100×100 to t = 50 s (1.78 % / 2.21 %); the issue's
+            // target ≤ 3 % each.
             full: |_| {},
             limits: &[("ghia_u_rel_l2", 0.25), ("ghia_v_rel_l2", 0.25)],
             full_limits: Some(&[("ghia_u_rel_l2", 0.03), ("ghia_v_rel_l2", 0.03)]),
@@ -155,12 +156,14 @@ pub fn entries() -> Vec<Entry> {
         Entry {
             label: "Taylor-Green Re=100",
             case: "taylor_green",
-            // δ-SPH 0.5 + shifting A = 12: 1.94 % at 25×25 (coarse), 0.60 % at 50×50 (full,
-            // 0.54–0.61 % over dt_factor draws); target 1 % (docs/fluid.md).
+            // δ-SPH 0.5 + shifting A = 12. Coarse 25×25: 2.22 %, tolerance 3 % (the 50×50
+            // target 1 % scaled by the measured ratio of the two resolutions, ≈ 3×). Full: the
+            // shipped 50×50, 0.74 % (0.74–0.88 % over dt_factor draws), issue target 1 %
+            // (docs/fluid.md).
             coarse: |c| nx(c, 25),
             full: |_| {},
-            limits: &[("peak_speed_decay_rel", 0.01)],
-            full_limits: None,
+            limits: &[("peak_speed_decay_rel", 0.03)],
+            full_limits: Some(&[("peak_speed_decay_rel", 0.01)]),
         },
     ]
 }

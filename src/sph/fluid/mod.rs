@@ -90,11 +90,19 @@ pub struct FluidParams {
     pub artificial_viscosity: f64,
     /// δ-SPH coefficient δ (continuity density only); 0 = off. Default 0.
     pub delta_sph: f64,
+    /// The fluid fills a closed rigid container, so its volume Σ m_a/ρ_a is fixed: after each
+    /// step the continuity densities are rescaled by one common factor to keep it at its
+    /// initial value (continuity density only). Default false.
+    pub closed_volume: bool,
     /// Clamp the extrapolated Adami wall pressure at 0 (free-surface flows: a negative wall
     /// pressure near the surface pulls fluid into the wall). Default false.
     pub wall_pressure_floor: bool,
     /// Particle-shifting coefficient A of Lind et al. (2012), D = A·h·U·Δt; 0 = off. Default 0.
     pub shifting: f64,
+    /// Within this distance of a container wall, in units of h, a shift towards the wall is
+    /// dropped ([`crate::sph::physics::lind2012_shifting::bound_by_walls`]); 0 = never.
+    /// Default [`crate::sph::physics::lind2012_shifting::WALL_NORMAL_REACH_OF_H`].
+    pub shifting_wall_reach: f64,
     pub wall: WallMode,
     pub integrator: Integrator,
     pub time_step: TimeStepControl,
@@ -144,8 +152,10 @@ impl Default for FluidParams {
             transport_velocity: None,
             artificial_viscosity: 0.0,
             delta_sph: 0.0,
+            closed_volume: false,
             wall_pressure_floor: false,
             shifting: 0.0,
+            shifting_wall_reach: crate::sph::physics::lind2012_shifting::WALL_NORMAL_REACH_OF_H,
             wall: WallMode::Adami2012,
             integrator: Integrator::Symplectic,
             time_step: TimeStepControl::default(),
@@ -231,7 +241,14 @@ impl FluidParams {
         if self.delta_sph > 0.0 && self.density != DensityMode::Continuity {
             return Err(bad("delta_sph", "δ-SPH needs continuity density"));
         }
+        if self.closed_volume && self.density != DensityMode::Continuity {
+            return Err(bad(
+                "closed_volume",
+                "the volume constraint applies to continuity density",
+            ));
+        }
         non_negative("shifting", self.shifting)?;
+        non_negative("shifting_wall_reach", self.shifting_wall_reach)?;
         if self.shifting > 0.0 && self.integrator != Integrator::Symplectic {
             return Err(bad(
                 "shifting",
@@ -277,6 +294,8 @@ pub struct Plan {
     /// Mirror particles found outside the container back in (Adami walls, [`FluidParams::wall_guard`]).
     pub wall_guard: bool,
     pub shifting: bool,
+    /// Keep the fluid volume fixed ([`FluidParams::closed_volume`]).
+    pub closed_volume: bool,
 }
 
 impl Plan {
@@ -292,6 +311,7 @@ impl Plan {
             reflect: has_container && matches!(p.wall, WallMode::Seed { .. }),
             wall_guard: has_container && has_walls && p.wall == WallMode::Adami2012 && p.wall_guard,
             shifting: p.shifting > 0.0,
+            closed_volume: p.closed_volume && p.density == DensityMode::Continuity,
         }
     }
 
@@ -342,6 +362,9 @@ impl Plan {
         }
         if self.shifting {
             s.push_str(", particle shifting");
+        }
+        if self.closed_volume {
+            s.push_str(", fixed fluid volume");
         }
         if self.adami_walls {
             s.push_str(", Adami walls");

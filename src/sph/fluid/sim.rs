@@ -61,6 +61,8 @@ pub struct FluidSim {
     pub(crate) ty: Vec<f64>,
     pub(crate) mass: Vec<f64>,
     pub(crate) rho: Vec<f64>,
+    /// Fluid volume Σ m/ρ at the start, m² per unit depth ([`FluidParams::closed_volume`]).
+    volume0: f64,
     pub(crate) p: Vec<f64>,
     /// Particle volume V, m².
     pub(crate) vol: Vec<f64>,
@@ -193,6 +195,7 @@ impl FluidSim {
             half_ok: false,
             xb: vec![0.0; nf],
             yb: vec![0.0; nf],
+            volume0: 0.0,
             built: false,
             rebuilds: 0,
             perm: Vec::with_capacity(n),
@@ -215,6 +218,7 @@ impl FluidSim {
             rho,
             params,
         };
+        sim.volume0 = (0..nf).map(|a| sim.mass[a] / sim.rho[a]).sum();
         sim.eval();
         Ok(sim)
     }
@@ -551,6 +555,31 @@ impl FluidSim {
         }
     }
 
+    /// The closed-container volume constraint ([`FluidParams::closed_volume`]): a fluid that
+    /// fills a rigid box has mean density M/A whatever its flow, but the continuity density
+    /// (dρ_a/dt = Σ_b m_b v_ab·∇_a W_ab, which does not conserve Σ_b m_b/ρ_b) drifts from it —
+    /// measured on the 20² cavity: mean ρ/ρ₀ 1.072 after 23 s, with no restoring force (a
+    /// uniform pressure offset pushes nothing). Rescales every fluid density by V/V₀ (V = Σ m/ρ
+    /// now, V₀ at the start), which restores V₀ exactly and leaves density differences, and so
+    /// the pressure field's shape, untouched.
+    fn hold_volume(&mut self) {
+        let nf = self.nf;
+        let (mass, rho) = (&self.mass[..nf], &self.rho[..nf]);
+        let v: f64 = mass
+            .par_iter()
+            .zip(rho.par_iter())
+            .with_min_len(PAR_MIN)
+            .map(|(m, r)| m / r)
+            .sum();
+        let f = v / self.volume0;
+        if f.is_finite() && f > 0.0 {
+            self.rho[..nf]
+                .par_iter_mut()
+                .with_min_len(PAR_MIN)
+                .for_each(|r| *r *= f);
+        }
+    }
+
     /// dρ/dt of every fluid particle (continuity + δ-SPH) and of seed-mode boundary particles at
     /// the current positions and velocities, on the neighbour list of the last evaluation.
     ///
@@ -645,6 +674,9 @@ impl FluidSim {
                 };
                 self.rho[i] = (base + dt * self.wall_drho[i - nf]).max(self.params.rho0);
             }
+        }
+        if self.plan.closed_volume {
+            self.hold_volume();
         }
     }
 
@@ -743,6 +775,10 @@ impl System for FluidSim {
             0.0
         };
         let cap = shifting::MAX_FRACTION_OF_H * self.params.h;
+        // Walls bound the shift: within `near` of a container wall the component towards it is
+        // dropped (open and periodic sides lie at infinity).
+        let near = self.params.shifting_wall_reach * self.params.h;
+        let walls = self.container.filter(|_| near > 0.0);
         let (tx, ty, deriv, per) = (&self.tx, &self.ty, &self.deriv, self.per);
         self.x[..nf]
             .par_iter_mut()
@@ -757,6 +793,10 @@ impl System for FluidSim {
                     let m = (sx * sx + sy * sy).sqrt();
                     if m > cap {
                         (sx, sy) = (sx * cap / m, sy * cap / m);
+                    }
+                    if let Some(c) = &walls {
+                        sx = shifting::bound_by_walls(sx, *x, c.min[0], c.max[0], near);
+                        sy = shifting::bound_by_walls(sy, *y, c.min[1], c.max[1], near);
                     }
                 }
                 (*x, *y) = per.wrap(*x + dt * tx[a] + sx, *y + dt * ty[a] + sy);
