@@ -116,7 +116,8 @@ pub struct Sweep {
 
 /// The default sweep: every case with a reference solution (`n` is the case's `nx`: particles
 /// across the domain's width — for the channels the width is 1/5 of the height, so 4/8/16 across
-/// x are 20/40/80 across the channel).
+/// x are 30/40/80 across the channel). A size that fails to build or run is a row with status
+/// `failed: …`, and the sweep goes on.
 pub fn default_sweeps() -> Vec<Sweep> {
     vec![
         Sweep {
@@ -137,7 +138,9 @@ pub fn default_sweeps() -> Vec<Sweep> {
         Sweep {
             case: "poiseuille",
             error: "steady_linf_rel",
-            sizes: &[4, 8, 16],
+            // The periodic x period must hold two kernel supports (6 dx for the quintic at
+            // h = dx), so 6 across x is the coarsest.
+            sizes: &[6, 8, 16],
         },
     ]
 }
@@ -163,15 +166,33 @@ pub fn accuracy(
             c.resolution.nx = Some(n);
             c.resolution.dx = None;
             c.output.vtk = false;
-            let s = run_case(
+            let s = match run_case(
                 &c,
                 &RunOptions {
                     out_dir: runs.join(format!("{}_{n}", c.name)),
                 },
                 &mut NoObserver,
                 &CancelToken::new(),
-            )
-            .map_err(|e| e.to_string())?;
+            ) {
+                Ok(s) => s,
+                Err(e) => {
+                    let row = AccuracyRow {
+                        case: sw.case.to_owned(),
+                        n,
+                        fluid_particles: 0,
+                        boundary_particles: 0,
+                        steps: 0,
+                        wall_seconds: f64::NAN,
+                        particle_steps_per_second: f64::NAN,
+                        error_name: sw.error.to_owned(),
+                        error: f64::NAN,
+                        status: format!("failed: {e}"),
+                    };
+                    on_row(&row);
+                    rows.push(row);
+                    continue;
+                }
+            };
             let row = AccuracyRow {
                 case: sw.case.to_owned(),
                 n,
@@ -219,7 +240,11 @@ pub fn accuracy(
     .map_err(io)?;
     crate::io::json::write_json(&out.join("accuracy.json"), &rows).map_err(io)?;
     let mut series: Vec<crate::io::plot::Series> = Vec::new();
-    for r in &rows {
+    // Failed rows (no time, no error) stay in the CSV/JSON and out of the log–log plot.
+    for r in rows
+        .iter()
+        .filter(|r| r.error.is_finite() && r.wall_seconds > 0.0)
+    {
         let label = format!("Tait {} ({})", r.case, r.error_name);
         match series.iter_mut().find(|s| s.label == label) {
             Some(s) => s.points.push((r.wall_seconds, r.error)),

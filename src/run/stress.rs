@@ -465,6 +465,7 @@ fn tvf_cavity(c: &mut Case, kernel: KernelKind, h_over_dx: f64) {
         f.transport_velocity = true;
         f.delta_sph = 0.0;
         f.shifting = 0.0;
+        f.closed_volume = false;
     }
 }
 
@@ -1080,4 +1081,35 @@ pub fn markdown(r: &StressReport) -> String {
         if r.nan_free { "none" } else { "**yes**" }
     ));
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every case the suite would run passes the case checks (a variant that switches a scheme
+    /// must switch off what the new scheme rejects, e.g. the TVF cavities' `closed_volume`).
+    #[test]
+    fn every_stress_case_is_a_valid_case() {
+        let mut cases: Vec<(String, Case)> = Vec::new();
+        for quick in [true, false] {
+            for (name, c, what) in cfl_cases(quick).expect("cfl") {
+                cases.push((format!("cfl {name} {what}"), c));
+            }
+            let plans = long_runs(quick)
+                .expect("long")
+                .into_iter()
+                .chain(jitter_plans(quick).expect("jitter").into_iter().flatten())
+                .chain(high_re(quick).expect("high_re"))
+                .chain(seed_plans(quick).expect("seed"));
+            for p in plans {
+                cases.push((format!("{} {}", p.scenario, p.edits), p.case));
+            }
+        }
+        assert!(cases.len() > 20, "{}", cases.len());
+        for (what, c) in &cases {
+            let errors = crate::cases::validate::validate(c);
+            assert!(errors.is_empty(), "{what}: {errors:?}");
+        }
+    }
 }

@@ -80,7 +80,7 @@ pub fn entries() -> Vec<Entry> {
         Entry {
             label: "cavity Re=100 (Ghia)",
             case: "lid_driven_cavity",
-            // Coarse: the shipped 50×50 (0.51 % / 0.37 %), issue target 0.8 % / 1.0 % (PySPH's
+            // Coarse: the shipped 50×50 (0.51 % / 0.36 %), issue target 0.8 % / 1.0 % (PySPH's
             // final state: 0.97 % / 2.0 %); full: 100×100 (0.26 % / 0.17 %), issue target 0.3 %
             // each (PySPH 0.37 % / 0.41 %).
             coarse: |_| {},
