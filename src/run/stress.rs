@@ -469,14 +469,13 @@ fn tvf_cavity(c: &mut Case, kernel: KernelKind, h_over_dx: f64) {
     }
 }
 
-/// The long cavity runs at Re = 100 at 25²: the shipped scheme (continuity + δ-SPH + shifting,
-/// Wendland C2 h = 1.5dx), the transport-velocity scheme with quintic h = dx and with Wendland
-/// C2 h = 1.5dx, and the seed's cavity with its reflecting walls.
-fn long_runs(quick: bool) -> Result<Vec<Plan>, StressError> {
-    let steps = if quick { LONG_STEPS_QUICK } else { LONG_STEPS };
-    let mut v = Vec::new();
-    type Edit = fn(&mut Case);
-    let variants: [(Edit, &str); 3] = [
+/// An edit of a shipped case.
+type CaseEdit = fn(&mut Case);
+
+/// The cavity schemes the long and high-Re runs compare: as shipped, and the transport-velocity
+/// scheme with quintic h = dx (as shipped before) and with Wendland C2 h = 1.5dx.
+fn cavity_schemes() -> [(CaseEdit, &'static str); 3] {
+    [
         (
             |_| {},
             "as shipped (continuity + δ-SPH + shifting, Wendland C2 h = 1.5dx)",
@@ -489,8 +488,16 @@ fn long_runs(quick: bool) -> Result<Vec<Plan>, StressError> {
             |c| tvf_cavity(c, KernelKind::WendlandC2, 1.5),
             "Wendland C2 h = 1.5dx (TVF)",
         ),
-    ];
-    for (edit, what) in variants {
+    ]
+}
+
+/// The long cavity runs at Re = 100 at 25²: the shipped scheme (continuity + δ-SPH + shifting,
+/// Wendland C2 h = 1.5dx), the transport-velocity scheme with quintic h = dx and with Wendland
+/// C2 h = 1.5dx, and the seed's cavity with its reflecting walls.
+fn long_runs(quick: bool) -> Result<Vec<Plan>, StressError> {
+    let steps = if quick { LONG_STEPS_QUICK } else { LONG_STEPS };
+    let mut v = Vec::new();
+    for (edit, what) in cavity_schemes() {
         let mut c = load("lid_driven_cavity")?;
         nx(&mut c, 25);
         edit(&mut c);
@@ -564,22 +571,7 @@ fn high_re(quick: bool) -> Result<Vec<Plan>, StressError> {
     let mut v = Vec::new();
     // Re = 1000 as shipped (and as the coarse validation runs it), and with the
     // transport-velocity scheme it shipped with before in both kernels.
-    type Edit = fn(&mut Case);
-    let variants: [(Edit, &str); 3] = [
-        (
-            |_| {},
-            "as shipped (continuity + δ-SPH + shifting, Wendland C2 h = 1.5dx)",
-        ),
-        (
-            |c| tvf_cavity(c, KernelKind::WendlandC2, 1.5),
-            "Wendland C2 h = 1.5dx (TVF)",
-        ),
-        (
-            |c| tvf_cavity(c, KernelKind::Quintic, 1.0),
-            "quintic h = dx (TVF, as shipped before)",
-        ),
-    ];
-    for (edit, what) in variants {
+    for (edit, what) in cavity_schemes() {
         let mut c = load("lid_driven_cavity_re1000")?;
         nx(&mut c, 50);
         edit(&mut c);
