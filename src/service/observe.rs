@@ -235,7 +235,6 @@ impl Observer for StreamObserver {
 
     fn on_end(&mut self, _end: &Termination) {
         if self.last.pending {
-            self.last.pending = false;
             let last = std::mem::take(&mut self.last);
             self.flush(&last.report());
         }
