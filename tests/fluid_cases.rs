@@ -21,6 +21,18 @@ fn run(c: &tait::cases::Case) -> (tait::run::Summary, tempfile::TempDir) {
     (s, dir)
 }
 
+/// Keeps every snapshot a run offers (what a peer's output series stands in for).
+struct Keep(Vec<tait::sph::snapshot::Snapshot>);
+
+impl tait::sph::observer::Observer for Keep {
+    fn wants_snapshot(&self) -> bool {
+        true
+    }
+    fn on_snapshot(&mut self, s: &tait::sph::snapshot::Snapshot) {
+        self.0.push(s.clone());
+    }
+}
+
 fn case(name: &str) -> tait::cases::Case {
     parse_case(shipped(name).expect("shipped")).expect("valid")
 }
@@ -154,20 +166,86 @@ fn couette_case_meets_its_tolerances() {
 }
 
 /// The dam break (Martin & Moyce 1952, n² = 2) at 20×40 particles in the column: the surge front
-/// is tracked at every snapshot and scored up to T = 3. Measured 15.3 % (the SPH front runs
-/// ahead of the experiment); the loose tolerance 20 % guards against a broken front or scorer.
+/// is tracked at every snapshot and scored up to T = 3. Measured 11.9 % (the SPH front runs
+/// ahead of the experiment; PySPH's dam_break_2d at the same spacing 8.8 %); the loose
+/// tolerance 20 % guards against a broken front or scorer.
 #[test]
 #[cfg_attr(debug_assertions, ignore)]
 fn dam_break_front_tracks_martin_moyce_coarse() {
     let mut c = case("dam_break");
     c.resolution.nx = Some(100);
     c.output.vtk = false;
-    let (s, dir) = run(&c);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let mut keep = Keep(Vec::new());
+    let s = run_case(
+        &c,
+        &RunOptions {
+            out_dir: dir.path().to_owned(),
+        },
+        &mut keep,
+        &CancelToken::new(),
+    )
+    .expect("run");
     assert_eq!(s.status, "completed", "{:?}", s.reason);
     let e = s.errors["front_rel_max"];
     assert!(e.is_finite() && e < 0.20, "front error {e}");
     let profiles = std::fs::read_to_string(dir.path().join("profiles.csv")).expect("profiles");
     assert!(profiles.lines().count() > 60);
+    // A peer's series is scored by the same code (`tait score`): the run's own snapshots,
+    // shuffled, give exactly its error, over all 9 reference points.
+    keep.0.reverse();
+    let scored = tait::run::score_states(&c, &keep.0).expect("scores");
+    assert_eq!(scored["front_rel_max"], e);
+    assert_eq!(scored["front_points"], 9.0);
+}
+
+/// The dam-break score of a series built on Martin & Moyce's own curve is exact: a front that
+/// follows the a = 1.125 in points scores the gap to the a = 2.25 in points only, and the same
+/// front 10 % further out scores 10 % more against each point.
+#[test]
+fn dam_break_score_of_a_synthetic_front() {
+    use tait::cases::reference::martin_moyce::{points, A_1_125_IN};
+    use tait::sph::snapshot::{ParticleKind, Snapshot};
+    let c = case("dam_break");
+    let g = 9.81_f64;
+    let t_scale = (2.0 * g / 1.0).sqrt(); // a = 1 m column
+    let states = |stretch: f64| -> Vec<Snapshot> {
+        A_1_125_IN
+            .iter()
+            .map(|&(t, z)| Snapshot {
+                time: t / t_scale,
+                // Two fluid particles and a wall particle further out: the front is the fluid's.
+                x: vec![0.1, z * stretch, 4.9],
+                y: vec![0.1, 0.02, 0.0],
+                kind: vec![
+                    ParticleKind::Fluid,
+                    ParticleKind::Fluid,
+                    ParticleKind::Boundary,
+                ],
+                ..Snapshot::default()
+            })
+            .collect()
+    };
+    let exact = tait::run::score_states(&c, &states(1.0)).expect("scores");
+    // The series spans T = 0.849 … 2.950: the a = 2.25 in point at T = 0.832 lies outside.
+    assert_eq!(exact["front_points"], 8.0);
+    let series: Vec<(f64, f64)> = A_1_125_IN.to_vec();
+    let by_hand = points()
+        .filter_map(|(t, z)| {
+            tait::cases::reference::martin_moyce::interpolate(&series, t)
+                .map(|s| (s / z - 1.0).abs())
+        })
+        .fold(0.0, f64::max);
+    assert!((exact["front_rel_max"] - by_hand).abs() < 1e-12);
+    let ahead = tait::run::score_states(&c, &states(1.1)).expect("scores");
+    let by_hand = points()
+        .filter_map(|(t, z)| {
+            tait::cases::reference::martin_moyce::interpolate(&series, t)
+                .map(|s| (1.1 * s / z - 1.0).abs())
+        })
+        .fold(0.0, f64::max);
+    assert!((ahead["front_rel_max"] - by_hand).abs() < 1e-12);
+    assert!(ahead["front_rel_max"] >= 0.1 - 1e-12);
 }
 
 #[test]
@@ -206,17 +284,6 @@ fn taylor_green_shifting_keeps_the_decay_coarse() {
 #[test]
 #[cfg_attr(debug_assertions, ignore)]
 fn taylor_green_states_score_as_the_run_scores_them() {
-    use tait::sph::observer::Observer;
-    use tait::sph::snapshot::Snapshot;
-    struct Keep(Vec<Snapshot>);
-    impl Observer for Keep {
-        fn wants_snapshot(&self) -> bool {
-            true
-        }
-        fn on_snapshot(&mut self, s: &Snapshot) {
-            self.0.push(s.clone());
-        }
-    }
     let mut c = case("taylor_green");
     c.resolution.nx = Some(16);
     c.run.t_end = Some(0.3);

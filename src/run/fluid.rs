@@ -134,6 +134,49 @@ fn front_x(s: &Snapshot) -> Option<f64> {
         .reduce(f64::max)
 }
 
+/// Martin & Moyce's scales for a dam-break case: the wall the column stands against at
+/// `x0` (the domain's left edge, m), the column width `a` (the `fluid_region`'s, m) and
+/// √(2|g|/a) (s⁻¹), so that a state maps to (T, Z) = (t·√(2g/a), (x_front − x0)/a).
+#[derive(Debug, Clone, Copy)]
+pub struct FrontScale {
+    x0: f64,
+    a: f64,
+    t_scale: f64,
+}
+
+impl FrontScale {
+    pub fn of(case: &Case, spec: &FluidSpec) -> Self {
+        let a = spec.fluid_region.map_or(case.domain.width(), |r| r.width());
+        FrontScale {
+            x0: case.domain.min[0],
+            a,
+            t_scale: (2.0 * spec.gravity[1].abs() / a).sqrt(),
+        }
+    }
+
+    /// (T, Z) of one state's front; `None` without fluid particles.
+    pub fn point(&self, s: &Snapshot) -> Option<(f64, f64)> {
+        front_x(s).map(|x| (s.time * self.t_scale, (x - self.x0) / self.a))
+    }
+}
+
+/// The dam-break score of a series of states (any order): `front_rel_max`, the max relative
+/// front error against Martin & Moyce over the reference points the series covers, and
+/// `front_points`, how many it covers (9 when the series spans T = 0.83 … 2.95).
+pub fn dam_break_score(scale: &FrontScale, states: &[Snapshot]) -> BTreeMap<String, f64> {
+    let mut series: Vec<(f64, f64)> = states.iter().filter_map(|s| scale.point(s)).collect();
+    series.sort_by(|p, q| p.0.total_cmp(&q.0));
+    let mut out = BTreeMap::new();
+    if let Some(e) = martin_moyce::max_relative_error(&series) {
+        out.insert("front_rel_max".to_owned(), e);
+    }
+    let covered = martin_moyce::points()
+        .filter(|&(t, _)| martin_moyce::interpolate(&series, t).is_some())
+        .count();
+    out.insert("front_points".to_owned(), covered as f64);
+    out
+}
+
 /// Taylor–Green error of one state: |max_fluid |v| / (U e^{−8π²νt/L²}) − 1|, with U the case's
 /// reference velocity, ν its viscosity and L the domain width (a run keeps the max over its
 /// snapshots; `tait score` applies the same to a peer's outputs).
@@ -180,8 +223,7 @@ pub fn run(
     let (pois_exact, cou_exact);
     // Dam break: (T, Z) of the front at every snapshot, column width a, T = t√(2g/a).
     let front: RefCell<Vec<(f64, f64)>> = RefCell::new(Vec::new());
-    let column_a = spec.fluid_region.map_or(d.width(), |r| r.width());
-    let g_abs = spec.gravity[1].abs();
+    let front_scale = FrontScale::of(case, spec);
     let scorer: Option<SnapshotScore> = match spec.reference {
         FluidReference::Poiseuille => {
             pois_exact = move |y: f64, t: f64| poiseuille::velocity(y, t, f, nu, l);
@@ -205,11 +247,9 @@ pub fn run(
         }
         FluidReference::MartinMoyce => {
             let front = &front;
-            let (x0, a) = (d.min[0], column_a);
-            let tscale = (2.0 * g_abs / a).sqrt();
             Some(Box::new(move |s: &Snapshot| {
-                if let Some(x) = front_x(s) {
-                    front.borrow_mut().push((s.time * tscale, (x - x0) / a));
+                if let Some(p) = front_scale.point(s) {
+                    front.borrow_mut().push(p);
                 }
                 None
             }))

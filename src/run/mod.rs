@@ -134,9 +134,10 @@ pub fn score_steady(case: &Case, snap: &Snapshot) -> Result<BTreeMap<String, f64
     }
 }
 
-/// Scores a peer's states with Tait's code: a transient reference (Taylor–Green's peak-speed
-/// decay) takes the max over all `states` (each at its own time, as a run does over its
-/// snapshots); a steady reference scores the one final state ([`score_steady`]).
+/// Scores a peer's states with Tait's code: a transient reference takes the max over all
+/// `states`, each at its own time, as a run does over its snapshots (Taylor–Green's peak-speed
+/// decay; the dam break's front against Martin & Moyce, [`fluid::dam_break_score`]); a steady
+/// reference scores the one final state ([`score_steady`]).
 pub fn score_states(case: &Case, states: &[Snapshot]) -> Result<BTreeMap<String, f64>, RunError> {
     use crate::cases::fluid::FluidReference;
     match &case.physics {
@@ -151,6 +152,15 @@ pub fn score_states(case: &Case, states: &[Snapshot]) -> Result<BTreeMap<String,
             }
             let worst = worst.ok_or_else(|| RunError::Setup("no states to score".to_owned()))?;
             Ok(BTreeMap::from([("peak_speed_decay_rel".to_owned(), worst)]))
+        }
+        Physics::Fluid(spec) if spec.reference == FluidReference::MartinMoyce => {
+            if states.is_empty() {
+                return Err(RunError::Setup("no states to score".to_owned()));
+            }
+            Ok(fluid::dam_break_score(
+                &fluid::FrontScale::of(case, spec),
+                states,
+            ))
         }
         _ => match states {
             [one] => score_steady(case, one),

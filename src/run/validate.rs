@@ -143,12 +143,12 @@ pub fn entries() -> Vec<Entry> {
         Entry {
             label: "dam break, Martin & Moyce n²=2",
             case: "dam_break",
-            // Coarse: 20×40 particles in the column (tank 100 across), measured 15.3 % (the SPH
-            // front runs ahead of the experiment by ≈ 0.2a from T ≈ 1, then at its speed):
-            // report only, tolerance 20 %.
+            // Coarse: 20×40 particles in the column (tank 100 across), measured 11.9 % (the SPH
+            // front runs ahead of the experiment from T ≈ 1, then at its speed; PySPH's
+            // dam_break_2d 8.8 % at the same spacing): report only, tolerance 20 %.
             coarse: |c| nx(c, 100),
-            // Full: the case as shipped (50×100 in the column), measured 19.1 %; the issue's
-            // target 5 %.
+            // Full: the case as shipped (50×100 in the column), measured 14.8 %; the issue's
+            // target 5 % (out of reach on this measure, docs/fluid.md).
             full: |_| {},
             limits: &[("front_rel_max", 0.20)],
             full_limits: Some(&[("front_rel_max", 0.05)]),
