@@ -208,6 +208,38 @@ fn half_lists_equal_the_gather_loops() {
 }
 
 #[test]
+fn verlet_fused_rates_equal_the_separate_loops() {
+    // The Verlet scheme takes dρ/dt from the momentum traversal itself (half lists); with
+    // `half_pairs: false` it gathers momentum and then runs the continuity loop on the same
+    // state. The two are the same sums in another order, so the bound of
+    // `half_lists_equal_the_gather_loops` holds (measured: channel 1.1e-9, Taylor–Green
+    // 3.2e-12; against the symplectic scheme 1.5 and 4.7e-3); a wrong fused term — the b
+    // side's δ-SPH hydrostatic correction, a wall counted with its velocity — moves them by
+    // orders more.
+    for (name, problem) in half_list_scenes().into_iter().skip(1) {
+        let verlet = |p: FluidProblem, half_pairs: bool| FluidProblem {
+            params: FluidParams {
+                integrator: tait::sph::integrate::Integrator::Verlet,
+                half_pairs,
+                ..p.params.clone()
+            },
+            ..p
+        };
+        let (fused, sim) = run(verlet(problem.clone(), true), 100, false);
+        let (apart, other) = run(verlet(problem.clone(), false), 100, false);
+        let d = max_difference(&fused, &apart);
+        assert!(
+            d < 1e-7,
+            "{name}: fused rates differ from the separate loops by {d}"
+        );
+        assert!(sim.uses_half_lists() && !other.uses_half_lists(), "{name}");
+        // And the scheme is not the symplectic one under another name.
+        let (kdk, _) = run(problem, 100, false);
+        assert!(max_difference(&fused, &kdk) > 1e3 * d.max(1e-12), "{name}");
+    }
+}
+
+#[test]
 fn half_list_results_do_not_depend_on_the_thread_count() {
     // Stripes are fixed by the particles, not the threads, and each particle receives its
     // contributions in one fixed order: 1 and 2 threads give the same bits.

@@ -200,14 +200,7 @@ fn invalid_parameters_name_the_field() {
 /// perturbation oscillates and must not grow (linear stability of pressure + continuity).
 #[test]
 fn acoustic_wave_at_rest_does_not_grow() {
-    let n = 24;
-    let mut prob = taylor_green(n, 0.0, tg_params(n));
-    prob.params.nu = 0.0;
-    prob.params.density = DensityMode::Continuity;
-    for i in 0..prob.x.len() {
-        prob.rho[i] = 1.0 + 1e-3 * (2.0 * std::f64::consts::PI * prob.x[i]).cos();
-    }
-    let mut sim = FluidSim::new(prob).expect("valid");
+    let mut sim = FluidSim::new(acoustic_wave(24)).expect("valid");
     let mut worst: f64 = 0.0;
     for k in 1..=20 {
         let ctl = RunControl {
@@ -219,6 +212,51 @@ fn acoustic_wave_at_rest_does_not_grow() {
     }
     // Measured 9.9e-4 (the initial 1e-3 amplitude); before ρ moved into the drift it was 2.3e-2.
     assert!(worst < 1.1e-3, "{worst}");
+}
+
+/// A periodic box at rest, inviscid, continuity density with a 10⁻³ density wave along x.
+fn acoustic_wave(n: usize) -> tait::sph::fluid::FluidProblem {
+    let mut prob = taylor_green(n, 0.0, tg_params(n));
+    prob.params.nu = 0.0;
+    prob.params.density = DensityMode::Continuity;
+    for i in 0..prob.x.len() {
+        prob.rho[i] = 1.0 + 1e-3 * (2.0 * std::f64::consts::PI * prob.x[i]).cos();
+    }
+    prob
+}
+
+/// The standing wave of [`acoustic_wave_at_rest_does_not_grow`] under the Verlet scheme, whose
+/// rates (a and dρ/dt) come from one evaluation: without diffusion the leap is neutral
+/// (measured 9.9e-4, the initial amplitude, over 1 s); with δ-SPH it is not — the three-level
+/// leap amplifies a diffusive term (Richardson's scheme), so at δ = 0.5 the run diverges
+/// within 0.2 s (the detector stops it: scored as unbounded here). The shipped cases use
+/// Verlet only where δ is small and no laminar viscosity is planned (`bench_dam_break`),
+/// docs/fluid.md.
+#[test]
+fn verlet_acoustic_wave_is_neutral_without_diffusion_and_grows_with_strong_delta() {
+    let run = |delta: f64, t_end: f64| {
+        let mut prob = acoustic_wave(24);
+        prob.params.delta_sph = delta;
+        prob.params.integrator = tait::sph::integrate::Integrator::Verlet;
+        let mut sim = FluidSim::new(prob).expect("valid");
+        let mut worst: f64 = 0.0;
+        for k in 1..=20 {
+            let ctl = RunControl {
+                t_end: t_end * k as f64 / 20.0,
+                ..RunControl::default()
+            };
+            let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+            worst = worst.max(sim.energy_and_density().1);
+            if term.status != tait::sph::observer::Status::Completed {
+                return f64::INFINITY;
+            }
+        }
+        worst
+    };
+    let plain = run(0.0, 1.0);
+    assert!(plain < 1.1e-3, "no diffusion: {plain}");
+    let strong = run(0.5, 0.2);
+    assert!(strong > 2e-3, "delta 0.5: {strong}");
 }
 
 /// The seed's cavity (20×20 inner + 160 fixed boundary particles, side 0.1 m, water, U = 1 mm/s,

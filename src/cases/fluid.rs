@@ -222,9 +222,15 @@ pub enum PressureGradient {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum FluidIntegrator {
+    /// Kick–drift–kick velocity Verlet: one pass for the forces, one for dρ/dt.
     #[default]
     Symplectic,
+    /// Explicit midpoint predictor–corrector: two evaluations a step.
     PredictorCorrector,
+    /// DualSPHysics' Verlet (Crespo et al. 2015; Euler step every 40): forces and dρ/dt in
+    /// one pass a step. Unstable with strong diffusive terms (δ-SPH well above 0.1, laminar
+    /// viscosity at low Re): for free-surface flows like the dam break.
+    Verlet,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
@@ -332,6 +338,7 @@ impl FluidSpec {
             integrator: match self.integrator {
                 FluidIntegrator::Symplectic => Integrator::Symplectic,
                 FluidIntegrator::PredictorCorrector => Integrator::PredictorCorrector,
+                FluidIntegrator::Verlet => Integrator::Verlet,
             },
             ..FluidParams::default()
         };

@@ -249,10 +249,10 @@ impl FluidParams {
         }
         non_negative("shifting", self.shifting)?;
         non_negative("shifting_wall_reach", self.shifting_wall_reach)?;
-        if self.shifting > 0.0 && self.integrator != Integrator::Symplectic {
+        if self.shifting > 0.0 && self.integrator == Integrator::PredictorCorrector {
             return Err(bad(
                 "shifting",
-                "particle shifting is applied in the symplectic drift only",
+                "particle shifting is applied by the symplectic and Verlet schemes only",
             ));
         }
         if let WallMode::Seed { restitution } = self.wall {
@@ -296,6 +296,9 @@ pub struct Plan {
     pub shifting: bool,
     /// Keep the fluid volume fixed ([`FluidParams::closed_volume`]).
     pub closed_volume: bool,
+    /// Each evaluation also yields dρ/dt of its state (the Verlet scheme with continuity
+    /// density; fused into the momentum traversal where the half lists hold).
+    pub verlet_density: bool,
 }
 
 impl Plan {
@@ -312,6 +315,8 @@ impl Plan {
             wall_guard: has_container && has_walls && p.wall == WallMode::Adami2012 && p.wall_guard,
             shifting: p.shifting > 0.0,
             closed_volume: p.closed_volume && p.density == DensityMode::Continuity,
+            verlet_density: p.integrator == Integrator::Verlet
+                && p.density == DensityMode::Continuity,
         }
     }
 

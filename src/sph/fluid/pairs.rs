@@ -121,6 +121,11 @@ pub(crate) struct MomentumConsts {
     pub w_dx: f64,
     /// Body force, m/s².
     pub g_body: [f64; 2],
+    /// The continuity constants of the fused pass ([`momentum_half_fused`]): δ-SPH on
+    /// (`delta`), with the Fourtakas hydrostatic correction (`delta_gravity`).
+    pub density: ContinuityConsts,
+    pub delta: bool,
+    pub delta_gravity: bool,
 }
 
 /// Sets `deriv[a].{a, ab, gc}` for every fluid particle a (records `nbs` cover fluid then walls).
@@ -163,7 +168,8 @@ pub(crate) fn momentum<
             };
             for &bb in nl.of(a) {
                 let nb = &nbs[bb as usize];
-                let q = momentum_pair::<K, VISC, AV, TVF, SHIFT, SYM, PER>(k, c, me, nb);
+                let q =
+                    momentum_pair::<K, VISC, AV, TVF, SHIFT, SYM, PER, false, false>(k, c, me, nb);
                 acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
             }
             d.a = [acc.a[0] + c.g_body[0], acc.a[1] + c.g_body[1]];
@@ -185,6 +191,8 @@ struct MomentumPair {
     xs: [f64; 2],
     xb: [f64; 2],
     xg: [f64; 2],
+    /// dρ/dt of a and of b from this pair (fused continuity, `CONT`), kg/(m³·s).
+    xd: [f64; 2],
 }
 
 #[inline(always)]
@@ -196,6 +204,8 @@ fn momentum_pair<
     const SHIFT: bool,
     const SYM: bool,
     const PER: bool,
+    const CONT: bool,
+    const BOTH: bool,
 >(
     k: &K,
     c: &MomentumConsts,
@@ -221,6 +231,7 @@ fn momentum_pair<
         xs: [0.0; 2],
         xb: [0.0; 2],
         xg: [0.0; 2],
+        xd: [0.0; 2],
     };
     if SYM {
         let cp = pressure::symmetric(1.0, me.p_rho2, nb.p_rho2);
@@ -250,6 +261,38 @@ fn momentum_pair<
     if SHIFT {
         let cs = shifting::pair_weight(1.0, k.w(r), c.w_dx);
         out.xg = [cs * g[0], cs * g[1]];
+    }
+    if CONT {
+        // The continuity loop's pair, on the same geometry: walls count with u_b = 0.
+        let u = [me.v[0] - nb.fluid * nb.v[0], me.v[1] - nb.fluid * nb.v[1]];
+        let vg = u[0] * g[0] + u[1] * g[1];
+        let (a, b) = (
+            Side {
+                mass: me.mass,
+                rho: me.rho,
+                vol: me.vol,
+                fluid: 1.0,
+            },
+            Side {
+                mass: nb.mass,
+                rho: nb.rho,
+                vol: nb.vol,
+                fluid: nb.fluid,
+            },
+        );
+        let d = &c.density;
+        let (sa, sb) = match (c.delta, c.delta_gravity) {
+            (false, _) => {
+                density_terms::<false, false, BOTH>(d, dx, dy, fw, r2, inv_r2e, vg, &a, &b)
+            }
+            (true, false) => {
+                density_terms::<true, false, BOTH>(d, dx, dy, fw, r2, inv_r2e, vg, &a, &b)
+            }
+            (true, true) => {
+                density_terms::<true, true, BOTH>(d, dx, dy, fw, r2, inv_r2e, vg, &a, &b)
+            }
+        };
+        out.xd = [sa, sb];
     }
     out
 }
@@ -339,6 +382,47 @@ pub(crate) fn momentum_half<
     half: &HalfList,
     deriv: &mut [Deriv],
 ) {
+    momentum_half_with::<K, VISC, AV, TVF, SHIFT, SYM, PER, false>(k, c, nbs, half, deriv);
+}
+
+/// [`momentum_half`] with the continuity equation (and δ-SPH) fused in: one traversal sets
+/// `a`, `gc` and `drho` from one state, for the Verlet scheme, whose density and velocity
+/// rates belong to the same instant ([`crate::sph::integrate::verlet`]). `drho` equals
+/// [`continuity_half`]'s on the same state up to the order of the sums (the records give walls
+/// u_b = 0 as `Cb` does); no transport velocity (its advection velocity is not v).
+pub(crate) fn momentum_half_fused<
+    K: Kernel,
+    const VISC: bool,
+    const AV: bool,
+    const SHIFT: bool,
+    const SYM: bool,
+    const PER: bool,
+>(
+    k: &K,
+    c: &MomentumConsts,
+    nbs: &[Nb],
+    half: &HalfList,
+    deriv: &mut [Deriv],
+) {
+    momentum_half_with::<K, VISC, AV, false, SHIFT, SYM, PER, true>(k, c, nbs, half, deriv);
+}
+
+fn momentum_half_with<
+    K: Kernel,
+    const VISC: bool,
+    const AV: bool,
+    const TVF: bool,
+    const SHIFT: bool,
+    const SYM: bool,
+    const PER: bool,
+    const CONT: bool,
+>(
+    k: &K,
+    c: &MomentumConsts,
+    nbs: &[Nb],
+    half: &HalfList,
+    deriv: &mut [Deriv],
+) {
     // Which of the pair's parts are non-zero in this plan (the rest is never added).
     let mform = !SYM || VISC || TVF;
     let sform = SYM || AV;
@@ -347,6 +431,9 @@ pub(crate) fn momentum_half<
         d.a = g_body;
         d.ab = [0.0; 2];
         d.gc = [0.0; 2];
+        if CONT {
+            d.drho = 0.0;
+        }
     });
     let step = |a: usize, win: &mut [Deriv], off: usize| {
         let me = &nbs[a];
@@ -356,10 +443,11 @@ pub(crate) fn momentum_half<
             ab: da.ab,
             gc: da.gc,
         };
+        let mut drho = da.drho;
         for &bb in half.near(a) {
             let b = bb as usize;
             let nb = &nbs[b];
-            let q = momentum_pair::<K, VISC, AV, TVF, SHIFT, SYM, PER>(k, c, me, nb);
+            let q = momentum_pair::<K, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(k, c, me, nb);
             acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
             let db = &mut win[b - off];
             let mut other = MomentumAcc {
@@ -369,14 +457,24 @@ pub(crate) fn momentum_half<
             };
             other.add_as::<TVF, SHIFT>(mform, sform, &q, -1.0, nb.inv_mass, me.mass, me.vol);
             (db.a, db.ab, db.gc) = (other.a, other.ab, other.gc);
+            if CONT {
+                drho += q.xd[0];
+                db.drho += q.xd[1];
+            }
         }
         for &bb in half.far(a).iter().chain(half.second(a)) {
             let nb = &nbs[bb as usize];
-            let q = momentum_pair::<K, VISC, AV, TVF, SHIFT, SYM, PER>(k, c, me, nb);
+            let q = momentum_pair::<K, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(k, c, me, nb);
             acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
+            if CONT {
+                drho += q.xd[0];
+            }
         }
         let da = &mut win[a - off];
         (da.a, da.ab, da.gc) = (acc.a, acc.ab, acc.gc);
+        if CONT {
+            da.drho = drho;
+        }
     };
     half.sweep(deriv, &step);
 }
@@ -489,6 +587,43 @@ fn continuity_pair<
     let g = [fw * dx, fw * dy];
     let vk = [me.u[0] - nb.u[0], me.u[1] - nb.u[1]];
     let vg = vk[0] * g[0] + vk[1] * g[1];
+    let side = |p: &Cb| Side {
+        mass: p.mass,
+        rho: p.rho,
+        vol: p.vol,
+        fluid: p.fluid,
+    };
+    density_terms::<DELTA, GRAV, BOTH>(c, dx, dy, fw, r2, inv_r2e, vg, &side(me), &side(nb))
+}
+
+/// What the density terms of a pair need of one particle.
+#[derive(Debug, Clone, Copy)]
+struct Side {
+    mass: f64,
+    rho: f64,
+    vol: f64,
+    /// 1 for fluid, 0 for walls.
+    fluid: f64,
+}
+
+/// dρ/dt of a (and, with `BOTH`, of b) from one pair, kg/(m³·s): continuity m_b v_ab·∇_a W_ab
+/// (`vg` = v_ab·∇_a W_ab, (m/s)·m⁻³, [`cont::pair`]) plus, with `DELTA`, δ-SPH over fluid
+/// neighbours with `GRAV` its Fourtakas hydrostatic correction. `fw` = (1/r)dW/dr (1/m⁴),
+/// `r2` = r², `inv_r2e` = 1/(r² + ε²); (dx, dy) = x_a − x_b. Shared by the continuity loop and
+/// the fused momentum loop, so the two are the same formula.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn density_terms<const DELTA: bool, const GRAV: bool, const BOTH: bool>(
+    c: &ContinuityConsts,
+    dx: f64,
+    dy: f64,
+    fw: f64,
+    r2: f64,
+    inv_r2e: f64,
+    vg: f64,
+    me: &Side,
+    nb: &Side,
+) -> (f64, f64) {
     let mut sa = cont::pair(nb.mass, vg);
     let mut sb = if BOTH { cont::pair(me.mass, vg) } else { 0.0 };
     if DELTA {

@@ -3,15 +3,15 @@
 //! momentum/continuity gather loop.
 
 use super::pairs::{
-    continuity, continuity_half, momentum, momentum_half, summation, summation_half, Cb,
-    ContinuityConsts, MomentumConsts, Nb, EPS2_OVER_H2,
+    continuity, continuity_half, momentum, momentum_half, momentum_half_fused, summation,
+    summation_half, Cb, ContinuityConsts, MomentumConsts, Nb, EPS2_OVER_H2,
 };
 use super::{FluidError, FluidParams, FluidProblem, Plan, PressureForm, WallMode};
 use crate::const_bools;
 use crate::sph::boundary::adami2012_wall::{self, WallInputs, WallState};
 use crate::sph::boundary::seed_reflect::{self, Aabb};
 use crate::sph::half_list::HalfList;
-use crate::sph::integrate::System;
+use crate::sph::integrate::{verlet, System};
 use crate::sph::kernel::Kernel;
 use crate::sph::neighbours::{CellGrid, NeighbourList, Periodicity};
 use crate::sph::physics::{
@@ -109,6 +109,9 @@ pub struct FluidSim {
     pub(crate) dt_first: Option<f64>,
     /// Residual sampling when driven by the shared runner.
     pub(crate) residual_state: Option<Box<super::run::ResidualState>>,
+    /// Steps and last Δt of the Verlet scheme (its previous level's v and ρ are `vx0`, `vy0`,
+    /// `rho0`, the predictor–corrector's start-of-step copies, which it never uses).
+    verlet: verlet::History,
 }
 
 impl FluidSim {
@@ -209,6 +212,7 @@ impl FluidSim {
             steps: 0,
             dt_first: None,
             residual_state: None,
+            verlet: verlet::History::default(),
             id,
             x,
             y,
@@ -529,8 +533,15 @@ impl FluidSim {
             alpha_c0_h: prm.artificial_viscosity * prm.c0 * prm.h,
             w_dx: k.w(prm.dx),
             g_body: if plan.gravity { prm.gravity } else { [0.0; 2] },
+            density: self.continuity_consts(),
+            delta: plan.delta_sph,
+            delta_gravity: plan.delta_sph && plan.gravity,
         };
         let symmetric = prm.pressure_form == PressureForm::Symmetric;
+        // The Verlet scheme wants dρ/dt of this state too: in the same traversal when the half
+        // lists hold and no seed wall needs its own rate, else from the continuity loop.
+        let rates_here = plan.verlet_density;
+        let fuse = rates_here && self.half_ok && (plan.adami_walls || nf == n);
         let (nbs, deriv, half) = (&self.nbs, &mut self.deriv, &self.half);
         // The loop (half lists or gather) with the plan's terms as const generics.
         macro_rules! planned {
@@ -548,10 +559,36 @@ impl FluidSim {
                 )
             };
         }
-        if self.half_ok {
+        if fuse {
+            const_bools!(
+                momentum_half_fused,
+                [K],
+                (k, &consts, nbs, half, deriv);
+                plan.viscosity,
+                plan.artificial_viscosity,
+                plan.shifting,
+                symmetric,
+                per.is_periodic()
+            );
+        } else if self.half_ok {
             planned!(momentum_half, half);
         } else {
             planned!(momentum, nl);
+        }
+        if rates_here && !fuse {
+            self.density_rate_with(k);
+        }
+    }
+
+    /// The continuity loop's constants for this scene.
+    fn continuity_consts(&self) -> ContinuityConsts {
+        let prm = &self.params;
+        ContinuityConsts {
+            img: self.per.min_image(),
+            eps2: EPS2_OVER_H2 * prm.h * prm.h,
+            delta_hc: prm.delta_sph * prm.h * prm.c0,
+            gravity: prm.gravity,
+            hydro: Hydrostatic::new(self.eos.rho0, self.eos.b, self.eos.gamma),
         }
     }
 
@@ -600,7 +637,6 @@ impl FluidSim {
         // Fluid particles move with their advection velocity ṽ (= v without transport velocity).
         let (x, y, vx, vy) = (&self.x, &self.y, &self.tx, &self.ty);
         let (mass, rho, vol) = (&self.mass, &self.rho, &self.vol);
-        let prm = &self.params;
         self.cbs.par_iter_mut().enumerate().for_each(|(i, r)| {
             let fluid = i < nf;
             *r = Cb {
@@ -613,13 +649,7 @@ impl FluidSim {
                 fluid: if fluid { 1.0 } else { 0.0 },
             };
         });
-        let consts = ContinuityConsts {
-            img: per.min_image(),
-            eps2: EPS2_OVER_H2 * prm.h * prm.h,
-            delta_hc: prm.delta_sph * prm.h * prm.c0,
-            gravity: prm.gravity,
-            hydro: Hydrostatic::new(self.eos.rho0, self.eos.b, self.eos.gamma),
-        };
+        let consts = self.continuity_consts();
         let (cbs, deriv, half) = (&self.cbs, &mut self.deriv, &self.half);
         let (delta, grav) = (
             self.plan.delta_sph,
@@ -677,6 +707,35 @@ impl FluidSim {
         }
         if self.plan.closed_volume {
             self.hold_volume();
+        }
+    }
+
+    /// The particle shift of a step of `dt` (Lind et al. 2012): δr = −A·h·U·Δt ∇C with U the
+    /// largest fluid speed, capped at 0.1 h; walls bound it (within `shifting_wall_reach`·h
+    /// of a container wall the component towards it is dropped; open and periodic sides lie
+    /// at infinity). Zero when the plan has no shifting.
+    fn shift_rule(&self, dt: f64) -> ShiftRule {
+        let nf = self.nf;
+        let d_coef = if self.plan.shifting {
+            let (vx, vy) = (&self.vx[..nf], &self.vy[..nf]);
+            let umax = vx
+                .par_iter()
+                .zip(vy.par_iter())
+                .with_min_len(PAR_MIN)
+                .map(|(u, v)| u * u + v * v)
+                .reduce(|| 0.0, f64::max)
+                .sqrt();
+            self.params.shifting * self.params.h * umax * dt
+        } else {
+            0.0
+        };
+        let near = self.params.shifting_wall_reach * self.params.h;
+        ShiftRule {
+            on: self.plan.shifting,
+            d_coef,
+            cap: shifting::MAX_FRACTION_OF_H * self.params.h,
+            near,
+            walls: self.container.filter(|_| near > 0.0),
         }
     }
 
@@ -759,48 +818,73 @@ impl System for FluidSim {
             self.density_rate();
             self.advance_density(dt, false);
         }
-        // Particle shifting (Lind et al. 2012): δr = −A·h·U·Δt ∇C, capped at 0.1 h.
-        let shift = self.plan.shifting;
-        let d_coef = if shift {
-            let (vx, vy) = (&self.vx[..nf], &self.vy[..nf]);
-            let umax = vx
-                .par_iter()
-                .zip(vy.par_iter())
+        let shift = self.shift_rule(dt);
+        let (tx, ty) = (&self.tx, &self.ty);
+        move_fluid(
+            &mut self.x[..nf],
+            &mut self.y[..nf],
+            &self.deriv,
+            self.per,
+            &shift,
+            |a, _| [dt * tx[a], dt * ty[a]],
+        );
+        self.keep_inside();
+    }
+
+    fn leap(&mut self, dt: f64) {
+        let nf = self.nf;
+        let back = self.verlet.next(dt);
+        // Positions first, from v^n and a^n: x += Δt v + ½Δt² a (+ the shift).
+        let shift = self.shift_rule(dt);
+        let (vx, vy, half_dt2) = (&self.vx, &self.vy, 0.5 * dt * dt);
+        move_fluid(
+            &mut self.x[..nf],
+            &mut self.y[..nf],
+            &self.deriv,
+            self.per,
+            &shift,
+            |a, d| {
+                [
+                    dt * vx[a] + half_dt2 * d.a[0],
+                    dt * vy[a] + half_dt2 * d.a[1],
+                ]
+            },
+        );
+        // Then v and ρ: from level n − 1 over the span, or an Euler step from level n; the
+        // level-n values become the next step's n − 1.
+        let span = back.unwrap_or(dt);
+        let deriv = &self.deriv;
+        let level = |now: &mut [f64], prev: &mut [f64], rate: &(dyn Fn(usize) -> f64 + Sync)| {
+            now.par_iter_mut()
+                .zip(prev.par_iter_mut())
                 .with_min_len(PAR_MIN)
-                .map(|(u, v)| u * u + v * v)
-                .reduce(|| 0.0, f64::max)
-                .sqrt();
-            self.params.shifting * self.params.h * umax * dt
-        } else {
-            0.0
+                .enumerate()
+                .for_each(|(a, (v, vp))| {
+                    let base = if back.is_some() { *vp } else { *v };
+                    *vp = *v;
+                    *v = base + span * rate(a);
+                });
         };
-        let cap = shifting::MAX_FRACTION_OF_H * self.params.h;
-        // Walls bound the shift: within `near` of a container wall the component towards it is
-        // dropped (open and periodic sides lie at infinity).
-        let near = self.params.shifting_wall_reach * self.params.h;
-        let walls = self.container.filter(|_| near > 0.0);
-        let (tx, ty, deriv, per) = (&self.tx, &self.ty, &self.deriv, self.per);
-        self.x[..nf]
-            .par_iter_mut()
-            .zip(self.y[..nf].par_iter_mut())
-            .with_min_len(PAR_MIN)
-            .enumerate()
-            .for_each(|(a, (x, y))| {
-                let (mut sx, mut sy) = (0.0, 0.0);
-                if shift {
-                    let g = deriv[a].gc;
-                    (sx, sy) = (-d_coef * g[0], -d_coef * g[1]);
-                    let m = (sx * sx + sy * sy).sqrt();
-                    if m > cap {
-                        (sx, sy) = (sx * cap / m, sy * cap / m);
-                    }
-                    if let Some(c) = &walls {
-                        sx = shifting::bound_by_walls(sx, *x, c.min[0], c.max[0], near);
-                        sy = shifting::bound_by_walls(sy, *y, c.min[1], c.max[1], near);
-                    }
-                }
-                (*x, *y) = per.wrap(*x + dt * tx[a] + sx, *y + dt * ty[a] + sy);
+        level(&mut self.vx[..nf], &mut self.vx0, &|a| deriv[a].a[0]);
+        level(&mut self.vy[..nf], &mut self.vy0, &|a| deriv[a].a[1]);
+        if !self.plan.summation_density {
+            level(&mut self.rho[..nf], &mut self.rho0[..nf], &|a| {
+                deriv[a].drho
             });
+            // Seed walls: Euler steps of their own continuity rate (never below ρ₀).
+            if !self.plan.adami_walls {
+                let rho0 = self.params.rho0;
+                for i in nf..self.x.len() {
+                    self.rho[i] = (self.rho[i] + dt * self.wall_drho[i - nf]).max(rho0);
+                }
+            }
+            if self.plan.closed_volume {
+                self.hold_volume();
+            }
+        }
+        // Continuity advects with v (no transport velocity with this scheme).
+        self.tx.copy_from_slice(&self.vx[..nf]);
+        self.ty.copy_from_slice(&self.vy[..nf]);
         self.keep_inside();
     }
 
@@ -835,6 +919,60 @@ impl System for FluidSim {
             self.vy[a] = self.vy0[a] + dt * d.a[1];
         }
         self.keep_inside();
+    }
+}
+
+/// Moves every fluid particle by `step(a, deriv[a])` plus its shift, wrapped on periodic axes.
+fn move_fluid(
+    x: &mut [f64],
+    y: &mut [f64],
+    deriv: &[Deriv],
+    per: Periodicity,
+    shift: &ShiftRule,
+    step: impl Fn(usize, &Deriv) -> [f64; 2] + Sync,
+) {
+    x.par_iter_mut()
+        .zip(y.par_iter_mut())
+        .with_min_len(PAR_MIN)
+        .enumerate()
+        .for_each(|(a, (x, y))| {
+            let d = &deriv[a];
+            let (sx, sy) = shift.at(d.gc, *x, *y);
+            let s = step(a, d);
+            (*x, *y) = per.wrap(*x + s[0] + sx, *y + s[1] + sy);
+        });
+}
+
+/// One step's particle shift ([`FluidSim::shift_rule`]).
+#[derive(Debug, Clone, Copy)]
+struct ShiftRule {
+    on: bool,
+    /// A·h·U·Δt, m².
+    d_coef: f64,
+    /// Largest shift, m.
+    cap: f64,
+    /// Distance from a wall within which a shift towards it is dropped, m.
+    near: f64,
+    walls: Option<Aabb>,
+}
+
+impl ShiftRule {
+    /// The shift (m) of a particle at (x, y) with concentration gradient `gc` (1/m).
+    #[inline]
+    fn at(&self, gc: [f64; 2], x: f64, y: f64) -> (f64, f64) {
+        if !self.on {
+            return (0.0, 0.0);
+        }
+        let (mut sx, mut sy) = (-self.d_coef * gc[0], -self.d_coef * gc[1]);
+        let m = (sx * sx + sy * sy).sqrt();
+        if m > self.cap {
+            (sx, sy) = (sx * self.cap / m, sy * self.cap / m);
+        }
+        if let Some(c) = &self.walls {
+            sx = shifting::bound_by_walls(sx, x, c.min[0], c.max[0], self.near);
+            sy = shifting::bound_by_walls(sy, y, c.min[1], c.max[1], self.near);
+        }
+        (sx, sy)
     }
 }
 

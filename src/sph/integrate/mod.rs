@@ -3,6 +3,7 @@
 pub mod predictor_corrector;
 pub mod symplectic;
 pub mod timestep;
+pub mod verlet;
 
 /// The stages a time integrator needs from a particle system. Only moving particles are
 /// integrated; fixed boundary particles are never touched.
@@ -18,6 +19,9 @@ pub trait System {
     /// Midpoint update from the saved start state: x = x₀ + Δt·ṽ, v = v₀ + Δt·a,
     /// ρ = ρ₀ + Δt·dρ/dt, with ṽ, a and dρ/dt those of the current (midpoint) state.
     fn midpoint(&mut self, dt: f64);
+    /// One step of the Verlet scheme ([`verlet`]) from the current state and its rates: the
+    /// system keeps its [`verlet::History`] and the previous level's v and ρ.
+    fn leap(&mut self, dt: f64);
 }
 
 /// Which scheme a run uses.
@@ -28,6 +32,8 @@ pub enum Integrator {
     Symplectic,
     /// Explicit midpoint predictor–corrector, two evaluations per step ([`predictor_corrector`]).
     PredictorCorrector,
+    /// DualSPHysics' Verlet scheme, one evaluation per step holding every rate ([`verlet`]).
+    Verlet,
 }
 
 impl Integrator {
@@ -35,6 +41,7 @@ impl Integrator {
         match self {
             Integrator::Symplectic => "symplectic kick-drift-kick",
             Integrator::PredictorCorrector => "midpoint predictor-corrector",
+            Integrator::Verlet => "Verlet (Euler every 40)",
         }
     }
 
@@ -44,6 +51,7 @@ impl Integrator {
         match self {
             Integrator::Symplectic => symplectic::step(sys, dt),
             Integrator::PredictorCorrector => predictor_corrector::step(sys, dt),
+            Integrator::Verlet => verlet::step(sys, dt),
         }
     }
 }
@@ -57,6 +65,8 @@ pub(crate) mod tests_support {
         a: f64,
         x0: f64,
         v0: f64,
+        v_prev: f64,
+        history: super::verlet::History,
     }
     impl Oscillator {
         pub fn new() -> Self {
@@ -66,6 +76,8 @@ pub(crate) mod tests_support {
                 a: -1.0,
                 x0: 1.0,
                 v0: 0.0,
+                v_prev: 0.0,
+                history: Default::default(),
             }
         }
     }
@@ -86,6 +98,16 @@ pub(crate) mod tests_support {
         fn midpoint(&mut self, dt: f64) {
             self.x = self.x0 + dt * self.v;
             self.v = self.v0 + dt * self.a;
+        }
+        fn leap(&mut self, dt: f64) {
+            let back = self.history.next(dt);
+            let v = self.v;
+            self.x += dt * v + 0.5 * dt * dt * self.a;
+            self.v = match back {
+                Some(span) => self.v_prev + span * self.a,
+                None => v + dt * self.a,
+            };
+            self.v_prev = v;
         }
     }
 }
