@@ -208,14 +208,14 @@ fn half_lists_equal_the_gather_loops() {
 }
 
 #[test]
-fn verlet_fused_rates_equal_the_separate_loops() {
-    // The Verlet scheme takes dρ/dt from the momentum traversal itself (half lists); with
-    // `half_pairs: false` it gathers momentum and then runs the continuity loop on the same
-    // state. The two are the same sums in another order, so the bound of
-    // `half_lists_equal_the_gather_loops` holds (measured: channel 1.1e-9, Taylor–Green
-    // 3.2e-12; against the symplectic scheme 1.5 and 4.7e-3); a wrong fused term — the b
-    // side's δ-SPH hydrostatic correction, a wall counted with its velocity — moves them by
-    // orders more.
+fn verlet_fused_half_lists_equal_the_fused_gather_loop() {
+    // The Verlet scheme takes dρ/dt (and the diffusive parts it lags) from the momentum
+    // traversal itself; with `half_pairs: false` that traversal is the gather loop, which
+    // visits each pair from both sides. The two are the same sums in another order, so the
+    // bound of `half_lists_equal_the_gather_loops` holds (measured: channel 7.6e-10,
+    // Taylor–Green 2.0e-13; against the symplectic scheme 5.3 and 4.8e-3); a wrong fused term
+    // — the b side's δ-SPH hydrostatic correction, a wall counted with its velocity, a
+    // diffusive part missing on one side — moves them by orders more.
     for (name, problem) in half_list_scenes().into_iter().skip(1) {
         let verlet = |p: FluidProblem, half_pairs: bool| FluidProblem {
             params: FluidParams {

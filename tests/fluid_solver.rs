@@ -227,13 +227,12 @@ fn acoustic_wave(n: usize) -> tait::sph::fluid::FluidProblem {
 
 /// The standing wave of [`acoustic_wave_at_rest_does_not_grow`] under the Verlet scheme, whose
 /// rates (a and dρ/dt) come from one evaluation: without diffusion the leap is neutral
-/// (measured 9.9e-4, the initial amplitude, over 1 s); with δ-SPH it is not — the three-level
-/// leap amplifies a diffusive term (Richardson's scheme), so at δ = 0.5 the run diverges
-/// within 0.2 s (the detector stops it: scored as unbounded here). The shipped cases use
-/// Verlet only where δ is small and no laminar viscosity is planned (`bench_dam_break`),
-/// docs/fluid.md.
+/// (measured 9.9e-4, the initial amplitude, over 1 s); with δ-SPH 0.5 the wave must not grow
+/// either (measured 8.1e-4 over 1 s: damped). That needs the leap to take the diffusive rate of the
+/// level before: leaping over δ-SPH at the current level (Richardson's scheme) diverged
+/// within 0.2 s here, and the Re = 100 cavity within 20 steps (docs/fluid.md).
 #[test]
-fn verlet_acoustic_wave_is_neutral_without_diffusion_and_grows_with_strong_delta() {
+fn verlet_acoustic_wave_does_not_grow_with_or_without_delta_sph() {
     let run = |delta: f64, t_end: f64| {
         let mut prob = acoustic_wave(24);
         prob.params.delta_sph = delta;
@@ -255,8 +254,8 @@ fn verlet_acoustic_wave_is_neutral_without_diffusion_and_grows_with_strong_delta
     };
     let plain = run(0.0, 1.0);
     assert!(plain < 1.1e-3, "no diffusion: {plain}");
-    let strong = run(0.5, 0.2);
-    assert!(strong > 2e-3, "delta 0.5: {strong}");
+    let strong = run(0.5, 1.0);
+    assert!(strong < 1.1e-3, "delta 0.5: {strong}");
 }
 
 /// The seed's cavity (20×20 inner + 160 fixed boundary particles, side 0.1 m, water, U = 1 mm/s,

@@ -228,8 +228,7 @@ pub enum FluidIntegrator {
     /// Explicit midpoint predictor–corrector: two evaluations a step.
     PredictorCorrector,
     /// DualSPHysics' Verlet (Crespo et al. 2015; Euler step every 40): forces and dρ/dt in
-    /// one pass a step. Unstable with strong diffusive terms (δ-SPH well above 0.1, laminar
-    /// viscosity at low Re): for free-surface flows like the dam break.
+    /// one pass a step, the diffusive terms (viscosity, δ-SPH) lagged one level.
     Verlet,
 }
 

@@ -154,6 +154,44 @@ pub(crate) fn momentum<
     nl: &NeighbourList,
     deriv: &mut [Deriv],
 ) {
+    momentum_with::<K, VISC, AV, TVF, SHIFT, SYM, PER, false>(k, c, nbs, nl, deriv);
+}
+
+/// [`momentum`] with the continuity equation fused in, as [`momentum_half_fused`] (the gather
+/// loop it is tested against, and the fallback when the half lists do not hold).
+pub(crate) fn momentum_fused<
+    K: Kernel,
+    const VISC: bool,
+    const AV: bool,
+    const SHIFT: bool,
+    const SYM: bool,
+    const PER: bool,
+>(
+    k: &K,
+    c: &MomentumConsts,
+    nbs: &[Nb],
+    nl: &NeighbourList,
+    deriv: &mut [Deriv],
+) {
+    momentum_with::<K, VISC, AV, false, SHIFT, SYM, PER, true>(k, c, nbs, nl, deriv);
+}
+
+fn momentum_with<
+    K: Kernel,
+    const VISC: bool,
+    const AV: bool,
+    const TVF: bool,
+    const SHIFT: bool,
+    const SYM: bool,
+    const PER: bool,
+    const CONT: bool,
+>(
+    k: &K,
+    c: &MomentumConsts,
+    nbs: &[Nb],
+    nl: &NeighbourList,
+    deriv: &mut [Deriv],
+) {
     let (mform, sform) = (!SYM || VISC || TVF, SYM || AV);
     deriv
         .par_iter_mut()
@@ -161,20 +199,27 @@ pub(crate) fn momentum<
         .enumerate()
         .for_each(|(a, d)| {
             let me = &nbs[a];
-            let mut acc = MomentumAcc {
-                a: [0.0; 2],
-                ab: [0.0; 2],
-                gc: [0.0; 2],
-            };
+            let mut acc = MomentumAcc::default();
+            let (mut drho, mut drho_d) = (0.0, 0.0);
             for &bb in nl.of(a) {
                 let nb = &nbs[bb as usize];
                 let q =
-                    momentum_pair::<K, VISC, AV, TVF, SHIFT, SYM, PER, false, false>(k, c, me, nb);
+                    momentum_pair::<K, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(k, c, me, nb);
                 acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
+                if CONT {
+                    acc.add_diffusive(&q, 1.0, me.inv_mass, nb.mass);
+                    drho += q.xd[0];
+                    drho_d += q.xdd[0];
+                }
             }
             d.a = [acc.a[0] + c.g_body[0], acc.a[1] + c.g_body[1]];
             d.ab = acc.ab;
             d.gc = acc.gc;
+            if CONT {
+                d.ad = acc.ad;
+                d.drho = drho;
+                d.drho_d = drho_d;
+            }
         });
 }
 
@@ -191,8 +236,14 @@ struct MomentumPair {
     xs: [f64; 2],
     xb: [f64; 2],
     xg: [f64; 2],
-    /// dρ/dt of a and of b from this pair (fused continuity, `CONT`), kg/(m³·s).
+    /// dρ/dt of a and of b from this pair (fused continuity, `CONT`), kg/(m³·s), and its δ-SPH
+    /// part.
     xd: [f64; 2],
+    xdd: [f64; 2],
+    /// The diffusive parts of `xm` (viscosity) and `xs` (artificial viscosity) (`CONT`): the
+    /// Verlet scheme lags them one level.
+    dm: [f64; 2],
+    ds: [f64; 2],
 }
 
 #[inline(always)]
@@ -232,6 +283,9 @@ fn momentum_pair<
         xb: [0.0; 2],
         xg: [0.0; 2],
         xd: [0.0; 2],
+        xdd: [0.0; 2],
+        dm: [0.0; 2],
+        ds: [0.0; 2],
     };
     if SYM {
         let cp = pressure::symmetric(1.0, me.p_rho2, nb.p_rho2);
@@ -242,8 +296,12 @@ fn momentum_pair<
     }
     if VISC {
         let cv = visc::coefficient(1.0, vv, c.nu, me.rho, nb.rho, inv_rs, fw * r2, inv_r2e);
-        out.xm[0] += cv * (me.v[0] - nb.vn[0]);
-        out.xm[1] += cv * (me.v[1] - nb.vn[1]);
+        let f = [cv * (me.v[0] - nb.vn[0]), cv * (me.v[1] - nb.vn[1])];
+        out.xm[0] += f[0];
+        out.xm[1] += f[1];
+        if CONT {
+            out.dm = f;
+        }
     }
     if TVF {
         let cb = tvf::background(1.0, vv, c.pb);
@@ -257,6 +315,9 @@ fn momentum_pair<
         let ca = av::coefficient(1.0, c.alpha_c0_h, vx, inv_r2e, inv_rs);
         out.xs[0] += ca * g[0];
         out.xs[1] += ca * g[1];
+        if CONT {
+            out.ds = [ca * g[0], ca * g[1]];
+        }
     }
     if SHIFT {
         let cs = shifting::pair_weight(1.0, k.w(r), c.w_dx);
@@ -281,7 +342,7 @@ fn momentum_pair<
             },
         );
         let d = &c.density;
-        let (sa, sb) = match (c.delta, c.delta_gravity) {
+        let t = match (c.delta, c.delta_gravity) {
             (false, _) => {
                 density_terms::<false, false, BOTH>(d, dx, dy, fw, r2, inv_r2e, vg, &a, &b)
             }
@@ -292,20 +353,32 @@ fn momentum_pair<
                 density_terms::<true, true, BOTH>(d, dx, dy, fw, r2, inv_r2e, vg, &a, &b)
             }
         };
-        out.xd = [sa, sb];
+        out.xd = [t.a, t.b];
+        out.xdd = [t.delta_a, t.delta_b];
     }
     out
 }
 
 /// Accumulators of one particle in the half-list momentum loop.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct MomentumAcc {
     a: [f64; 2],
     ab: [f64; 2],
     gc: [f64; 2],
+    /// The diffusive part of `a` (viscosity and artificial viscosity), fused loops only.
+    ad: [f64; 2],
 }
 
 impl MomentumAcc {
+    /// Adds the diffusive parts of pair `q` to `ad`, as [`MomentumAcc::add`] adds them to `a`.
+    #[inline(always)]
+    fn add_diffusive(&mut self, q: &MomentumPair, sign: f64, inv_m: f64, m_other: f64) {
+        let (fm, fs) = (sign * inv_m, sign * m_other);
+        for i in 0..2 {
+            self.ad[i] += fm * q.dm[i] + fs * q.ds[i];
+        }
+    }
+
     /// [`MomentumAcc::add`] with the plan's parts (`mform`: some 1/m-scaled term, `sform`:
     /// some m_b-scaled term) chosen by a match the compiler folds (both follow from consts).
     #[inline(always)]
@@ -432,7 +505,9 @@ fn momentum_half_with<
         d.ab = [0.0; 2];
         d.gc = [0.0; 2];
         if CONT {
+            d.ad = [0.0; 2];
             d.drho = 0.0;
+            d.drho_d = 0.0;
         }
     });
     let step = |a: usize, win: &mut [Deriv], off: usize| {
@@ -442,8 +517,9 @@ fn momentum_half_with<
             a: da.a,
             ab: da.ab,
             gc: da.gc,
+            ad: da.ad,
         };
-        let mut drho = da.drho;
+        let (mut drho, mut drho_d) = (da.drho, da.drho_d);
         for &bb in half.near(a) {
             let b = bb as usize;
             let nb = &nbs[b];
@@ -454,26 +530,36 @@ fn momentum_half_with<
                 a: db.a,
                 ab: db.ab,
                 gc: db.gc,
+                ad: db.ad,
             };
             other.add_as::<TVF, SHIFT>(mform, sform, &q, -1.0, nb.inv_mass, me.mass, me.vol);
-            (db.a, db.ab, db.gc) = (other.a, other.ab, other.gc);
             if CONT {
+                acc.add_diffusive(&q, 1.0, me.inv_mass, nb.mass);
+                other.add_diffusive(&q, -1.0, nb.inv_mass, me.mass);
+                db.ad = other.ad;
                 drho += q.xd[0];
                 db.drho += q.xd[1];
+                drho_d += q.xdd[0];
+                db.drho_d += q.xdd[1];
             }
+            (db.a, db.ab, db.gc) = (other.a, other.ab, other.gc);
         }
         for &bb in half.far(a).iter().chain(half.second(a)) {
             let nb = &nbs[bb as usize];
             let q = momentum_pair::<K, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(k, c, me, nb);
             acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
             if CONT {
+                acc.add_diffusive(&q, 1.0, me.inv_mass, nb.mass);
                 drho += q.xd[0];
+                drho_d += q.xdd[0];
             }
         }
         let da = &mut win[a - off];
         (da.a, da.ab, da.gc) = (acc.a, acc.ab, acc.gc);
         if CONT {
+            da.ad = acc.ad;
             da.drho = drho;
+            da.drho_d = drho_d;
         }
     };
     half.sweep(deriv, &step);
@@ -593,7 +679,18 @@ fn continuity_pair<
         vol: p.vol,
         fluid: p.fluid,
     };
-    density_terms::<DELTA, GRAV, BOTH>(c, dx, dy, fw, r2, inv_r2e, vg, &side(me), &side(nb))
+    let t =
+        density_terms::<DELTA, GRAV, BOTH>(c, dx, dy, fw, r2, inv_r2e, vg, &side(me), &side(nb));
+    (t.a, t.b)
+}
+
+/// dρ/dt of a and b from one pair, kg/(m³·s), and the δ-SPH parts of each.
+#[derive(Debug, Clone, Copy)]
+struct DensityTerms {
+    a: f64,
+    b: f64,
+    delta_a: f64,
+    delta_b: f64,
 }
 
 /// What the density terms of a pair need of one particle.
@@ -623,9 +720,10 @@ fn density_terms<const DELTA: bool, const GRAV: bool, const BOTH: bool>(
     vg: f64,
     me: &Side,
     nb: &Side,
-) -> (f64, f64) {
+) -> DensityTerms {
     let mut sa = cont::pair(nb.mass, vg);
     let mut sb = if BOTH { cont::pair(me.mass, vg) } else { 0.0 };
+    let (mut da, mut db) = (0.0, 0.0);
     if DELTA {
         let (mut rho_b, mut rho_a) = (nb.rho, me.rho);
         if GRAV {
@@ -639,13 +737,20 @@ fn density_terms<const DELTA: bool, const GRAV: bool, const BOTH: bool>(
             }
         }
         let f = fw * r2;
-        sa += nb.fluid * delta_sph::pair(c.delta_hc, nb.vol, me.rho, rho_b, f, inv_r2e);
+        da = nb.fluid * delta_sph::pair(c.delta_hc, nb.vol, me.rho, rho_b, f, inv_r2e);
+        sa += da;
         if BOTH {
             // x_ba·∇_b W_ba = x_ab·∇_a W_ab: the same f.
-            sb += delta_sph::pair(c.delta_hc, me.vol, nb.rho, rho_a, f, inv_r2e);
+            db = delta_sph::pair(c.delta_hc, me.vol, nb.rho, rho_a, f, inv_r2e);
+            sb += db;
         }
     }
-    (sa, sb)
+    DensityTerms {
+        a: sa,
+        b: sb,
+        delta_a: da,
+        delta_b: db,
+    }
 }
 
 /// [`continuity`] over half lists: each fluid–fluid pair evaluated once, both sides updated.

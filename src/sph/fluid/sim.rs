@@ -3,8 +3,8 @@
 //! momentum/continuity gather loop.
 
 use super::pairs::{
-    continuity, continuity_half, momentum, momentum_half, momentum_half_fused, summation,
-    summation_half, Cb, ContinuityConsts, MomentumConsts, Nb, EPS2_OVER_H2,
+    continuity, continuity_half, momentum, momentum_fused, momentum_half, momentum_half_fused,
+    summation, summation_half, Cb, ContinuityConsts, MomentumConsts, Nb, EPS2_OVER_H2,
 };
 use super::{FluidError, FluidParams, FluidProblem, Plan, PressureForm, WallMode};
 use crate::const_bools;
@@ -37,6 +37,10 @@ pub(crate) struct Deriv {
     pub drho: f64,
     /// Shifting concentration gradient ∇C (Lind et al. 2012), 1/m.
     pub gc: [f64; 2],
+    /// The diffusive parts of `a` (viscosity, artificial viscosity; m/s²) and of `drho`
+    /// (δ-SPH; kg/(m³·s)), set by the fused loops of the Verlet scheme, which lags them.
+    pub ad: [f64; 2],
+    pub drho_d: f64,
 }
 
 /// A running fluid scene.
@@ -112,6 +116,9 @@ pub struct FluidSim {
     /// Steps and last Δt of the Verlet scheme (its previous level's v and ρ are `vx0`, `vy0`,
     /// `rho0`, the predictor–corrector's start-of-step copies, which it never uses).
     verlet: verlet::History,
+    /// The diffusive rates of the previous level (`Deriv::ad`, `Deriv::drho_d`), by fluid particle.
+    ad_prev: Vec<[f64; 2]>,
+    dd_prev: Vec<f64>,
 }
 
 impl FluidSim {
@@ -213,6 +220,8 @@ impl FluidSim {
             dt_first: None,
             residual_state: None,
             verlet: verlet::History::default(),
+            ad_prev: vec![[0.0; 2]; nf],
+            dd_prev: vec![0.0; nf],
             id,
             x,
             y,
@@ -405,6 +414,8 @@ impl FluidSim {
             permute(v, pf, 0, done);
         }
         permute(&mut self.deriv, pf, 0, done);
+        permute(&mut self.ad_prev, pf, 0, done);
+        permute(&mut self.dd_prev, pf, 0, done);
         permute(&mut self.walls, pw, nf, done);
         permute(&mut self.wall_v, pw, nf, done);
         permute(&mut self.wall_drho, pw, nf, done);
@@ -538,10 +549,10 @@ impl FluidSim {
             delta_gravity: plan.delta_sph && plan.gravity,
         };
         let symmetric = prm.pressure_form == PressureForm::Symmetric;
-        // The Verlet scheme wants dρ/dt of this state too: in the same traversal when the half
-        // lists hold and no seed wall needs its own rate, else from the continuity loop.
+        // The Verlet scheme wants dρ/dt of this state too, from the same traversal (half lists
+        // or gather); seed walls then take theirs from the continuity loop.
         let rates_here = plan.verlet_density;
-        let fuse = rates_here && self.half_ok && (plan.adami_walls || nf == n);
+        let fuse = rates_here && (plan.adami_walls || nf == n);
         let (nbs, deriv, half) = (&self.nbs, &mut self.deriv, &self.half);
         // The loop (half lists or gather) with the plan's terms as const generics.
         macro_rules! planned {
@@ -559,23 +570,29 @@ impl FluidSim {
                 )
             };
         }
-        if fuse {
-            const_bools!(
-                momentum_half_fused,
-                [K],
-                (k, &consts, nbs, half, deriv);
-                plan.viscosity,
-                plan.artificial_viscosity,
-                plan.shifting,
-                symmetric,
-                per.is_periodic()
-            );
-        } else if self.half_ok {
-            planned!(momentum_half, half);
-        } else {
-            planned!(momentum, nl);
+        // The fused loops (Verlet), their terms as const generics.
+        macro_rules! fused {
+            ($f:ident, $lists:expr) => {
+                const_bools!(
+                    $f,
+                    [K],
+                    (k, &consts, nbs, $lists, deriv);
+                    plan.viscosity,
+                    plan.artificial_viscosity,
+                    plan.shifting,
+                    symmetric,
+                    per.is_periodic()
+                )
+            };
+        }
+        match (rates_here, self.half_ok) {
+            (true, true) => fused!(momentum_half_fused, half),
+            (true, false) => fused!(momentum_fused, nl),
+            (false, true) => planned!(momentum_half, half),
+            (false, false) => planned!(momentum, nl),
         }
         if rates_here && !fuse {
+            // Seed walls need their own continuity rate (the loop recomputes the fluid's too).
             self.density_rate_with(k);
         }
     }
@@ -851,25 +868,44 @@ impl System for FluidSim {
             },
         );
         // Then v and ρ: from level n − 1 over the span, or an Euler step from level n; the
-        // level-n values become the next step's n − 1.
+        // level-n values become the next step's n − 1. A leap takes the diffusive rates
+        // (viscosity, artificial viscosity, δ-SPH) of level n − 1, not n: leaping over them
+        // at level n is Richardson's scheme, unstable for any Δt; lagged, the leap is an Euler
+        // step of 2Δt for them, stable while the diffusion number stays below one (Durran
+        // 2010, *Numerical Methods for Fluid Dynamics*, §3.3.2).
         let span = back.unwrap_or(dt);
-        let deriv = &self.deriv;
+        let (deriv, ad_prev, dd_prev) = (&self.deriv, &self.ad_prev, &self.dd_prev);
+        let leaps = back.is_some();
         let level = |now: &mut [f64], prev: &mut [f64], rate: &(dyn Fn(usize) -> f64 + Sync)| {
             now.par_iter_mut()
                 .zip(prev.par_iter_mut())
                 .with_min_len(PAR_MIN)
                 .enumerate()
                 .for_each(|(a, (v, vp))| {
-                    let base = if back.is_some() { *vp } else { *v };
+                    let base = if leaps { *vp } else { *v };
                     *vp = *v;
                     *v = base + span * rate(a);
                 });
         };
-        level(&mut self.vx[..nf], &mut self.vx0, &|a| deriv[a].a[0]);
-        level(&mut self.vy[..nf], &mut self.vy0, &|a| deriv[a].a[1]);
+        let lagged = |now: f64, diff_now: f64, diff_prev: f64| {
+            if leaps {
+                now - diff_now + diff_prev
+            } else {
+                now
+            }
+        };
+        level(&mut self.vx[..nf], &mut self.vx0, &|a| {
+            let d = &deriv[a];
+            lagged(d.a[0], d.ad[0], ad_prev[a][0])
+        });
+        level(&mut self.vy[..nf], &mut self.vy0, &|a| {
+            let d = &deriv[a];
+            lagged(d.a[1], d.ad[1], ad_prev[a][1])
+        });
         if !self.plan.summation_density {
             level(&mut self.rho[..nf], &mut self.rho0[..nf], &|a| {
-                deriv[a].drho
+                let d = &deriv[a];
+                lagged(d.drho, d.drho_d, dd_prev[a])
             });
             // Seed walls: Euler steps of their own continuity rate (never below ρ₀).
             if !self.plan.adami_walls {
@@ -881,6 +917,10 @@ impl System for FluidSim {
             if self.plan.closed_volume {
                 self.hold_volume();
             }
+        }
+        for (a, d) in self.deriv.iter().enumerate() {
+            self.ad_prev[a] = d.ad;
+            self.dd_prev[a] = d.drho_d;
         }
         // Continuity advects with v (no transport velocity with this scheme).
         self.tx.copy_from_slice(&self.vx[..nf]);

@@ -14,12 +14,13 @@
 //! density rate needs its own pass over the pairs (`FluidSim::density_rate`); the Verlet
 //! scheme's rates share one, which is what DualSPHysics' throughput figure is measured on.
 //! Stability: for oscillations the leap is neutral for ωΔt ≤ 1 (half the symplectic scheme's
-//! limit), the Euler steps pump a little energy (bounded: the oscillator test). For a diffusive term — δ-SPH density diffusion, laminar and
-//! artificial viscosity — the three-level leap is Richardson's scheme, unstable at any Δt
-//! (u' = −μu gives a root |λ| ≈ 1 + μΔt); only the Euler steps hold it back, which works
-//! while those terms are weak: the dam break (δ = 0.1, α = 0.02, no laminar viscosity) runs
-//! as with the symplectic scheme, the Re = 100 cavity (δ = 0.5, ν = 0.01) diverges within
-//! 20 steps, at δ = 0.1 within 719 (docs/fluid.md; `tests/fluid_solver.rs`).
+//! limit), the Euler steps pump a little energy (bounded: the oscillator test). A diffusive
+//! term — δ-SPH density diffusion, laminar and artificial viscosity — must not be leapt over
+//! at level n: that is Richardson's scheme, unstable at any Δt (u' = −μu gives a root
+//! |λ| ≈ 1 + μΔt; the Re = 100 cavity with δ = 0.5 diverged within 20 steps). The fluid scene
+//! therefore leaps with the diffusive rates of level n − 1 (Durran 2010, §3.3.2: an Euler step
+//! of 2Δt for them, stable while the diffusion number stays below one): the fused loops keep
+//! those parts apart (`Deriv::ad`, `Deriv::drho_d`).
 
 use super::System;
 
