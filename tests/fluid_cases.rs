@@ -53,6 +53,29 @@ fn shipped_fluid_cases_parse_and_lay_out_the_stated_particles() {
 }
 
 #[test]
+fn verlet_needs_continuity_density_and_no_transport_velocity() {
+    let with = |edit: &dyn Fn(&mut serde_json::Value)| {
+        let mut v: serde_json::Value =
+            serde_json::from_str(shipped("lid_driven_cavity").expect("shipped")).expect("json");
+        v["physics"]["fluid"]["integrator"] = "verlet".into();
+        edit(&mut v);
+        parse_case(&v.to_string()).err().map(|e| e.to_string())
+    };
+    assert_eq!(with(&|_| {}), None, "the cavity runs on verlet");
+    let summation = with(&|v| {
+        let f = &mut v["physics"]["fluid"];
+        f["density_form"] = "summation".into();
+        f["delta_sph"] = 0.0.into();
+        f["closed_volume"] = false.into();
+    })
+    .expect("rejected");
+    assert!(
+        summation.contains("physics.fluid.integrator: verlet needs continuity density"),
+        "{summation}"
+    );
+}
+
+#[test]
 fn closed_volume_needs_a_filled_walled_box_and_continuity() {
     let with = |edit: &dyn Fn(&mut serde_json::Value)| {
         let mut v: serde_json::Value =

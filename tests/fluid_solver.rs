@@ -189,6 +189,13 @@ fn invalid_parameters_name_the_field() {
         .expect("rejected");
     assert!(err.to_string().starts_with("nu"), "{err}");
     let mut p = tg_params(12);
+    p.integrator = tait::sph::integrate::Integrator::Verlet;
+    p.density = DensityMode::Summation;
+    let err = FluidSim::new(taylor_green(12, 1.0, p))
+        .err()
+        .expect("rejected");
+    assert!(err.to_string().starts_with("integrator"), "{err}");
+    let mut p = tg_params(12);
     p.wall = WallMode::Seed { restitution: 2.0 };
     let err = FluidSim::new(taylor_green(12, 1.0, p))
         .err()

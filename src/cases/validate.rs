@@ -2,7 +2,7 @@
 //! reason (`physics.heat.material.conductivity: must be > 0, got -1`), all at once, before anything
 //! runs.
 
-use super::fluid::{DensityForm, FluidEdge, FluidSpec};
+use super::fluid::{DensityForm, FluidEdge, FluidIntegrator, FluidSpec};
 use super::heat::{HeatEdge, HeatSpec, WallTreatment};
 use super::model::{Case, Physics, StopRule};
 use serde::Serialize;
@@ -273,6 +273,20 @@ fn validate_fluid(f: &FluidSpec, c: &mut Checker) {
             c.fail(
                 "physics.fluid.closed_volume",
                 "the fluid must fill the container (no fluid_region)",
+            );
+        }
+    }
+    if f.integrator == FluidIntegrator::Verlet {
+        if f.density_form != DensityForm::Continuity {
+            c.fail(
+                "physics.fluid.integrator",
+                "verlet needs continuity density (its one pass yields dρ/dt and lags the diffusive terms)",
+            );
+        }
+        if f.transport_velocity {
+            c.fail(
+                "physics.fluid.integrator",
+                "verlet cannot carry the transport velocity (use symplectic)",
             );
         }
     }

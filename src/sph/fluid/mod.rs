@@ -249,6 +249,12 @@ impl FluidParams {
         }
         non_negative("shifting", self.shifting)?;
         non_negative("shifting_wall_reach", self.shifting_wall_reach)?;
+        if self.integrator == Integrator::Verlet && self.density != DensityMode::Continuity {
+            return Err(bad(
+                "integrator",
+                "the Verlet scheme needs continuity density (its fused pass is what lags the diffusive terms)",
+            ));
+        }
         if self.shifting > 0.0 && self.integrator == Integrator::PredictorCorrector {
             return Err(bad(
                 "shifting",
