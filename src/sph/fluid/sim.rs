@@ -552,46 +552,33 @@ impl FluidSim {
         // The Verlet scheme wants dρ/dt of this state too, from the same traversal (half lists
         // or gather); seed walls then take theirs from the continuity loop.
         let rates_here = plan.verlet_density;
-        let fuse = rates_here && (plan.adami_walls || nf == n);
+        let seed_walls_rate = rates_here && !plan.adami_walls && nf < n;
         let (nbs, deriv, half) = (&self.nbs, &mut self.deriv, &self.half);
-        // The loop (half lists or gather) with the plan's terms as const generics.
+        // The loop (half lists or gather) with the plan's terms as const generics; the fused
+        // loops (Verlet) have no transport-velocity flag.
         macro_rules! planned {
-            ($f:ident, $lists:expr) => {
+            ($f:ident, $lists:expr $(, $flag:expr)*) => {
                 const_bools!(
                     $f,
                     [K],
                     (k, &consts, nbs, $lists, deriv);
                     plan.viscosity,
                     plan.artificial_viscosity,
-                    plan.transport_velocity,
+                    $($flag,)*
                     plan.shifting,
                     symmetric,
                     per.is_periodic()
                 )
             };
         }
-        // The fused loops (Verlet), their terms as const generics.
-        macro_rules! fused {
-            ($f:ident, $lists:expr) => {
-                const_bools!(
-                    $f,
-                    [K],
-                    (k, &consts, nbs, $lists, deriv);
-                    plan.viscosity,
-                    plan.artificial_viscosity,
-                    plan.shifting,
-                    symmetric,
-                    per.is_periodic()
-                )
-            };
-        }
+        let tvf = plan.transport_velocity;
         match (rates_here, self.half_ok) {
-            (true, true) => fused!(momentum_half_fused, half),
-            (true, false) => fused!(momentum_fused, nl),
-            (false, true) => planned!(momentum_half, half),
-            (false, false) => planned!(momentum, nl),
+            (true, true) => planned!(momentum_half_fused, half),
+            (true, false) => planned!(momentum_fused, nl),
+            (false, true) => planned!(momentum_half, half, tvf),
+            (false, false) => planned!(momentum, nl, tvf),
         }
-        if rates_here && !fuse {
+        if seed_walls_rate {
             // Seed walls need their own continuity rate (the loop recomputes the fluid's too).
             self.density_rate_with(k);
         }
