@@ -8,13 +8,21 @@ use tait::sph::observer::{CancelToken, NoObserver};
 
 /// Runs `c` into a fresh temporary folder (kept alive by the returned guard).
 fn run(c: &tait::cases::Case) -> (tait::run::Summary, tempfile::TempDir) {
+    run_observed(c, &mut NoObserver)
+}
+
+/// [`run`] reporting to `obs`.
+fn run_observed(
+    c: &tait::cases::Case,
+    obs: &mut dyn tait::sph::observer::Observer,
+) -> (tait::run::Summary, tempfile::TempDir) {
     let dir = tempfile::tempdir().expect("tempdir");
     let s = run_case(
         c,
         &RunOptions {
             out_dir: dir.path().to_owned(),
         },
-        &mut NoObserver,
+        obs,
         &CancelToken::new(),
     )
     .expect("run");
@@ -190,28 +198,20 @@ fn couette_case_meets_its_tolerances() {
 
 /// The dam break (Martin & Moyce 1952, n² = 2) at 20×40 particles in the column: the surge front
 /// is tracked at every snapshot and scored up to T = 3. Measured 11.9 % (the SPH front runs
-/// ahead of the experiment; PySPH's dam_break_2d at the same spacing 8.8 %); the loose
-/// tolerance 20 % guards against a broken front or scorer.
+/// ahead of the experiment; PySPH's dam_break_2d at the same spacing 8.8 %); the tolerance
+/// 15 % leaves three points for rounding drift and catches a broken front, scorer or the
+/// case's dissipation going (α = 0.02 gives 15.3 %).
 #[test]
 #[cfg_attr(debug_assertions, ignore)]
 fn dam_break_front_tracks_martin_moyce_coarse() {
     let mut c = case("dam_break");
     c.resolution.nx = Some(100);
     c.output.vtk = false;
-    let dir = tempfile::tempdir().expect("tempdir");
     let mut keep = Keep(Vec::new());
-    let s = run_case(
-        &c,
-        &RunOptions {
-            out_dir: dir.path().to_owned(),
-        },
-        &mut keep,
-        &CancelToken::new(),
-    )
-    .expect("run");
+    let (s, dir) = run_observed(&c, &mut keep);
     assert_eq!(s.status, "completed", "{:?}", s.reason);
     let e = s.errors["front_rel_max"];
-    assert!(e.is_finite() && e < 0.20, "front error {e}");
+    assert!(e.is_finite() && e < 0.15, "front error {e}");
     let profiles = std::fs::read_to_string(dir.path().join("profiles.csv")).expect("profiles");
     assert!(profiles.lines().count() > 60);
     // A peer's series is scored by the same code (`tait score`): the run's own snapshots,
@@ -311,17 +311,8 @@ fn taylor_green_states_score_as_the_run_scores_them() {
     c.resolution.nx = Some(16);
     c.run.t_end = Some(0.3);
     c.output.vtk = false;
-    let dir = tempfile::tempdir().expect("tempdir");
     let mut keep = Keep(Vec::new());
-    let s = run_case(
-        &c,
-        &RunOptions {
-            out_dir: dir.path().to_owned(),
-        },
-        &mut keep,
-        &CancelToken::new(),
-    )
-    .expect("run");
+    let (s, _dir) = run_observed(&c, &mut keep);
     assert!(keep.0.len() >= 4, "{} snapshots", keep.0.len());
     let scored = tait::run::score_states(&c, &keep.0).expect("scores");
     let e = s.errors["peak_speed_decay_rel"];

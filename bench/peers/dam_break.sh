@@ -10,30 +10,24 @@
 #     (Martin & Moyce's Z = x/a, x from the wall the column stands against: Tait's measure);
 #   - `own`: x as PySPH writes it and a = 1, what its own post-processing plots.
 #
-# Usage: bench/peers/dam_break.sh          (default spacings 0.05 and 0.02: Tait's 20 x 40 and
-#                                           50 x 100 columns; ~6 min on one core)
+# Usage: bench/peers/dam_break.sh          (default spacings 0.05 and 0.025: 20 x 40 and 40 x 80
+#                                           columns, ~5 min on one core; at 0.02, Tait's shipped
+#                                           50 x 100, PySPH's time step collapsed here)
 #   Environment: VENV (PySPH venv, installed if missing) [$root/.venv-pysph], TAIT (binary),
-#   DXS ["0.05 0.02"], THREADS [1], OUT [$root/runs/peers], CSV [docs/benchmarks/dam_break_peers.csv]
+#   DXS ["0.05 0.025"], THREADS [1], OUT [$root/runs/peers], CSV [docs/benchmarks/dam_break_peers.csv]
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 here="$root/bench/peers"
 venv="${VENV:-$root/.venv-pysph}"
 tait="${TAIT:-${CARGO_TARGET_DIR:-$root/target}/release/tait}"
-read -r -a dxs <<< "${DXS:-0.05 0.02}"
+read -r -a dxs <<< "${DXS:-0.05 0.025}"
 threads="${THREADS:-1}"
 out="${OUT:-$root/runs/peers}"
 csv="${CSV:-$root/docs/benchmarks/dam_break_peers.csv}"
 
-[ -x "$tait" ] || { echo "no tait binary at $tait: cargo build --release (or set TAIT)" >&2; exit 2; }
-command -v jq > /dev/null || { echo "needs jq" >&2; exit 2; }
-if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import pysph" 2> /dev/null; then
-  echo "installing PySPH into $venv" >&2
-  "$here/install_pysph.sh" "$venv"
-fi
-# shellcheck disable=SC1091
-. "$venv/bin/activate"
-export OMP_NUM_THREADS="$threads"
-mkdir -p "$out" "$(dirname "$csv")"
+# shellcheck source=bench/peers/common.sh
+. "$here/common.sh"
+peers_setup
 echo "code,dx,fluid,steps,solver_s,front_rel_max,front_points,measure" > "$csv"
 
 for dx in "${dxs[@]}"; do

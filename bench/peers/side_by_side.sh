@@ -44,16 +44,9 @@ target="${TARGET_ERROR:-0.02}"
 out="${OUT:-$root/runs/peers}"
 csv="${PEERS_CSV:-$root/docs/benchmarks/peers.csv}"
 
-[ -x "$tait" ] || { echo "no tait binary at $tait: cargo build --release (or set TAIT)" >&2; exit 2; }
-command -v jq > /dev/null || { echo "needs jq" >&2; exit 2; }
-if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import pysph" 2> /dev/null; then
-  echo "installing PySPH into $venv" >&2
-  "$here/install_pysph.sh" "$venv"
-fi
-# shellcheck disable=SC1091
-. "$venv/bin/activate"
-export OMP_NUM_THREADS="$threads"
-mkdir -p "$out" "$(dirname "$csv")"
+# shellcheck source=bench/peers/common.sh
+. "$here/common.sh"
+peers_setup
 
 now() { date +%s.%N; }
 minus() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.3f", a - b }'; }

@@ -145,12 +145,13 @@ pub fn entries() -> Vec<Entry> {
             case: "dam_break",
             // Coarse: 20×40 particles in the column (tank 100 across), measured 11.9 % (the SPH
             // front runs ahead of the experiment from T ≈ 1, then at its speed; PySPH's
-            // dam_break_2d 8.8 % at the same spacing): report only, tolerance 20 %.
+            // dam_break_2d 8.8 % at the same spacing): report only, tolerance 15 % (α = 0.02
+            // gave 15.3 %).
             coarse: |c| nx(c, 100),
             // Full: the case as shipped (50×100 in the column), measured 14.8 %; the issue's
             // target 5 % (out of reach on this measure, docs/fluid.md).
             full: |_| {},
-            limits: &[("front_rel_max", 0.20)],
+            limits: &[("front_rel_max", 0.15)],
             full_limits: Some(&[("front_rel_max", 0.05)]),
         },
         Entry {
