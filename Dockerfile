@@ -1,6 +1,10 @@
-# Tait: `docker build -t tait .` then
+# Tait: `docker build -t tait .`, then either a token made once in the data volume
+#   docker run --rm -v tait-data:/data tait tait token create --data /data --name me --admin
 #   docker run -p 8080:8080 -v tait-data:/data tait
-# The API is then at http://localhost:8080 (see README, api/README.md).
+# or an admin token given at start (stored hashed):
+#   docker run -p 8080:8080 -v tait-data:/data -e TAIT_ADMIN_TOKEN="$(openssl rand -hex 32)" tait
+# The server listens on 0.0.0.0 in the container, so it refuses to start without a token
+# (or TAIT_INSECURE=true). The API is then at http://localhost:8080 (see README, api/README.md).
 
 # ---- build ----
 FROM rust:1-slim-bookworm AS builder
@@ -31,6 +35,7 @@ VOLUME ["/data"]
 EXPOSE 8080
 HEALTHCHECK --interval=30s --timeout=3s --start-period=5s --retries=3 \
     CMD curl -fsS http://127.0.0.1:8080/healthz || exit 1
-# SIGTERM (docker stop) shuts down gracefully: running jobs are queued again for the next start.
+# SIGTERM (docker stop) shuts down gracefully within 10 s (docker's default grace): running jobs
+# are queued again for the next start, every stream client gets `end`.
 STOPSIGNAL SIGTERM
 CMD ["tait", "serve", "--addr", "0.0.0.0:8080", "--data", "/data"]

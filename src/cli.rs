@@ -73,20 +73,18 @@ enum Command {
     },
     /// Print the JSON Schema of case files.
     Schema,
-    /// Serve the REST + WebSocket API (the main job). Flags override the environment
-    /// (TAIT_ADDR, TAIT_DATA, TAIT_MAX_CONCURRENT_JOBS, TAIT_QUEUE_CAPACITY, TAIT_MAX_PARTICLES,
-    /// TAIT_MAX_BODY_BYTES).
+    /// Serve the REST + WebSocket API (the main job). Every setting is a flag, else its
+    /// environment variable, else the default shown.
     #[cfg(feature = "service")]
     Serve {
-        /// Address to listen on (default 127.0.0.1:8080; port 0 picks a free port).
-        #[arg(long)]
-        addr: Option<std::net::SocketAddr>,
-        /// Data folder: job records (SQLite) and result files (default ./tait-data).
-        #[arg(long)]
-        data: Option<PathBuf>,
-        /// Jobs run at once (all share one worker pool).
-        #[arg(long)]
-        max_jobs: Option<usize>,
+        #[command(flatten)]
+        config: Box<crate::service::ServeConfig>,
+    },
+    /// API tokens: once one exists, every route but /healthz needs one.
+    #[cfg(feature = "service")]
+    Token {
+        #[command(subcommand)]
+        what: TokenCommand,
     },
     /// Score particle states (final.json shape, e.g. a peer's output converted by
     /// bench/peers/pysph_to_final_json.py) against a case's reference, with Tait's code: one
@@ -104,6 +102,40 @@ enum Command {
     Bench {
         #[command(subcommand)]
         what: BenchCommand,
+    },
+}
+
+#[cfg(feature = "service")]
+#[derive(Subcommand)]
+enum TokenCommand {
+    /// Create a token and print it (once: only its SHA-256 digest is stored).
+    Create {
+        /// The server's data folder.
+        #[arg(long, env = "TAIT_DATA", default_value = "tait-data")]
+        data: PathBuf,
+        /// Who or what the token is for.
+        #[arg(long)]
+        name: String,
+        /// The token sees and dismisses every job, not only its own.
+        #[arg(long)]
+        admin: bool,
+        /// Jobs of this token that may run at once.
+        #[arg(long)]
+        max_running: Option<u32>,
+        /// Jobs of this token that may wait in the queue.
+        #[arg(long)]
+        max_queued: Option<u32>,
+    },
+    /// List the tokens (ids, names, limits; never the secrets).
+    List {
+        #[arg(long, env = "TAIT_DATA", default_value = "tait-data")]
+        data: PathBuf,
+    },
+    /// Revoke a token by its id (its jobs stay; only admins see them from then on).
+    Revoke {
+        #[arg(long, env = "TAIT_DATA", default_value = "tait-data")]
+        data: PathBuf,
+        id: String,
     },
 }
 
@@ -199,11 +231,8 @@ pub fn main() -> ExitCode {
         Command::Bench { what } => run::on_worker(|| cmd_bench(what)),
         Command::Stress { quick, only, out } => run::on_worker(|| cmd_stress(quick, only, out)),
         #[cfg(feature = "service")]
-        Command::Serve {
-            addr,
-            data,
-            max_jobs,
-        } => cmd_serve(addr, data, max_jobs),
+        Command::Serve { config } => cmd_serve(*config),
+        Command::Token { what } => cmd_token(what),
         Command::Score { case, files } => cmd_score(&case, &files),
         Command::Schema => {
             println!(
@@ -216,23 +245,9 @@ pub fn main() -> ExitCode {
 }
 
 #[cfg(feature = "service")]
-fn cmd_serve(
-    addr: Option<std::net::SocketAddr>,
-    data: Option<PathBuf>,
-    max_jobs: Option<usize>,
-) -> ExitCode {
-    let mut cfg = match crate::service::ServeConfig::from_env() {
-        Ok(c) => c,
-        Err(e) => return fail(e),
-    };
-    if let Some(a) = addr {
-        cfg.addr = a;
-    }
-    if let Some(d) = data {
-        cfg.data_dir = d;
-    }
-    if let Some(n) = max_jobs {
-        cfg.max_concurrent_jobs = n;
+fn cmd_serve(cfg: crate::service::ServeConfig) -> ExitCode {
+    if let Err(e) = cfg.validate() {
+        return fail(e);
     }
     match crate::service::serve_blocking(cfg) {
         Ok(()) => ExitCode::SUCCESS,
@@ -240,6 +255,66 @@ fn cmd_serve(
             eprintln!("error: {e}");
             ExitCode::from(1)
         }
+    }
+}
+
+#[cfg(feature = "service")]
+fn cmd_token(what: TokenCommand) -> ExitCode {
+    use crate::service::auth::NewToken;
+    use crate::service::store::Store;
+    let open = |data: &Path| -> Result<Store, String> {
+        std::fs::create_dir_all(data).map_err(|e| format!("{}: {e}", data.display()))?;
+        Store::open(&data.join("tait.sqlite")).map_err(|e| e.to_string())
+    };
+    let r = match what {
+        TokenCommand::Create {
+            data,
+            name,
+            admin,
+            max_running,
+            max_queued,
+        } => open(&data).and_then(|s| {
+            let (secret, info) = s
+                .create_token(&NewToken {
+                    name,
+                    admin,
+                    max_running,
+                    max_queued,
+                })
+                .map_err(|e| e.to_string())?;
+            eprintln!(
+                "token {} ({}{}) created; it is shown only now:",
+                info.id,
+                info.name,
+                if info.admin { ", admin" } else { "" }
+            );
+            println!("{secret}");
+            Ok(())
+        }),
+        TokenCommand::List { data } => open(&data).and_then(|s| {
+            for t in s.tokens().map_err(|e| e.to_string())? {
+                println!(
+                    "{}  {:<20} admin={} max_running={} max_queued={} created={}{}",
+                    t.id,
+                    t.name,
+                    t.admin,
+                    t.max_running.map_or("-".into(), |v| v.to_string()),
+                    t.max_queued.map_or("-".into(), |v| v.to_string()),
+                    t.created.to_rfc3339(),
+                    t.revoked
+                        .map(|r| format!(" revoked={}", r.to_rfc3339()))
+                        .unwrap_or_default()
+                );
+            }
+            Ok(())
+        }),
+        TokenCommand::Revoke { data, id } => {
+            open(&data).and_then(|s| s.revoke_token(&id).map_err(|e| e.to_string()))
+        }
+    };
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => fail(e),
     }
 }
 

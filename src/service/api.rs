@@ -1,5 +1,6 @@
 //! REST handlers (OGC API – Processes shaped; deviations in `api/README.md`).
 
+use super::auth::Principal;
 use super::model::{
     media_type, CaseEntry, CaseList, JobList, JobStatus, Link, ResultFile, ResultList, StatusInfo,
 };
@@ -8,8 +9,8 @@ use super::AppState;
 use crate::cases::{parse_case, Case};
 use axum::body::{Body, Bytes};
 use axum::extract::rejection::{BytesRejection, QueryRejection};
-use axum::extract::{Path, Query, Request, State};
-use axum::http::{header, HeaderValue, StatusCode, Uri};
+use axum::extract::{Extension, Path, Query, Request, State};
+use axum::http::{header, HeaderMap, HeaderValue, StatusCode, Uri};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 use serde::Deserialize;
@@ -90,11 +91,14 @@ pub fn parse_submitted(body: &[u8], max_particles: u64) -> Result<Case, Problem>
     ))]
 pub async fn create_job(
     State(st): State<AppState>,
+    Extension(who): Extension<Principal>,
+    headers: HeaderMap,
     body: Result<Bytes, BytesRejection>,
 ) -> Result<Response, Problem> {
+    super::edge::require_json(&headers)?;
     let body = body.map_err(body_problem)?;
     let case = parse_submitted(&body, st.config.max_particles)?;
-    let info = st.mgr.submit(case)?;
+    let info = st.mgr.submit(case, &who)?;
     let location = format!("/jobs/{}", info.job_id);
     let mut resp = (StatusCode::CREATED, Json(info)).into_response();
     if let Ok(v) = HeaderValue::from_str(&location) {
@@ -123,6 +127,7 @@ pub struct ListQuery {
     ))]
 pub async fn list_jobs(
     State(st): State<AppState>,
+    Extension(who): Extension<Principal>,
     q: Result<Query<ListQuery>, QueryRejection>,
 ) -> Result<Json<JobList>, Problem> {
     let Query(q) = q.map_err(|e| Problem::new(P::InvalidParameter, e.body_text()))?;
@@ -147,7 +152,7 @@ pub async fn list_jobs(
         ));
     }
     let offset = q.offset.unwrap_or(0);
-    let (jobs, total) = st.mgr.list(&statuses, limit, offset)?;
+    let (jobs, total) = st.mgr.list(&statuses, &who, limit, offset)?;
     let filter = q
         .status
         .as_deref()
@@ -189,10 +194,25 @@ pub async fn list_jobs(
     ))]
 pub async fn get_job(
     State(st): State<AppState>,
+    Extension(who): Extension<Principal>,
     Path(id): Path<String>,
 ) -> Result<Json<StatusInfo>, Problem> {
     let id = job_id(&id)?;
-    st.mgr.info(id)?.map(Json).ok_or_else(|| no_such_job(id))
+    let rec = visible_record(&st, &who, id)?;
+    Ok(Json(super::jobs::status_info(&rec)))
+}
+
+/// The record of job `id` if `who` may see it; a job of another token is simply not there (404,
+/// so ids cannot be probed).
+pub fn visible_record(
+    st: &AppState,
+    who: &Principal,
+    id: Uuid,
+) -> Result<super::store::JobRecord, Problem> {
+    st.mgr
+        .record(id)?
+        .filter(|r| who.may_see(r.owner.as_deref()))
+        .ok_or_else(|| no_such_job(id))
 }
 
 /// Dismiss a job: a queued job never runs, a running one stops within one step; its result
@@ -205,9 +225,11 @@ pub async fn get_job(
     ))]
 pub async fn dismiss_job(
     State(st): State<AppState>,
+    Extension(who): Extension<Principal>,
     Path(id): Path<String>,
 ) -> Result<Json<StatusInfo>, Problem> {
     let id = job_id(&id)?;
+    visible_record(&st, &who, id)?;
     st.mgr.dismiss(id)?.map(Json).ok_or_else(|| no_such_job(id))
 }
 
@@ -259,8 +281,12 @@ fn list_files(dir: &std::path::Path, id: Uuid) -> Vec<ResultFile> {
         .collect()
 }
 
-async fn finished_job_dir(st: &AppState, id: Uuid) -> Result<(JobStatus, PathBuf), Problem> {
-    let rec = st.mgr.record(id)?.ok_or_else(|| no_such_job(id))?;
+async fn finished_job_dir(
+    st: &AppState,
+    who: &Principal,
+    id: Uuid,
+) -> Result<(JobStatus, PathBuf), Problem> {
+    let rec = visible_record(st, who, id)?;
     match rec.status {
         JobStatus::Successful | JobStatus::Failed => Ok((rec.status, st.mgr.job_dir(id))),
         s => Err(not_ready(id, s)),
@@ -276,10 +302,11 @@ async fn finished_job_dir(st: &AppState, id: Uuid) -> Result<(JobStatus, PathBuf
     ))]
 pub async fn list_results(
     State(st): State<AppState>,
+    Extension(who): Extension<Principal>,
     Path(id): Path<String>,
 ) -> Result<Json<ResultList>, Problem> {
     let id = job_id(&id)?;
-    let (status, dir) = finished_job_dir(&st, id).await?;
+    let (status, dir) = finished_job_dir(&st, &who, id).await?;
     let files = tokio::task::spawn_blocking(move || list_files(&dir, id))
         .await
         .map_err(Problem::internal)?;
@@ -321,11 +348,12 @@ pub fn safe_path(dir: &std::path::Path, file: &str) -> Option<PathBuf> {
     ))]
 pub async fn get_result(
     State(st): State<AppState>,
+    Extension(who): Extension<Principal>,
     Path((id, file)): Path<(String, String)>,
     req: Request,
 ) -> Result<Response, Problem> {
     let id = job_id(&id)?;
-    let (_, dir) = finished_job_dir(&st, id).await?;
+    let (_, dir) = finished_job_dir(&st, &who, id).await?;
     let missing = || {
         Problem::new(
             P::NoSuchResult,
@@ -401,11 +429,23 @@ pub async fn get_case(Path(name): Path<String>) -> Result<Response, Problem> {
     ))]
 pub async fn check_case(
     State(st): State<AppState>,
+    headers: HeaderMap,
     body: Result<Bytes, BytesRejection>,
 ) -> Result<Json<Value>, Problem> {
+    super::edge::require_json(&headers)?;
     let body = body.map_err(body_problem)?;
     let case = parse_submitted(&body, st.config.max_particles)?;
+    // A check builds the scene (about a kilobyte per particle): only so many at once. The
+    // permit moves into the blocking task, so a client that gives up frees it only when the
+    // (bounded) build is over.
+    let permit = st
+        .checks
+        .clone()
+        .acquire_owned()
+        .await
+        .map_err(|_| Problem::new(P::Busy, "the server is shutting down"))?;
     let report = tokio::task::spawn_blocking(move || {
+        let _permit = permit;
         std::panic::catch_unwind(|| crate::run::check(&case))
             .map_err(|p| super::executor::panic_message(&*p))
     })

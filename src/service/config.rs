@@ -1,44 +1,123 @@
-//! Server configuration: one struct, every tunable with its unit and default, filled from the
-//! environment by [`ServeConfig::from_env`] (the CLI's flags override it field by field).
+//! Server configuration: one struct, every tunable with its unit, environment variable and
+//! default. It is also the `tait serve` command's argument list (clap reads the flag, else the
+//! environment variable, else the default), so `tait serve --help` shows every setting and there
+//! is no second list to drift from this one.
 
+use clap::Args;
 use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::time::Duration;
+
+/// Default address: loopback only. Any other address needs tokens or `--insecure`.
+pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";
 
 /// How `tait serve` runs.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Args)]
 pub struct ServeConfig {
-    /// Address to listen on (`TAIT_ADDR`, default `127.0.0.1:8080`; port 0 picks a free port).
+    /// Address to listen on (port 0 picks a free port). An address other than loopback needs
+    /// at least one API token (`tait token create`, or TAIT_ADMIN_TOKEN) unless --insecure.
+    #[arg(long, env = "TAIT_ADDR", default_value = DEFAULT_ADDR)]
     pub addr: SocketAddr,
-    /// Data folder: `tait.sqlite` (job records) and `jobs/{id}/` (result files)
-    /// (`TAIT_DATA`, default `./tait-data`). Created if missing.
+    /// Data folder: `tait.sqlite` (job records, tokens) and `jobs/{id}/` (result files).
+    /// Created if missing.
+    #[arg(long = "data", env = "TAIT_DATA", default_value = "tait-data")]
     pub data_dir: PathBuf,
-    /// Jobs that run at once (`TAIT_MAX_CONCURRENT_JOBS`, default 2). They share one rayon pool
-    /// sized to the machine (`RAYON_NUM_THREADS` to change it).
+    /// Jobs that run at once. They share one rayon pool sized to the machine
+    /// (RAYON_NUM_THREADS to change it).
+    #[arg(
+        long = "max-jobs",
+        env = "TAIT_MAX_CONCURRENT_JOBS",
+        default_value_t = 2
+    )]
     pub max_concurrent_jobs: usize,
-    /// Jobs that may wait in the queue; one more is refused with 503 (`TAIT_QUEUE_CAPACITY`,
-    /// default 64).
+    /// Jobs that may wait in the queue; one more is refused with 503.
+    #[arg(long, env = "TAIT_QUEUE_CAPACITY", default_value_t = 64)]
     pub queue_capacity: usize,
-    /// Largest particle count a submitted case may lay out (`TAIT_MAX_PARTICLES`, default
-    /// 1 000 000; never above the case format's own limit).
+    /// Largest number of particles (fluid and boundary) a submitted case may lay out.
+    #[arg(long, env = "TAIT_MAX_PARTICLES", default_value_t = 1_000_000)]
     pub max_particles: u64,
-    /// Largest request body, bytes (`TAIT_MAX_BODY_BYTES`, default 1 MiB).
+    /// Largest request body, bytes.
+    #[arg(long, env = "TAIT_MAX_BODY_BYTES", default_value_t = 1 << 20)]
     pub max_body_bytes: usize,
+    /// Disk budget of one job's results folder, bytes: checked against the case's estimated
+    /// output before it runs and enforced while it runs (the job fails, nothing else is harmed).
+    #[arg(long, env = "TAIT_MAX_JOB_BYTES", default_value_t = 4 << 30)]
+    pub max_job_bytes: u64,
+    /// Case checks (`POST /cases/check`) that build a scene at once; more wait (up to the
+    /// request timeout) for a free slot. Each holds up to ~1 kB per particle.
+    #[arg(long, env = "TAIT_MAX_CONCURRENT_CHECKS", default_value_t = 1)]
+    pub max_concurrent_checks: usize,
+    /// Seconds a client has to send a request's headers, from connecting or from the end of
+    /// the previous response.
+    #[arg(long = "header-read-timeout", env = "TAIT_HEADER_READ_TIMEOUT", default_value = "10", value_parser = parse_secs)]
+    pub header_read_timeout: Duration,
+    /// Seconds a request (body read and handler) may take before it is answered 408/503.
+    /// WebSocket streams and file downloads in progress are governed by the idle timeout.
+    #[arg(long = "request-timeout", env = "TAIT_REQUEST_TIMEOUT", default_value = "30", value_parser = parse_secs)]
+    pub request_timeout: Duration,
+    /// Seconds a connection may go without a byte read or written before it is closed
+    /// (WebSocket pings keep a live stream busy; a peer that stops reading is dropped).
+    #[arg(long = "idle-timeout", env = "TAIT_IDLE_TIMEOUT", default_value = "60", value_parser = parse_secs)]
+    pub idle_timeout: Duration,
+    /// Open connections the server holds at once; one more is answered 503 and closed.
+    /// Never more than the process's open-file limit allows.
+    #[arg(long, env = "TAIT_MAX_CONNECTIONS", default_value_t = 4096)]
+    pub max_connections: usize,
+    /// Open connections one client address may hold at once.
+    #[arg(long, env = "TAIT_MAX_CONNECTIONS_PER_CLIENT", default_value_t = 1024)]
+    pub max_connections_per_client: usize,
+    /// Seconds between WebSocket pings; a peer silent for two intervals is dropped.
+    #[arg(long = "ws-ping-interval", env = "TAIT_WS_PING_INTERVAL", default_value = "15", value_parser = parse_secs)]
+    pub ws_ping_interval: Duration,
+    /// Seconds a graceful stop (SIGTERM, SIGINT) waits for running jobs to stop before it closes
+    /// the streams; the whole stop takes at most this plus two seconds.
+    #[arg(long = "shutdown-grace", env = "TAIT_SHUTDOWN_GRACE", default_value = "6", value_parser = parse_secs)]
+    pub shutdown_grace: Duration,
+    /// Origins allowed to call the API from a browser (CORS), comma-separated, or `*`.
+    /// Empty: no CORS headers (same-origin pages only).
+    #[arg(
+        long = "cors-origins",
+        env = "TAIT_CORS_ORIGINS",
+        value_delimiter = ','
+    )]
+    pub cors_origins: Vec<String>,
+    /// An admin API token to accept (stored hashed on start). Handy for containers; otherwise
+    /// create tokens with `tait token create`.
+    #[arg(long = "admin-token", env = "TAIT_ADMIN_TOKEN", hide_env_values = true)]
+    pub admin_token: Option<String>,
+    /// Serve a non-loopback address without any API token (everyone who reaches the port may
+    /// submit, read and dismiss every job).
+    #[arg(long, env = "TAIT_INSECURE")]
+    pub insecure: bool,
 }
 
 impl Default for ServeConfig {
+    /// The values `tait serve` uses with no flag and no environment variable set.
     fn default() -> Self {
-        Self {
-            addr: SocketAddr::from(([127, 0, 0, 1], 8080)),
-            data_dir: PathBuf::from("tait-data"),
-            max_concurrent_jobs: 2,
-            queue_capacity: 64,
-            max_particles: 1_000_000,
-            max_body_bytes: 1 << 20,
+        use clap::{CommandFactory, FromArgMatches, Parser};
+        #[derive(Parser)]
+        struct Wrap {
+            #[command(flatten)]
+            c: ServeConfig,
         }
+        // Parse an empty command line with the environment ignored, so the defaults come from
+        // the one list above.
+        let mut cmd = Wrap::command();
+        let ids: Vec<_> = cmd
+            .get_arguments()
+            .map(|a| a.get_id().to_string())
+            .collect();
+        for id in ids {
+            cmd = cmd.mut_arg(id, |a| a.env(None::<&str>));
+        }
+        let m = cmd
+            .try_get_matches_from(["tait"])
+            .expect("the defaults parse");
+        Wrap::from_arg_matches(&m).expect("the defaults parse").c
     }
 }
 
-/// A configuration value that does not parse.
+/// A configuration value that does not make sense.
 #[derive(Debug, thiserror::Error)]
 #[error("{var}: {message}, got {value:?}")]
 pub struct ConfigError {
@@ -47,34 +126,34 @@ pub struct ConfigError {
     pub message: String,
 }
 
-impl ServeConfig {
-    /// The defaults, overridden by `TAIT_ADDR`, `TAIT_DATA`, `TAIT_MAX_CONCURRENT_JOBS`,
-    /// `TAIT_QUEUE_CAPACITY`, `TAIT_MAX_PARTICLES` and `TAIT_MAX_BODY_BYTES` where set.
-    pub fn from_env() -> Result<Self, ConfigError> {
-        Self::from_lookup(|k| std::env::var(k).ok())
+fn parse_secs(s: &str) -> Result<Duration, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected seconds, e.g. 10 or 0.5, got {s:?}"))?;
+    if !(v.is_finite() && v > 0.0 && v <= 86_400.0) {
+        return Err(format!("must be within (0, 86400] seconds, got {s}"));
     }
+    Ok(Duration::from_secs_f64(v))
+}
 
-    /// Like [`ServeConfig::from_env`] with a custom variable lookup (tests).
-    pub fn from_lookup(get: impl Fn(&str) -> Option<String>) -> Result<Self, ConfigError> {
-        let mut c = Self::default();
-        if let Some(v) = get("TAIT_ADDR") {
-            c.addr = parse("TAIT_ADDR", &v, "expected HOST:PORT, e.g. 127.0.0.1:8080")?;
+impl ServeConfig {
+    /// The defaults overridden by the `TAIT_*` environment variables (what `tait serve` with no
+    /// flags uses).
+    pub fn from_env() -> Result<Self, ConfigError> {
+        use clap::Parser;
+        #[derive(Parser)]
+        struct Wrap {
+            #[command(flatten)]
+            c: ServeConfig,
         }
-        if let Some(v) = get("TAIT_DATA") {
-            c.data_dir = PathBuf::from(v);
-        }
-        if let Some(v) = get("TAIT_MAX_CONCURRENT_JOBS") {
-            c.max_concurrent_jobs = parse("TAIT_MAX_CONCURRENT_JOBS", &v, "expected an integer")?;
-        }
-        if let Some(v) = get("TAIT_QUEUE_CAPACITY") {
-            c.queue_capacity = parse("TAIT_QUEUE_CAPACITY", &v, "expected an integer")?;
-        }
-        if let Some(v) = get("TAIT_MAX_PARTICLES") {
-            c.max_particles = parse("TAIT_MAX_PARTICLES", &v, "expected an integer")?;
-        }
-        if let Some(v) = get("TAIT_MAX_BODY_BYTES") {
-            c.max_body_bytes = parse("TAIT_MAX_BODY_BYTES", &v, "expected an integer")?;
-        }
+        let c = Wrap::try_parse_from(["tait"])
+            .map_err(|e| ConfigError {
+                var: "environment",
+                value: String::new(),
+                message: e.to_string().trim().to_owned(),
+            })
+            .map(|w| w.c)?;
         c.validate()?;
         Ok(c)
     }
@@ -103,43 +182,82 @@ impl ServeConfig {
                 "must be ≥ 1024",
             ));
         }
+        if self.max_concurrent_checks == 0 {
+            return Err(bad("max_concurrent_checks", "0".into(), "must be ≥ 1"));
+        }
+        if self.max_connections < 2 || self.max_connections_per_client == 0 {
+            return Err(bad(
+                "max_connections",
+                format!(
+                    "{} / {}",
+                    self.max_connections, self.max_connections_per_client
+                ),
+                "must be ≥ 2 in all and ≥ 1 per client",
+            ));
+        }
+        if self.max_job_bytes < 1 << 20 {
+            return Err(bad(
+                "max_job_bytes",
+                self.max_job_bytes.to_string(),
+                "must be ≥ 1 MiB",
+            ));
+        }
+        if let Some(t) = &self.admin_token {
+            if t.len() < 16 {
+                return Err(bad(
+                    "TAIT_ADMIN_TOKEN",
+                    "(hidden)".into(),
+                    "must be at least 16 characters",
+                ));
+            }
+        }
         Ok(())
     }
-}
-
-fn parse<T: std::str::FromStr>(
-    var: &'static str,
-    value: &str,
-    message: &str,
-) -> Result<T, ConfigError> {
-    value.trim().parse().map_err(|_| ConfigError {
-        var,
-        value: value.to_owned(),
-        message: message.to_owned(),
-    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use clap::Parser;
 
-    #[test]
-    fn environment_overrides_defaults() {
-        let c = ServeConfig::from_lookup(|k| match k {
-            "TAIT_ADDR" => Some("0.0.0.0:9000".into()),
-            "TAIT_QUEUE_CAPACITY" => Some("3".into()),
-            _ => None,
-        })
-        .unwrap();
-        assert_eq!(c.addr.port(), 9000);
-        assert_eq!(c.queue_capacity, 3);
-        assert_eq!(c.max_concurrent_jobs, 2);
+    #[derive(Parser)]
+    struct Wrap {
+        #[command(flatten)]
+        c: ServeConfig,
     }
 
     #[test]
-    fn bad_environment_value_names_the_variable() {
-        let e =
-            ServeConfig::from_lookup(|k| (k == "TAIT_ADDR").then(|| "nope".into())).unwrap_err();
-        assert_eq!(e.var, "TAIT_ADDR");
+    fn flags_override_defaults_and_defaults_are_the_documented_ones() {
+        let d = ServeConfig::default();
+        assert_eq!(d.addr, DEFAULT_ADDR.parse().unwrap());
+        assert_eq!(d.max_concurrent_jobs, 2);
+        assert_eq!(d.header_read_timeout, Duration::from_secs(10));
+        assert!(d.cors_origins.is_empty());
+        let c = Wrap::try_parse_from([
+            "x",
+            "--addr",
+            "0.0.0.0:9000",
+            "--queue-capacity",
+            "3",
+            "--idle-timeout",
+            "0.5",
+        ])
+        .unwrap()
+        .c;
+        assert_eq!(c.addr.port(), 9000);
+        assert_eq!(c.queue_capacity, 3);
+        assert_eq!(c.idle_timeout, Duration::from_millis(500));
+    }
+
+    #[test]
+    fn a_bad_value_names_the_setting() {
+        let e = Wrap::try_parse_from(["x", "--idle-timeout", "-1"])
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("--idle-timeout"), "{e}");
+        let mut c = ServeConfig::default();
+        c.max_concurrent_checks = 0;
+        assert_eq!(c.validate().unwrap_err().var, "max_concurrent_checks");
     }
 }

@@ -11,6 +11,8 @@ use tokio::sync::broadcast;
 use uuid::Uuid;
 
 use crate::sph::snapshot::Snapshot;
+/// Message text, shared by every client (cloning it is a reference count, never a copy).
+pub use axum::extract::ws::Utf8Bytes;
 
 /// Messages kept for `?since=` resumption.
 pub const REPLAY_CAPACITY: usize = 1024;
@@ -46,8 +48,12 @@ impl Kind {
 pub struct Entry {
     pub seq: u64,
     pub kind: Kind,
-    pub text: Arc<str>,
+    pub text: Utf8Bytes,
 }
+
+/// Distinct encodings of one snapshot kept (clients with the same fields, point budget and
+/// format share one; a client with unusual settings beyond this many is encoded for itself).
+pub const ENCODINGS_PER_FRAME: usize = 8;
 
 /// A particle snapshot as published (already capped to the server's largest point budget).
 #[derive(Debug)]
@@ -56,6 +62,46 @@ pub struct SnapFrame {
     pub snap: Arc<Snapshot>,
     /// Particles in the full snapshot, before any decimation.
     pub total: usize,
+    /// Encoded messages by client settings: a snapshot is encoded once per distinct setting,
+    /// however many clients receive it.
+    cache: Mutex<Vec<(String, axum::extract::ws::Message)>>,
+}
+
+impl SnapFrame {
+    pub fn new(seq: u64, snap: Arc<Snapshot>, total: usize) -> Self {
+        Self {
+            seq,
+            snap,
+            total,
+            cache: Mutex::new(Vec::new()),
+        }
+    }
+
+    /// The message for `key`, encoded by `make` the first time only.
+    pub fn encoded(
+        &self,
+        key: String,
+        make: impl FnOnce() -> axum::extract::ws::Message,
+    ) -> axum::extract::ws::Message {
+        if let Some((_, m)) = self.cache().iter().find(|(k, _)| *k == key) {
+            return m.clone();
+        }
+        let m = make();
+        let mut c = self.cache();
+        if c.len() < ENCODINGS_PER_FRAME && !c.iter().any(|(k, _)| *k == key) {
+            c.push((key, m.clone()));
+        }
+        m
+    }
+
+    fn cache(&self) -> MutexGuard<'_, Vec<(String, axum::extract::ws::Message)>> {
+        self.cache.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Encodings held (for tests).
+    pub fn encodings(&self) -> usize {
+        self.cache().len()
+    }
 }
 
 /// What a subscriber is to send.
@@ -64,7 +110,7 @@ pub enum Out {
     Text {
         seq: u64,
         kind: Kind,
-        text: Arc<str>,
+        text: Utf8Bytes,
     },
     Snapshot {
         seq: u64,
@@ -212,6 +258,11 @@ impl Hub {
         seq
     }
 
+    /// The latest status info published.
+    pub fn status(&self) -> Value {
+        self.lock().status.clone()
+    }
+
     pub fn is_ended(&self) -> bool {
         self.lock().end.is_some()
     }
@@ -235,7 +286,7 @@ impl Hub {
     pub fn publish_snapshot(&self, snap: Arc<Snapshot>, total: usize) -> u64 {
         let mut g = self.lock();
         let seq = g.next_seq;
-        g.snapshot = Some(Arc::new(SnapFrame { seq, snap, total }));
+        g.snapshot = Some(Arc::new(SnapFrame::new(seq, snap, total)));
         self.push(&mut g, Kind::Snapshot, String::new())
     }
 

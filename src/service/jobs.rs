@@ -5,12 +5,13 @@
 //! status; the work runs off the async runtime (through an [`Executor`]); a panic becomes
 //! `failed`, never a dead server.
 
+use super::auth::Principal;
 use super::executor::{ExecOutcome, ExecRequest, Executor};
 use super::hub::{Hub, Kind};
 use super::model::{JobStatus, Link, Metrics, Particles, StatusInfo};
 use super::observe::{StreamObserver, Taps};
 use super::problem::{Kind as P, Problem};
-use super::store::{JobRecord, Store, StoreError};
+use super::store::{JobRecord, Store, StoreError, DISMISSED};
 use crate::cases::Case;
 use crate::run::Summary;
 use crate::sph::observer::CancelToken;
@@ -22,7 +23,7 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Duration;
-use tokio::sync::Notify;
+use tokio::sync::{watch, Notify};
 use uuid::Uuid;
 
 /// Ended jobs whose stream hub stays in memory (for `?since=` after the end).
@@ -34,26 +35,50 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|p| p.into_inner())
 }
 
+/// How long a cancelled run gets to return before its worker slot is freed without it (every
+/// unit of work is bounded, so this is a backstop, not the normal path).
+pub const ABANDON_AFTER: Duration = Duration::from_secs(10);
+
 /// A queued, running or recently ended job.
 pub struct LiveJob {
     pub id: Uuid,
     case: Mutex<Option<Case>>,
     record: Mutex<JobRecord>,
     cancel: CancelToken,
+    /// Turns `true` with `cancel`, for the worker waiting on the run.
+    stopping: watch::Sender<bool>,
+    /// The submitting token's id (fixed; kept outside the record so the queue can be scanned
+    /// without taking record locks: `dismiss` holds a record lock while it takes the queue's).
+    owner: Option<String>,
+    /// The submitting token's cap on its running jobs.
+    max_running: Option<u32>,
     pub hub: Arc<Hub>,
 }
 
 impl LiveJob {
-    fn new(record: JobRecord, case: Case) -> Arc<Self> {
+    fn new(record: JobRecord, case: Case, max_running: Option<u32>) -> Arc<Self> {
         let hub = Arc::new(Hub::new(record.id));
         hub.publish_status(to_value(&status_info(&record)));
+        let owner = record.owner.clone();
         Arc::new(Self {
             id: record.id,
             case: Mutex::new(Some(case)),
             record: Mutex::new(record),
             cancel: CancelToken::new(),
+            stopping: watch::channel(false).0,
+            owner,
+            max_running,
             hub,
         })
+    }
+
+    fn stop(&self) {
+        self.cancel.cancel();
+        self.stopping.send_replace(true);
+    }
+
+    fn owner(&self) -> Option<&str> {
+        self.owner.as_deref()
     }
 
     pub fn record(&self) -> JobRecord {
@@ -117,6 +142,8 @@ pub struct JobManager {
     live: Mutex<HashMap<Uuid, Arc<LiveJob>>>,
     ended: Mutex<VecDeque<Uuid>>,
     running: AtomicUsize,
+    /// Running jobs by owner (token id), for per-token limits.
+    running_by_owner: Mutex<HashMap<String, u32>>,
     idle: Notify,
     shutting_down: AtomicBool,
     particle_steps_total: AtomicU64,
@@ -138,12 +165,22 @@ impl JobManager {
             ))
         })?;
         let store = Store::open(&data_dir.join("tait.sqlite"))?;
-        let (interrupted, queued) = store.recover(Utc::now())?;
-        if interrupted > 0 {
+        let rec = store.recover(Utc::now())?;
+        if rec.interrupted > 0 {
             tracing::warn!(
-                "{interrupted} job(s) were running when the server stopped; marked failed"
+                "{} job(s) were running when the server stopped; marked failed",
+                rec.interrupted
             );
         }
+        for id in &rec.dismissed {
+            let dir = jobs_dir.join(id.to_string());
+            if let Err(e) = std::fs::remove_dir_all(&dir) {
+                if e.kind() != std::io::ErrorKind::NotFound {
+                    tracing::warn!("removing {}: {e}", dir.display());
+                }
+            }
+        }
+        let queued = rec.queued;
         let mgr = Arc::new(Self {
             store,
             jobs_dir,
@@ -154,6 +191,7 @@ impl JobManager {
             live: Mutex::new(HashMap::new()),
             ended: Mutex::new(VecDeque::new()),
             running: AtomicUsize::new(0),
+            running_by_owner: Mutex::new(HashMap::new()),
             idle: Notify::new(),
             shutting_down: AtomicBool::new(false),
             particle_steps_total: AtomicU64::new(0),
@@ -161,7 +199,12 @@ impl JobManager {
         for rec in queued {
             match crate::cases::parse_case(&rec.case_json) {
                 Ok(case) => {
-                    let job = LiveJob::new(rec, case);
+                    let limit = rec
+                        .owner
+                        .as_deref()
+                        .and_then(|o| mgr.store.token_by_id(o).ok().flatten())
+                        .and_then(|t| t.max_running);
+                    let job = LiveJob::new(rec, case, limit);
                     lock(&mgr.live).insert(job.id, job.clone());
                     lock(&mgr.queue).push_back(job);
                 }
@@ -181,6 +224,11 @@ impl JobManager {
         Ok(mgr)
     }
 
+    /// The job store (records, tokens).
+    pub fn store(&self) -> &Store {
+        &self.store
+    }
+
     /// The results folder of job `id`.
     pub fn job_dir(&self, id: Uuid) -> PathBuf {
         self.jobs_dir.join(id.to_string())
@@ -195,10 +243,22 @@ impl JobManager {
         self.live(id).map(|j| j.hub.clone())
     }
 
-    /// Queues `case`.
-    pub fn submit(&self, case: Case) -> Result<StatusInfo, Problem> {
+    /// Queues `case` for `who`.
+    pub fn submit(&self, case: Case, who: &Principal) -> Result<StatusInfo, Problem> {
         let case_json = serde_json::to_string(&case).map_err(Problem::internal)?;
+        let owner = who.owner().map(str::to_owned);
+        let token = who.info();
         let mut q = lock(&self.queue);
+        if let (Some(o), Some(limit)) = (&owner, token.and_then(|t| t.max_queued)) {
+            let queued = q.iter().filter(|j| j.owner() == Some(o.as_str())).count();
+            if queued as u64 >= u64::from(limit) {
+                return Err(Problem::new(
+                    P::QuotaExceeded,
+                    format!("this token has {queued} jobs waiting, its limit; wait for one to start or dismiss one"),
+                )
+                .retry_after(RETRY_AFTER_SECONDS));
+            }
+        }
         if self.shutting_down.load(Ordering::SeqCst) {
             return Err(Problem::new(P::QueueFull, "the server is shutting down")
                 .retry_after(RETRY_AFTER_SECONDS));
@@ -213,10 +273,11 @@ impl JobManager {
             )
             .retry_after(RETRY_AFTER_SECONDS));
         }
-        let rec = JobRecord::new(Uuid::new_v4(), case.name.clone(), case_json, Utc::now());
+        let mut rec = JobRecord::new(Uuid::new_v4(), case.name.clone(), case_json, Utc::now());
+        rec.owner = owner;
         self.store.insert(&rec).map_err(Problem::internal)?;
         let info = status_info(&rec);
-        let job = LiveJob::new(rec, case);
+        let job = LiveJob::new(rec, case, token.and_then(|t| t.max_running));
         lock(&self.live).insert(job.id, job.clone());
         q.push_back(job);
         drop(q);
@@ -240,12 +301,18 @@ impl JobManager {
     pub fn list(
         &self,
         statuses: &[JobStatus],
+        who: &Principal,
         limit: u64,
         offset: u64,
     ) -> Result<(Vec<StatusInfo>, u64), Problem> {
+        let owner = if who.sees_all() {
+            None
+        } else {
+            Some(who.owner().unwrap_or(""))
+        };
         let (recs, total) = self
             .store
-            .list(statuses, limit, offset)
+            .list(statuses, owner, limit, offset)
             .map_err(Problem::internal)?;
         let live = lock(&self.live);
         let infos = recs
@@ -293,11 +360,11 @@ impl JobManager {
                     r.finished = Some(now);
                 }
                 JobStatus::Running => {
-                    job.cancel.cancel();
+                    job.stop();
                     r.message = Some("dismissed while running; stopping".to_owned());
                 }
                 _ => {
-                    r.message = Some("dismissed; its result files were deleted".to_owned());
+                    r.message = Some(DISMISSED.to_owned());
                     self.remove_files(id);
                 }
             }
@@ -318,7 +385,7 @@ impl JobManager {
             r.status = JobStatus::Dismissed;
             r.updated = now;
             r.finished.get_or_insert(now);
-            r.message = Some("dismissed; its result files were deleted".to_owned());
+            r.message = Some(DISMISSED.to_owned());
             self.remove_files(id);
             self.save(&r);
         }
@@ -356,7 +423,9 @@ impl JobManager {
     }
 
     /// Stops taking jobs, cancels the running ones (they go back to `accepted` and run again
-    /// after a restart) and waits up to `grace` for them to stop.
+    /// after a restart) and waits up to `grace` for them to stop. A run still going after that is
+    /// left behind: its record is put back in the queue for the next start and its stream gets
+    /// `end` (requeued), so nothing waits on it.
     pub async fn shutdown(&self, grace: Duration) {
         self.stop_all();
         // Idle workers exit.
@@ -371,6 +440,30 @@ impl JobManager {
             }
         })
         .await;
+        let stuck: Vec<Arc<LiveJob>> = lock(&self.live)
+            .values()
+            .filter(|j| lock(&j.record).status == JobStatus::Running)
+            .cloned()
+            .collect();
+        for job in stuck {
+            tracing::warn!(
+                "job {} did not stop within {grace:?}; queued again for the next start",
+                job.id
+            );
+            let mut r = lock(&job.record);
+            r.status = JobStatus::Accepted;
+            r.started = None;
+            r.progress = 0;
+            r.updated = Utc::now();
+            r.message = Some("queued again: the server shut down while it ran".to_owned());
+            self.save(&r);
+            let info = status_info(&r);
+            drop(r);
+            job.hub.publish_status(to_value(&info));
+            job.hub.publish_end(json!({
+                "status": info.status, "message": info.message, "requeued": true, "summary": null,
+            }));
+        }
     }
 
     /// Stops taking jobs and cancels the running ones, without waiting (they are queued again,
@@ -379,9 +472,20 @@ impl JobManager {
         self.shutting_down.store(true, Ordering::SeqCst);
         for j in lock(&self.live).values() {
             if lock(&j.record).status == JobStatus::Running {
-                j.cancel.cancel();
+                j.stop();
             }
         }
+    }
+
+    /// The first queued job whose owner is below its running limit.
+    fn next_job(&self) -> Option<Arc<LiveJob>> {
+        let mut q = lock(&self.queue);
+        let by_owner = lock(&self.running_by_owner);
+        let i = q.iter().position(|j| match (j.owner(), j.max_running) {
+            (Some(o), Some(limit)) => by_owner.get(o).copied().unwrap_or(0) < limit,
+            _ => true,
+        })?;
+        q.remove(i)
     }
 
     async fn worker(self: Arc<Self>) {
@@ -390,8 +494,7 @@ impl JobManager {
             if self.shutting_down.load(Ordering::SeqCst) {
                 return;
             }
-            let next = lock(&self.queue).pop_front();
-            match next {
+            match self.next_job() {
                 Some(job) => self.run(job).await,
                 None => wake.await,
             }
@@ -423,7 +526,11 @@ impl JobManager {
             self.save(&r);
             status_info(&r)
         };
+        let owner = job.owner().map(str::to_owned);
         self.running.fetch_add(1, Ordering::SeqCst);
+        if let Some(o) = &owner {
+            *lock(&self.running_by_owner).entry(o.clone()).or_insert(0) += 1;
+        }
         job.hub.publish_status(to_value(&info));
         let dir = self.job_dir(job.id);
         // A folder left by a run that was interrupted goes; the job starts afresh.
@@ -435,28 +542,70 @@ impl JobManager {
             (Ok(()), Some(case)) => {
                 let (observer, taps) = StreamObserver::new();
                 let pump = tokio::spawn(pump(taps, job.clone()));
-                let outcome = self
-                    .executor
-                    .execute(ExecRequest {
-                        job: job.id,
-                        case,
-                        out_dir: dir.clone(),
-                        observer: Box::new(observer),
-                        cancel: job.cancel.clone(),
-                    })
-                    .await;
-                let _ = pump.await;
-                outcome
+                let mut exec = self.executor.execute(ExecRequest {
+                    job: job.id,
+                    case,
+                    out_dir: dir.clone(),
+                    observer: Box::new(observer),
+                    cancel: job.cancel.clone(),
+                });
+                let mut stopping = job.stopping.subscribe();
+                let abandoned = async move {
+                    let _ = stopping.wait_for(|s| *s).await;
+                    tokio::time::sleep(ABANDON_AFTER).await;
+                };
+                let done = tokio::select! {
+                    o = &mut exec => Some(o),
+                    _ = abandoned => None,
+                };
+                match done {
+                    Some(o) => {
+                        let _ = pump.await;
+                        o
+                    }
+                    None => {
+                        // The run ignored its cancel token for ABANDON_AFTER: free the slot now;
+                        // whatever it leaves is removed when it does return.
+                        pump.abort();
+                        let dismissed = lock(&job.record).status == JobStatus::Dismissed;
+                        let dir = dir.clone();
+                        tokio::spawn(async move {
+                            let _ = exec.await;
+                            if dismissed {
+                                let _ = tokio::fs::remove_dir_all(&dir).await;
+                            }
+                        });
+                        ExecOutcome::Error(format!(
+                            "the run did not stop within {} s of being cancelled and was abandoned",
+                            ABANDON_AFTER.as_secs()
+                        ))
+                    }
+                }
             }
         };
         self.finish(&job, outcome);
         self.running.fetch_sub(1, Ordering::SeqCst);
+        if let Some(o) = &owner {
+            let mut by_owner = lock(&self.running_by_owner);
+            if let Some(n) = by_owner.get_mut(o) {
+                *n = n.saturating_sub(1);
+                if *n == 0 {
+                    by_owner.remove(o);
+                }
+            }
+        }
         self.idle.notify_waiters();
+        // A job held back by its owner's running limit may go now.
+        self.wake.notify_waiters();
     }
 
     fn finish(&self, job: &LiveJob, outcome: ExecOutcome) {
         let now = Utc::now();
         let mut r = lock(&job.record);
+        if r.status == JobStatus::Accepted {
+            // Queued again by a shutdown that gave up waiting for this run.
+            return;
+        }
         let summary = match &outcome {
             ExecOutcome::Finished(s) => Some(s.clone()),
             _ => None,
@@ -471,7 +620,7 @@ impl JobManager {
         let cancelled = summary.as_ref().is_some_and(|s| s.status == "cancelled");
         let mut requeued = false;
         if r.status == JobStatus::Dismissed {
-            r.message = Some("dismissed; its result files were deleted".to_owned());
+            r.message = Some(DISMISSED.to_owned());
             r.finished = Some(now);
             self.remove_files(job.id);
         } else if cancelled && self.shutting_down.load(Ordering::SeqCst) {

@@ -14,10 +14,13 @@
 #![allow(clippy::result_large_err)]
 
 pub mod api;
+pub mod auth;
 pub mod config;
+pub mod edge;
 pub mod executor;
 pub mod hub;
 pub mod jobs;
+pub mod listen;
 pub mod model;
 pub mod observe;
 pub mod openapi;
@@ -29,6 +32,7 @@ pub use config::{ConfigError, ServeConfig};
 pub use executor::{Executor, LocalExecutor};
 
 use axum::extract::DefaultBodyLimit;
+use axum::middleware;
 use axum::routing::{get, post};
 use axum::Router;
 use jobs::JobManager;
@@ -38,16 +42,20 @@ use std::time::Duration;
 use tokio::sync::watch;
 use tower_http::trace::TraceLayer;
 
-/// How long a graceful shutdown waits for running jobs to stop.
-pub const SHUTDOWN_GRACE: Duration = Duration::from_secs(10);
+/// How long open connections get to finish once the jobs have stopped, in a graceful stop.
+pub const DRAIN: Duration = Duration::from_secs(2);
 
 /// Shared by every handler.
 #[derive(Clone)]
 pub struct AppState {
     pub mgr: Arc<JobManager>,
     pub config: Arc<ServeConfig>,
-    /// Turns `true` when the server shuts down (WebSocket tasks close).
+    /// Turns `true` when the server shuts down (WebSocket tasks send `end` and close).
     pub shutdown: watch::Receiver<bool>,
+    /// Slots for case checks (each builds a scene: memory).
+    pub checks: Arc<tokio::sync::Semaphore>,
+    /// Open connections.
+    pub conns: Arc<listen::ConnTable>,
 }
 
 /// Why the server could not start or run.
@@ -69,11 +77,17 @@ pub enum ServeError {
     },
     #[error("serving: {0}")]
     Serve(std::io::Error),
+    #[error("refusing to listen on {addr} without authentication: create a token (`tait token create --data DIR`, or set TAIT_ADMIN_TOKEN), or pass --insecure to let everyone who reaches the port submit, read and dismiss every job")]
+    Insecure { addr: SocketAddr },
+    #[error(transparent)]
+    Auth(#[from] auth::AuthError),
 }
 
-/// The routes.
+/// The routes, behind the edge layers (outermost first): tracing, CORS, problem+json for every
+/// error, authentication, the request timeout, the body limit.
 pub fn router(state: AppState) -> Router {
     let limit = state.config.max_body_bytes;
+    let cors = edge::cors(&state.config.cors_origins);
     Router::new()
         .route("/", get(api::landing))
         .route("/conformance", get(api::conformance))
@@ -91,6 +105,16 @@ pub fn router(state: AppState) -> Router {
         .fallback(api::not_found)
         .method_not_allowed_fallback(api::method_not_allowed)
         .layer(DefaultBodyLimit::max(limit))
+        .layer(middleware::from_fn_with_state(
+            state.clone(),
+            edge::request_timeout,
+        ))
+        .layer(middleware::from_fn_with_state(
+            state.clone(),
+            auth::authenticate,
+        ))
+        .layer(middleware::from_fn(edge::problem_everywhere))
+        .layer(cors)
         .layer(TraceLayer::new_for_http())
         .with_state(state)
 }
@@ -101,13 +125,19 @@ pub struct Server {
     mgr: Arc<JobManager>,
     stop: watch::Sender<bool>,
     task: tokio::task::JoinHandle<std::io::Result<()>>,
+    grace: Duration,
+}
+
+/// Whether `addr` can be reached only from this machine.
+fn is_loopback(addr: &SocketAddr) -> bool {
+    addr.ip().is_loopback()
 }
 
 impl Server {
     /// Opens the data folder, recovers the job store, binds `config.addr` and starts serving
     /// in the background.
     pub async fn start(
-        config: ServeConfig,
+        mut config: ServeConfig,
         executor: Arc<dyn Executor>,
     ) -> Result<Server, ServeError> {
         config.validate()?;
@@ -121,6 +151,31 @@ impl Server {
             config.queue_capacity,
             executor,
         )?;
+        if let Some(t) = &config.admin_token {
+            let info = mgr.store().add_token(
+                t,
+                &auth::NewToken {
+                    name: "TAIT_ADMIN_TOKEN".to_owned(),
+                    admin: true,
+                    ..auth::NewToken::default()
+                },
+            )?;
+            tracing::info!("admin token {} (from TAIT_ADMIN_TOKEN) accepted", info.id);
+        }
+        if !is_loopback(&config.addr) && !config.insecure && !mgr.store().auth_required()? {
+            mgr.stop_all();
+            return Err(ServeError::Insecure { addr: config.addr });
+        }
+        if let Some(limit) = listen::raise_fd_limit() {
+            let cap = limit.saturating_sub(listen::FD_RESERVE).max(2) as usize;
+            if config.max_connections > cap {
+                tracing::warn!(
+                    "max_connections {} lowered to {cap}: the open-file limit is {limit}",
+                    config.max_connections
+                );
+                config.max_connections = cap;
+            }
+        }
         let listener = tokio::net::TcpListener::bind(config.addr)
             .await
             .map_err(|source| ServeError::Bind {
@@ -129,25 +184,31 @@ impl Server {
             })?;
         let addr = listener.local_addr().map_err(ServeError::Serve)?;
         let (stop, shutdown) = watch::channel(false);
+        let limits = listen::ConnLimits {
+            max_connections: config.max_connections,
+            max_per_client: config.max_connections_per_client,
+            header_read_timeout: config.header_read_timeout,
+            idle_timeout: config.idle_timeout,
+            drain: DRAIN,
+        };
+        let conns = Arc::new(listen::ConnTable::default());
+        let grace = config.shutdown_grace;
         let state = AppState {
             mgr: mgr.clone(),
+            checks: Arc::new(tokio::sync::Semaphore::new(config.max_concurrent_checks)),
             config: Arc::new(config),
             shutdown: shutdown.clone(),
+            conns: conns.clone(),
         };
         let app = router(state);
-        let mut rx = shutdown;
-        let task = tokio::spawn(async move {
-            axum::serve(listener, app)
-                .with_graceful_shutdown(async move {
-                    let _ = rx.wait_for(|s| *s).await;
-                })
-                .await
-        });
+        tokio::spawn(edge::trim_heap_periodically(shutdown.clone()));
+        let task = tokio::spawn(listen::serve(listener, app, limits, conns, shutdown));
         Ok(Server {
             addr,
             mgr,
             stop,
             task,
+            grace,
         })
     }
 
@@ -160,14 +221,20 @@ impl Server {
         &self.mgr
     }
 
-    /// Graceful shutdown: stop taking jobs, cancel the running ones (they are queued again and
-    /// rerun after the next start), close streams, finish open requests.
+    /// Graceful stop, bounded: stop taking jobs and cancel the running ones (each goes back to
+    /// the queue and reruns after the next start; one that does not stop within the grace is
+    /// abandoned, still queued), then every stream client gets `end` and the connections close.
+    /// Takes at most the grace plus [`DRAIN`] and a second.
     pub async fn shutdown(self) -> Result<(), ServeError> {
-        self.mgr.shutdown(SHUTDOWN_GRACE).await;
+        self.mgr.shutdown(self.grace).await;
         let _ = self.stop.send(true);
-        match self.task.await {
-            Ok(r) => r.map_err(ServeError::Serve),
-            Err(e) => Err(ServeError::Serve(std::io::Error::other(e))),
+        match tokio::time::timeout(DRAIN + Duration::from_secs(1), self.task).await {
+            Ok(Ok(r)) => r.map_err(ServeError::Serve),
+            Ok(Err(e)) => Err(ServeError::Serve(std::io::Error::other(e))),
+            Err(_) => {
+                tracing::warn!("the accept loop did not stop in time; leaving it");
+                Ok(())
+            }
         }
     }
 }
@@ -219,14 +286,24 @@ pub async fn serve(config: ServeConfig) -> Result<(), ServeError> {
     tracing::info!("listening on http://{}", server.addr());
     shutdown_signal().await;
     tracing::info!("shutting down");
+    // A second signal during the (bounded) stop ends the process at once.
+    tokio::spawn(async {
+        shutdown_signal().await;
+        tracing::warn!("second stop signal: exiting now");
+        std::process::exit(130);
+    });
     server.shutdown().await
 }
 
-/// [`serve`] on a fresh multi-threaded runtime, for a synchronous `main`.
+/// [`serve`] on a fresh multi-threaded runtime, for a synchronous `main`. The runtime is shut
+/// down without waiting for blocking threads (a solver abandoned by the shutdown must not hold
+/// the process: dropping a runtime waits for them forever).
 pub fn serve_blocking(config: ServeConfig) -> Result<(), ServeError> {
-    tokio::runtime::Builder::new_multi_thread()
+    let rt = tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()
-        .map_err(ServeError::Serve)?
-        .block_on(serve(config))
+        .map_err(ServeError::Serve)?;
+    let r = rt.block_on(serve(config));
+    rt.shutdown_timeout(Duration::from_millis(500));
+    r
 }

@@ -42,6 +42,9 @@ pub struct Problem {
     /// Seconds to wait before retrying (also sent as `Retry-After`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub retry_after: Option<u64>,
+    /// Sent as the `WWW-Authenticate` header of a 401 (not part of the body).
+    #[serde(skip)]
+    pub www_authenticate: Option<String>,
 }
 
 /// Stable problem kinds: (slug, HTTP status, title).
@@ -60,11 +63,18 @@ pub enum Kind {
     InvalidParameter,
     NotFound,
     MethodNotAllowed,
+    Unauthorized,
+    QuotaExceeded,
+    UnsupportedMediaType,
+    RequestTimeout,
+    Busy,
+    OverBudget,
+    BadRequest,
     Internal,
 }
 
 impl Kind {
-    pub const ALL: [Kind; 14] = [
+    pub const ALL: [Kind; 21] = [
         Kind::MalformedJson,
         Kind::InvalidCase,
         Kind::TooManyParticles,
@@ -78,6 +88,13 @@ impl Kind {
         Kind::InvalidParameter,
         Kind::NotFound,
         Kind::MethodNotAllowed,
+        Kind::Unauthorized,
+        Kind::QuotaExceeded,
+        Kind::UnsupportedMediaType,
+        Kind::RequestTimeout,
+        Kind::Busy,
+        Kind::OverBudget,
+        Kind::BadRequest,
         Kind::Internal,
     ];
 
@@ -96,16 +113,31 @@ impl Kind {
             Kind::InvalidParameter => "invalid-parameter",
             Kind::NotFound => "not-found",
             Kind::MethodNotAllowed => "method-not-allowed",
+            Kind::Unauthorized => "unauthorized",
+            Kind::QuotaExceeded => "quota-exceeded",
+            Kind::UnsupportedMediaType => "unsupported-media-type",
+            Kind::RequestTimeout => "request-timeout",
+            Kind::Busy => "busy",
+            Kind::OverBudget => "over-budget",
+            Kind::BadRequest => "bad-request",
             Kind::Internal => "internal",
         }
     }
 
     pub fn status(self) -> StatusCode {
         match self {
-            Kind::MalformedJson | Kind::InvalidParameter => StatusCode::BAD_REQUEST,
-            Kind::InvalidCase | Kind::TooManyParticles | Kind::CaseNotRunnable => {
-                StatusCode::UNPROCESSABLE_ENTITY
+            Kind::MalformedJson | Kind::InvalidParameter | Kind::BadRequest => {
+                StatusCode::BAD_REQUEST
             }
+            Kind::Unauthorized => StatusCode::UNAUTHORIZED,
+            Kind::QuotaExceeded => StatusCode::TOO_MANY_REQUESTS,
+            Kind::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            Kind::RequestTimeout => StatusCode::REQUEST_TIMEOUT,
+            Kind::Busy => StatusCode::SERVICE_UNAVAILABLE,
+            Kind::InvalidCase
+            | Kind::TooManyParticles
+            | Kind::CaseNotRunnable
+            | Kind::OverBudget => StatusCode::UNPROCESSABLE_ENTITY,
             Kind::NoSuchJob
             | Kind::NoSuchCase
             | Kind::ResultNotReady
@@ -133,6 +165,13 @@ impl Kind {
             Kind::InvalidParameter => "A query parameter is invalid",
             Kind::NotFound => "No such resource",
             Kind::MethodNotAllowed => "Method not allowed on this resource",
+            Kind::Unauthorized => "An API token is needed",
+            Kind::QuotaExceeded => "This token's job limit is reached",
+            Kind::UnsupportedMediaType => "The body's media type is not accepted here",
+            Kind::RequestTimeout => "The request took too long",
+            Kind::Busy => "The server is busy",
+            Kind::OverBudget => "The case would exceed this server's budget",
+            Kind::BadRequest => "The request is malformed",
             Kind::Internal => "Internal server error",
         }
     }
@@ -156,6 +195,7 @@ impl Problem {
             instance: None,
             errors: Vec::new(),
             retry_after: None,
+            www_authenticate: None,
         }
     }
 
@@ -192,6 +232,13 @@ impl IntoResponse for Problem {
         );
         if let Some(s) = self.retry_after {
             h.insert(header::RETRY_AFTER, HeaderValue::from(s));
+        }
+        if let Some(v) = self
+            .www_authenticate
+            .as_deref()
+            .and_then(|v| HeaderValue::from_str(v).ok())
+        {
+            h.insert(header::WWW_AUTHENTICATE, v);
         }
         resp
     }

@@ -5,6 +5,7 @@
 //! client is told it `lagged` (then sent the `status`/`end` it missed and the latest snapshot).
 
 use super::api::job_id;
+use super::auth::Principal;
 use super::hub::{render, Entry, Hub, Kind, Out, SnapFrame, Subscription};
 use super::jobs::status_info;
 use super::model::JobStatus;
@@ -13,12 +14,14 @@ use super::problem::{Kind as P, Problem};
 use super::AppState;
 use axum::extract::rejection::QueryRejection;
 use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
-use axum::extract::{Path, Query, State};
+use axum::extract::{Extension, Path, Query, State};
 use axum::response::Response;
 use serde::Deserialize;
 use serde_json::{json, Value};
 use std::sync::Arc;
+use std::time::Duration;
 use tokio::sync::{broadcast, watch};
+use tokio::time::Instant;
 use uuid::Uuid;
 
 /// Default snapshot point budget.
@@ -42,6 +45,18 @@ struct Opts {
     fields: Option<Vec<String>>,
     max_points: usize,
     binary: bool,
+    /// The fields this job's snapshots have.
+    known: &'static [&'static str],
+}
+
+impl Opts {
+    /// Identifies the encoding of a snapshot for these settings.
+    fn key(&self, seq: u64) -> String {
+        format!(
+            "{seq}|{}|{}|{:?}",
+            self.max_points, self.binary, self.fields
+        )
+    }
 }
 
 /// A client → server message.
@@ -66,37 +81,72 @@ fn parse_format(f: Option<&str>) -> Result<Option<bool>, String> {
     }
 }
 
+/// The snapshot fields a job's stream can carry, from its case.
+fn known_fields(case_json: &str) -> &'static [&'static str] {
+    let physics = serde_json::from_str::<Value>(case_json)
+        .ok()
+        .and_then(|v| v.get("physics").cloned());
+    match physics {
+        Some(p) if p.get("heat").is_some() => &["T"],
+        _ => &["vx", "vy", "rho", "p"],
+    }
+}
+
+/// Checks a client's settings: a bad value is named, never clamped or ignored.
+fn check_opts(
+    fields: Option<&[String]>,
+    max_points: Option<usize>,
+    known: &[&str],
+) -> Result<(), String> {
+    if let Some(m) = max_points {
+        if !(1..=SNAPSHOT_CAP).contains(&m) {
+            return Err(format!(
+                "max_points: must be within 1..={SNAPSHOT_CAP}, got {m}"
+            ));
+        }
+    }
+    if let Some(f) = fields {
+        if let Some(bad) = f.iter().find(|f| !known.contains(&f.as_str())) {
+            return Err(format!(
+                "fields: this job's snapshots have no field {bad:?}; they have {}",
+                known.join(", ")
+            ));
+        }
+    }
+    Ok(())
+}
+
 pub async fn stream(
     State(st): State<AppState>,
+    Extension(who): Extension<Principal>,
     Path(id): Path<String>,
     q: Result<Query<StreamQuery>, QueryRejection>,
     ws: Result<WebSocketUpgrade, axum::extract::ws::rejection::WebSocketUpgradeRejection>,
 ) -> Result<Response, Problem> {
     let id = job_id(&id)?;
     let Query(q) = q.map_err(|e| Problem::new(P::InvalidParameter, e.body_text()))?;
+    let rec = super::api::visible_record(&st, &who, id)?;
     let binary = parse_format(q.format.as_deref())
         .map_err(|e| Problem::new(P::InvalidParameter, e))?
         .unwrap_or(false);
+    let fields: Option<Vec<String>> = q.fields.as_deref().map(|f| {
+        f.split(',')
+            .map(|s| s.trim().to_owned())
+            .filter(|s| !s.is_empty())
+            .collect()
+    });
+    let known = known_fields(&rec.case_json);
+    check_opts(fields.as_deref(), q.max_points, known)
+        .map_err(|e| Problem::new(P::InvalidParameter, e))?;
     let opts = Opts {
-        fields: q.fields.as_deref().map(|f| {
-            f.split(',')
-                .map(|s| s.trim().to_owned())
-                .filter(|s| !s.is_empty())
-                .collect()
-        }),
-        max_points: q
-            .max_points
-            .unwrap_or(DEFAULT_MAX_POINTS)
-            .clamp(1, SNAPSHOT_CAP),
+        fields,
+        max_points: q.max_points.unwrap_or(DEFAULT_MAX_POINTS),
         binary,
+        known,
     };
     let hub = match st.mgr.hub(id) {
         Some(h) => h,
         None => {
-            let rec = st
-                .mgr
-                .record(id)?
-                .ok_or_else(|| Problem::new(P::NoSuchJob, format!("no job {id}")))?;
             let dir = st.mgr.job_dir(id);
             tokio::task::spawn_blocking(move || ended_hub(&rec, &dir))
                 .await
@@ -110,9 +160,14 @@ pub async fn stream(
         )
     })?;
     let shutdown = st.shutdown.clone();
+    let ping = st.config.ws_ping_interval;
     Ok(ws
-        .max_write_buffer_size(8 << 20)
-        .on_upgrade(move |socket| client(socket, hub, q.since, opts, shutdown)))
+        // A stalled client holds at most this much beside the socket's own buffer; its writes
+        // then wait (and the connection's idle timeout ends them), never the solver.
+        .write_buffer_size(64 << 10)
+        .max_write_buffer_size(1 << 20)
+        .max_message_size(64 << 10)
+        .on_upgrade(move |socket| client(socket, hub, q.since, opts, shutdown, ping)))
 }
 
 /// A hub for a job that is no longer in memory (ended before a restart, or evicted): status,
@@ -215,8 +270,10 @@ async fn send(
     opts: &Opts,
 ) -> Result<(), axum::Error> {
     let msg = match out {
-        Out::Text { text, .. } => Message::Text(text.to_string().into()),
-        Out::Snapshot { seq, frame } => snapshot_message(job, *seq, frame, opts),
+        Out::Text { text, .. } => Message::Text(text.clone()),
+        Out::Snapshot { seq, frame } => {
+            frame.encoded(opts.key(*seq), || snapshot_message(job, *seq, frame, opts))
+        }
     };
     socket.send(msg).await
 }
@@ -251,6 +308,7 @@ async fn client(
     since: Option<u64>,
     mut opts: Opts,
     mut shutdown: watch::Receiver<bool>,
+    ping_every: Duration,
 ) {
     let job = hub.job();
     let Subscription { preamble, mut rx } = hub.subscribe(since);
@@ -265,16 +323,22 @@ async fn client(
             return;
         }
     }
+    let mut ping = tokio::time::interval_at(Instant::now() + ping_every, ping_every);
+    let mut heard = Instant::now();
     loop {
         tokio::select! {
-            incoming = socket.recv() => match incoming {
+            incoming = socket.recv() => {
+                heard = Instant::now();
+                match incoming {
                 Some(Ok(Message::Text(t))) => {
                     let reply = match serde_json::from_str::<ClientMsg>(t.as_str()) {
                         Ok(ClientMsg::Subscribe { fields, max_points, format }) => {
-                            match parse_format(format.as_deref()) {
+                            match parse_format(format.as_deref())
+                                .and_then(|b| check_opts(fields.as_deref(), max_points, opts.known).map(|()| b))
+                            {
                                 Ok(b) => {
                                     if let Some(b) = b { opts.binary = b; }
-                                    if let Some(m) = max_points { opts.max_points = m.clamp(1, SNAPSHOT_CAP); }
+                                    if let Some(m) = max_points { opts.max_points = m; }
                                     if fields.is_some() { opts.fields = fields; }
                                     None
                                 }
@@ -296,7 +360,14 @@ async fn client(
                 }
                 Some(Ok(Message::Close(_))) | None | Some(Err(_)) => return,
                 Some(Ok(_)) => {}
-            },
+            }},
+            _ = ping.tick() => {
+                if heard.elapsed() > 2 * ping_every {
+                    close(&mut socket, 1001, "no answer to pings").await;
+                    return;
+                }
+                if socket.send(Message::Ping(Default::default())).await.is_err() { return; }
+            }
             r = rx.recv() => match r {
                 Ok(e) => {
                     if e.seq <= last_sent { continue; }
@@ -328,10 +399,60 @@ async fn client(
                 }
                 Err(broadcast::error::RecvError::Closed) => return,
             },
-            _ = shutdown.changed() => {
-                close(&mut socket, 1001, "server shutting down").await;
+            _ = super::listen::stopped(&mut shutdown) => {
+                shutdown_end(&mut socket, &hub, &mut rx, last_sent, &opts).await;
                 return;
             }
         }
     }
+}
+
+/// A graceful stop: forwards what the job published last (its own `end` when it was requeued),
+/// else sends an `end` that says the server is stopping, then closes with 1001.
+async fn shutdown_end(
+    socket: &mut WebSocket,
+    hub: &Hub,
+    rx: &mut broadcast::Receiver<Arc<Entry>>,
+    mut last_sent: u64,
+    opts: &Opts,
+) {
+    let job = hub.job();
+    let mut ended = false;
+    while let Ok(e) = rx.try_recv() {
+        if e.seq <= last_sent {
+            continue;
+        }
+        if let Some(out) = to_out(&e, hub) {
+            if send(socket, job, &out, opts).await.is_err() {
+                return;
+            }
+            last_sent = out.seq();
+            ended |= out.is_end();
+        }
+    }
+    if !ended {
+        let seq = hub.alloc_seq();
+        let status = hub.status().get("status").cloned().unwrap_or(Value::Null);
+        let text = render(
+            job,
+            Kind::End,
+            seq,
+            &json!({
+                "status": status,
+                "message": "the server is shutting down; the job carries on after it restarts (reconnect with ?since=)",
+                "requeued": matches!(status.as_str(), Some("accepted" | "running")),
+                "shutdown": true,
+                "summary": null,
+            }),
+        );
+        let out = Out::Text {
+            seq,
+            kind: Kind::End,
+            text: text.into(),
+        };
+        if send(socket, job, &out, opts).await.is_err() {
+            return;
+        }
+    }
+    close(socket, 1001, "server shutting down").await;
 }

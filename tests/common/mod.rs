@@ -17,6 +17,7 @@ pub fn config(dir: &Path) -> ServeConfig {
         queue_capacity: 8,
         max_particles: 200_000,
         max_body_bytes: 64 * 1024,
+        ..ServeConfig::default()
     }
 }
 
@@ -145,4 +146,102 @@ pub fn budget_case(steps: u64) -> Value {
     c["name"] = "budget_plate".into();
     c["run"]["max_steps"] = steps.into();
     c
+}
+
+/// A real `tait serve` child process on a loopback port (killed when dropped).
+pub struct ChildServer {
+    pub child: std::process::Child,
+    pub addr: SocketAddr,
+    pub base: String,
+    /// What the server printed on stderr, collected by a reader thread.
+    pub stderr: Arc<std::sync::Mutex<String>>,
+}
+
+impl ChildServer {
+    /// Starts `tait serve --addr 127.0.0.1:0 --data DIR` with `env` set, and waits for its
+    /// `listening on` line.
+    pub fn spawn(dir: &Path, env: &[(&str, &str)]) -> Self {
+        use std::io::{BufRead, BufReader, Read};
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_tait"));
+        cmd.args(["serve", "--addr", "127.0.0.1:0", "--data"])
+            .arg(dir)
+            .env("RUST_LOG", "warn")
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .stdin(std::process::Stdio::null());
+        for (k, v) in env {
+            cmd.env(k, v);
+        }
+        let mut child = cmd.spawn().expect("tait serve starts");
+        let stderr = Arc::new(std::sync::Mutex::new(String::new()));
+        let mut err = child.stderr.take().unwrap();
+        let sink = stderr.clone();
+        std::thread::spawn(move || {
+            let mut buf = [0u8; 4096];
+            while let Ok(n) = err.read(&mut buf) {
+                if n == 0 {
+                    break;
+                }
+                sink.lock()
+                    .unwrap()
+                    .push_str(&String::from_utf8_lossy(&buf[..n]));
+            }
+        });
+        let mut out = BufReader::new(child.stdout.take().unwrap());
+        let mut line = String::new();
+        out.read_line(&mut line).expect("a line on stdout");
+        let addr: SocketAddr = line
+            .trim()
+            .strip_prefix("listening on http://")
+            .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
+            .parse()
+            .unwrap();
+        std::thread::spawn(move || {
+            let mut sink = String::new();
+            let _ = out.read_to_string(&mut sink);
+        });
+        Self {
+            child,
+            base: format!("http://{addr}"),
+            addr,
+            stderr,
+        }
+    }
+
+    pub fn url(&self, path: &str) -> String {
+        format!("{}{}", self.base, path)
+    }
+
+    pub fn pid(&self) -> i32 {
+        self.child.id() as i32
+    }
+
+    /// Sends `signal` (e.g. `libc::SIGTERM`) to the server.
+    pub fn signal(&self, signal: &str) {
+        let ok = std::process::Command::new("kill")
+            .args([&format!("-{signal}"), &self.pid().to_string()])
+            .status()
+            .unwrap()
+            .success();
+        assert!(ok, "kill -{signal}");
+    }
+
+    /// Waits up to `timeout` for the process to exit; its exit status, or `None`.
+    pub fn wait_exit(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
+        let t0 = Instant::now();
+        while t0.elapsed() < timeout {
+            if let Some(s) = self.child.try_wait().unwrap() {
+                return Some(s);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        None
+    }
+}
+
+impl Drop for ChildServer {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
 }
