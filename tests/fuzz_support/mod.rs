@@ -1208,7 +1208,12 @@ fn request(r: &mut Rng, corpus: &Corpus, addr: SocketAddr) -> Request {
             framing.extend_from_slice(format!("content-length: {}\r\n", body.len()).as_bytes())
         }
         14 | 15 => {
-            // Valid chunked.
+            // Valid chunked — in HTTP/1.1 only: an HTTP/1.0 message with Transfer-Encoding
+            // has faulty framing (RFC 9112 §6.1), and hyper rightly answers 400.
+            if version == b"HTTP/1.0" {
+                well = false;
+                half_close = true;
+            }
             framing.extend_from_slice(b"transfer-encoding: chunked\r\n");
             let mut out = Vec::new();
             for chunk in body.chunks(r.range(1, 4096).max(1)) {
