@@ -6,18 +6,21 @@
 //! The oracle ([`run`]):
 //! - no 5xx, except `503 queue-full` on `POST /jobs` (the designed back-pressure, a problem
 //!   document with `Retry-After`);
-//! - a well-framed request is always answered (never closed or reset without a response);
-//! - every 4xx to a well-framed request is `application/problem+json` (bare 4xx responses to
-//!   requests the HTTP parser rejects before routing are counted in [`FuzzReport::exceptions`],
-//!   not hidden);
+//! - a well-framed request is always answered (never closed or reset without a response); on a
+//!   keep-alive connection the server may close after an answer (RFC 9112 §9.3.1), so a request
+//!   that finds it closed is retried once on a fresh connection and counted as an exception;
+//! - every 4xx to a well-framed request is `application/problem+json`. Counted in
+//!   [`FuzzReport::exceptions`] instead, never hidden: hyper's bare 4xx to requests it rejects
+//!   before routing (ill-framed, or over its limits: 414 / 431), and the [`KNOWN`] defects;
 //! - every request is answered or its connection closed within [`REQUEST_BOUND`];
 //! - after every [`HEALTH_EVERY`] inputs the process is alive and `GET /healthz` answers 200
 //!   within [`HEALTH_BOUND`];
 //! - at the end the server's stderr contains no `panicked`.
 //!
-//! Jobs: the server runs with `TAIT_MAX_CONCURRENT_JOBS=1 TAIT_QUEUE_CAPACITY=4`, the cases the
-//! generator starts from are shrunk (nx ≤ 12, `max_steps` ≤ 50, `t_end` ≤ 0.01 s, no VTK), and
-//! every job a fuzz input creates is dismissed at once with `DELETE /jobs/{id}`.
+//! Jobs: the server runs with [`SERVER_ENV`] (`TAIT_MAX_CONCURRENT_JOBS=1`,
+//! `TAIT_QUEUE_CAPACITY=4`, a 64 KiB body limit, 20 000 particles, one rayon thread), the cases
+//! the generator starts from are shrunk ([`shrink`]: nx 8, `max_steps` 20, `t_end` 0.01 s, no
+//! VTK), and every job a fuzz input creates is dismissed at once with `DELETE /jobs/{id}`.
 #![allow(dead_code)]
 
 use serde_json::Value;
