@@ -36,9 +36,8 @@ fn hostile_requests_get_bounded_well_formed_answers() {
     );
 }
 
-/// The fuzzer's two known exceptions (`fuzz_support::KNOWN`), each as the smallest request that
-/// shows it; ignored until the handlers map these rejections to problem documents. Run with
-/// `cargo test --release --test http_fuzz -- --ignored`.
+/// The fuzzer's first two findings, each as the smallest request that shows it, now fixed by
+/// the problem+json mapper (`service::edge::problem_everywhere`).
 mod known_exceptions {
     use super::fuzz_support::{simple, Conn, Corpus, Outcome, ServerProcess, SERVER_ENV};
     use std::time::Duration;
@@ -51,7 +50,6 @@ mod known_exceptions {
     }
 
     #[test]
-    #[ignore = "known: axum's Path rejection is text/plain (reported for issue #15)"]
     fn a_path_parameter_that_is_not_utf8_gets_a_problem_document() {
         let server = ServerProcess::start(SERVER_ENV).expect("server starts");
         let out = simple(
@@ -65,7 +63,6 @@ mod known_exceptions {
     }
 
     #[test]
-    #[ignore = "known: ServeFile's 416 is passed through without a problem document (reported for issue #15)"]
     fn an_unsatisfiable_range_gets_a_problem_document() {
         let server = ServerProcess::start(SERVER_ENV).expect("server starts");
         let corpus = Corpus::load(server.addr).expect("set-up job");

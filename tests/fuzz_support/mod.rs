@@ -52,24 +52,10 @@ pub struct Known {
     pub why: &'static str,
 }
 
-pub const KNOWN: &[Known] = &[
-    Known {
-        status: 400,
-        content_type: "text/plain",
-        body_prefix: "Invalid URL: Invalid UTF-8 in",
-        why: "axum's `Path<String>` rejection (a path parameter that percent-decodes to \
-              invalid UTF-8, e.g. /cases/%ff) is text/plain, in every handler with a path \
-              parameter",
-    },
-    Known {
-        status: 416,
-        content_type: "",
-        body_prefix: "",
-        why: "GET /jobs/{id}/results/{file} passes tower-http ServeFile's 416 through: an \
-              empty body labelled with the file's media type (e.g. application/json for \
-              `Range: bytes=-0` on final.json)",
-    },
-];
+/// Both entries found by the first runs (axum's text/plain `Path` rejection of invalid UTF-8,
+/// and ServeFile's bare 416) were fixed by the problem+json mapper (`service::edge`); the
+/// list stays for the next finding.
+pub const KNOWN: &[Known] = &[];
 
 /// Violations kept in full (the rest are only counted).
 const MAX_KEPT: usize = 40;
