@@ -21,6 +21,64 @@ use std::f64::consts::PI;
 /// unit plate, as the team's error convention says.
 pub const CORNER_EXCLUSION: f64 = 0.2;
 
+/// Series terms smaller than this fraction of ΔT are dropped (e⁻⁴⁰ ≈ 4e-18 < 1e-17).
+const TERM_CUTOFF: f64 = 1e-17;
+
+/// Exponent past which a decaying term e^{−x} is below [`TERM_CUTOFF`].
+const CUT_EXPONENT: f64 = 40.0;
+
+/// erfc(x) < 1e-17 for x ≥ 6.2 (erfc(6.2) ≈ 2.1e-18).
+const ERFC_CUT_ARGUMENT: f64 = 6.2;
+
+/// The transient switches from images to the eigen series at τ = αt/(ab) = 0.02: there the
+/// eigen series needs ≈ 1.6/τ = 80 terms and the image form, on the unit plate, a handful of
+/// modes of two half-line terms each.
+pub const EIGEN_SWITCH: f64 = 0.02;
+
+/// Last ξ-mode the image form sums. Reached only when both kη ≤ 40 and αk²t ≤ 40 hold up to
+/// m = 200 001, i.e. η < 6.4e-5·a and αt < 1e-10·a² together (a point within a hair of the hot
+/// edge at essentially t = 0, where T is within the neglected tail
+/// Σ_{m>M} 4ΔT/(mπ)·e^{−kη} of T₁); particles never sit there.
+const MAX_MODE: u32 = 200_001;
+
+/// The half-line solution for A = 1 (Carslaw & Jaeger 1959, §2.5 Eq. (5) with the k² sink):
+/// ĥ(z, t) = ½[e^{−kz} erfc(z/(2√(αt)) − k√(αt)) + e^{kz} erfc(z/(2√(αt)) + k√(αt))] solves
+/// ĥ_t = α(ĥ_zz − k²ĥ), ĥ(0, t) = 1, ĥ(z, 0) = 0, ĥ → e^{−kz} as t → ∞, 0 ≤ ĥ ≤ e^{−kz}.
+/// `sq` = √(αt), m. Both products are formed as exp(−z²/(4αt) − k²αt)·erfcx(w) (the exponents
+/// combine exactly), so e^{kz} never overflows; for a negative first argument,
+/// erfc(w) = 2 − erfc(−w).
+pub fn half_line(z: f64, k: f64, sq: f64) -> f64 {
+    let w1 = z / (2.0 * sq) - k * sq;
+    let w2 = z / (2.0 * sq) + k * sq;
+    let g = (-(z * z) / (4.0 * sq * sq) - k * k * sq * sq).exp();
+    let first = if w1 >= 0.0 {
+        g * erfcx(w1)
+    } else {
+        2.0 * (-k * z).exp() - g * erfcx(-w1)
+    };
+    0.5 * (first + g * erfcx(w2))
+}
+
+/// The scaled complementary error function erfcx(x) = e^{x²} erfc(x) for x ≥ 0.
+///
+/// Below x = 26, libm's erfc (accurate to about an ulp) times e^{x²}, whose relative error is
+/// x²·ε ≤ 1.5e-13 from rounding x²; from 26 on (where erfc nears the bottom of the f64 range)
+/// the asymptotic series 1/(x√π)·Σ (−1)ⁿ (2n−1)!!/(2x²)ⁿ, whose first omitted term (n = 6) is
+/// 10395/(2·26²)⁶ ≈ 1.6e-15 of the sum there.
+pub fn erfcx(x: f64) -> f64 {
+    if x < 26.0 {
+        return libm::erfc(x) * (x * x).exp();
+    }
+    let r = 1.0 / (2.0 * x * x);
+    let mut term = 1.0;
+    let mut sum = 1.0;
+    for n in 1..6 {
+        term *= -((2 * n - 1) as f64) * r;
+        sum += term;
+    }
+    sum / (x * std::f64::consts::PI.sqrt())
+}
+
 /// The plate problem a case poses, if it is the one-hot-edge problem.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlateReference {
@@ -84,55 +142,162 @@ impl PlateReference {
 
     /// Exact steady temperature at (x, y), °C.
     pub fn steady(&self, x: f64, y: f64) -> f64 {
+        self.steady_counted(x, y).0
+    }
+
+    /// [`Self::steady`] and the number of series terms it evaluated.
+    ///
+    /// The semi-infinite strip (b → ∞) sums in closed form,
+    /// Σ_{m odd} (4/(mπ)) sin(mθ) rᵐ = (2/π) atan(2r sin θ/(1 − r²)) with θ = πξ/a, r = e^{−πη/a}
+    /// (Gradshteyn & Ryzhik 1.448.2), i.e. (2/π) atan(sin θ / sinh(πη/a)); what the finite depth
+    /// adds, sinh(k(b−η))/sinh(kb) − e^{−kη} = −e^{−k(2b−η)}(1 − e^{−2kη})/(1 − e^{−2kb}), is at
+    /// most e^{−kb} in size, so the remaining series stops at kb ≈ 40: about 20a/(πb) terms
+    /// whatever η is (the old series needed 20a/(πη) and was cut at m = 200 001 near the edge).
+    pub fn steady_counted(&self, x: f64, y: f64) -> (f64, u64) {
         let (xi, eta, a, b) = self.local(x, y);
         let dt = self.t1 - self.t0;
         if eta <= 0.0 {
-            return self.t1;
+            return (self.t1, 0);
         }
-        let mut u = 0.0;
+        if eta >= b {
+            return (self.t0, 0);
+        }
+        let strip = 2.0 / PI * (PI * xi / a).sin().atan2((PI * eta / a).sinh());
+        let mut u = dt * strip;
+        let mut terms = 1u64;
         let mut m = 1u32;
         loop {
             let k = m as f64 * PI / a;
-            // sinh(k(b−η))/sinh(kb) without overflow.
-            let decay = (-k * eta).exp();
-            if decay < 1e-17 || m > 200_001 {
+            let far = (-k * (2.0 * b - eta)).exp();
+            if far < TERM_CUTOFF {
                 break;
             }
-            let ratio = decay * (1.0 - (-2.0 * k * (b - eta)).exp()) / (1.0 - (-2.0 * k * b).exp());
-            u += 4.0 * dt / (m as f64 * PI) * (k * xi).sin() * ratio;
+            let corr = -far * (-(-2.0 * k * eta).exp_m1()) / (-(-2.0 * k * b).exp_m1());
+            u += 4.0 * dt / (m as f64 * PI) * (k * xi).sin() * corr;
+            terms += 1;
             m += 2;
         }
-        self.t0 + u
+        (self.t0 + u, terms)
     }
 
     /// Exact temperature at (x, y) and time t > 0 from T₀ everywhere at t = 0, °C.
+    ///
+    /// The eigen (n-)series when τ = αt/(ab) ≥ [`EIGEN_SWITCH`], the method-of-images form
+    /// otherwise ([`Self::transient_images`]); both are exact, and both stay cheap on their side
+    /// of the switch (see [`Self::transient_counted`]).
     pub fn transient(&self, x: f64, y: f64, t: f64) -> f64 {
+        self.transient_counted(x, y, t).0
+    }
+
+    /// [`Self::transient`] and the number of series terms it evaluated.
+    ///
+    /// Cost per point: the eigen series keeps the (m odd, n) with απ²(m²/a² + n²/b²)t ≤ 40, a
+    /// quarter ellipse of ≈ 10ab/(π·αt)/2 ≈ 1.6/τ terms (≤ 80 at the switch), plus the steady
+    /// series' ≈ 20a/(πb). The image form keeps the modes with kη ≤ 40 and αk²t ≤ 40, at most
+    /// min(20a/(πη), a√(10/(αt))/π) + 1 of them, each with 2(J + 1) half-line terms,
+    /// J ≤ min(20/(kb), 6.2√(αt)/b) — bounded by the aspect ratio at τ < 0.02, and never
+    /// growing as t → 0.
+    pub fn transient_counted(&self, x: f64, y: f64, t: f64) -> (f64, u64) {
+        let (_, _, a, b) = self.local(x, y);
+        if self.alpha * t / (a * b) >= EIGEN_SWITCH {
+            self.transient_eigen(x, y, t)
+        } else {
+            self.transient_images(x, y, t)
+        }
+    }
+
+    /// The transient by separation of variables (module docs): u_steady − Σ_m Σ_n B_mn …,
+    /// terms with α(k² + s²)t > 40 (below e⁻⁴⁰ ≈ 4e-18 of the leading one) dropped. Exact for
+    /// every t > 0 but costs ≈ 1.6ab/(αt) terms: use it for large t only. Returns the value, °C,
+    /// and the terms evaluated.
+    pub fn transient_eigen(&self, x: f64, y: f64, t: f64) -> (f64, u64) {
         let (xi, eta, a, b) = self.local(x, y);
         let dt = self.t1 - self.t0;
-        let steady = self.steady(x, y);
-        if t <= 0.0 {
-            return self.t0;
+        if t <= 0.0 || eta >= b {
+            return (self.t0, 0);
         }
-        // Terms with απ²(m²/a² + n²/b²)t > 40 are below e⁻⁴⁰ ≈ 4e-18 of the leading one.
-        let lim = 40.0 / (self.alpha * PI * PI * t);
-        let m_max = (lim.sqrt() * a).ceil() as u32 + 1;
-        let n_max = (lim.sqrt() * b).ceil() as u32 + 1;
+        let (steady, mut terms) = self.steady_counted(x, y);
+        if eta <= 0.0 {
+            return (steady, terms);
+        }
         let mut w = 0.0;
         let mut m = 1u32;
-        while m <= m_max {
+        loop {
             let k = m as f64 * PI / a;
+            if self.alpha * k * k * t > CUT_EXPONENT {
+                break;
+            }
             let am = 4.0 * dt / (m as f64 * PI) * (k * xi).sin();
-            for n in 1..=n_max {
+            let mut n = 1u32;
+            loop {
                 let s = n as f64 * PI / b;
                 let e = self.alpha * (k * k + s * s) * t;
-                if e > 40.0 {
+                if e > CUT_EXPONENT {
                     break;
                 }
                 w += am * (2.0 / b) * s / (k * k + s * s) * (s * eta).sin() * (-e).exp();
+                terms += 1;
+                n += 1;
             }
             m += 2;
         }
-        steady - w
+        (steady - w, terms)
+    }
+
+    /// The transient by the method of images, exact for every t > 0 and cheap for small t
+    /// (Carslaw & Jaeger 1959, §2.7 and §14.2's images). Per ξ-mode m (k = mπ/a,
+    /// A_m = 4ΔT/(mπ)) the η-problem c_t = α(c_ηη − k²c), c(0, t) = A_m, c(b, t) = 0,
+    /// c(η, 0) = 0 has c = A_m Σ_{j≥0} [ĥ(2jb + η) − ĥ(2(j+1)b − η)] with the half-line
+    /// solution [`half_line`]. The sum is written as u_steady − Σ_m sin(kξ)·d_m with
+    /// d_m = A_m sinh(k(b−η))/sinh(kb) − c_m: by the maximum principle (e^{αk²t}d_m solves the
+    /// heat equation with zero ends and data in [0, A_m]) 0 ≤ d_m ≤ A_m·min(e^{−kη}, e^{−αk²t}),
+    /// so the modes stop where either exponent passes 40. Image pairs stop where the bound
+    /// ĥ(z) ≤ min(e^{−kz}, erfc(z/(2√(αt)))) falls below 1e-17 (the tail of the alternating,
+    /// decreasing image sum is below its first dropped term). Returns the value, °C, and the
+    /// terms evaluated.
+    pub fn transient_images(&self, x: f64, y: f64, t: f64) -> (f64, u64) {
+        let (xi, eta, a, b) = self.local(x, y);
+        let dt = self.t1 - self.t0;
+        if t <= 0.0 || eta >= b {
+            return (self.t0, 0);
+        }
+        let (steady, mut terms) = self.steady_counted(x, y);
+        if eta <= 0.0 {
+            return (steady, terms);
+        }
+        let sq = (self.alpha * t).sqrt();
+        let mut w = 0.0;
+        let mut m = 1u32;
+        while m <= MAX_MODE {
+            let k = m as f64 * PI / a;
+            if k * eta > CUT_EXPONENT || self.alpha * k * k * t > CUT_EXPONENT {
+                break;
+            }
+            let negligible = |z: f64| k * z > CUT_EXPONENT || z / (2.0 * sq) > ERFC_CUT_ARGUMENT;
+            let mut c = 0.0;
+            let mut j = 0u32;
+            loop {
+                let z1 = 2.0 * j as f64 * b + eta;
+                if negligible(z1) {
+                    break;
+                }
+                c += half_line(z1, k, sq);
+                terms += 1;
+                let z2 = 2.0 * (j + 1) as f64 * b - eta;
+                if negligible(z2) {
+                    break;
+                }
+                c -= half_line(z2, k, sq);
+                terms += 1;
+                j += 1;
+            }
+            let ratio =
+                (-k * eta).exp() * (-(-2.0 * k * (b - eta)).exp_m1()) / (-(-2.0 * k * b).exp_m1());
+            let am = 4.0 * dt / (m as f64 * PI);
+            w += am * (k * xi).sin() * (ratio - c);
+            m += 2;
+        }
+        (steady - w, terms)
     }
 
     /// Whether a point is scored (farther than the exclusion radius from the hot edge's ends).
