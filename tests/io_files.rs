@@ -5,10 +5,10 @@ use std::fs;
 use std::path::Path;
 
 use proptest::prelude::*;
-use tait::io::atomic::{write_atomic, write_atomic_with};
+use tait::io::atomic::{remove_stale_temps, write_atomic, write_atomic_with};
 use tait::io::csv::{read_csv, write_csv, write_csv_labeled, CsvAppender};
 use tait::io::json::{read_final_json, unit_of, write_final_json, write_json};
-use tait::io::vtk::{write_vtu, PvdCollection};
+use tait::io::vtk::{write_vtu, PvdAppender, PvdCollection};
 use tait::io::IoError;
 use tait::sph::snapshot::{Field, ParticleKind, Snapshot};
 use vtkio::model::{Attribute, CellType, DataSet, Piece, VertexNumbers};
@@ -527,4 +527,165 @@ fn csv_appender_grows_a_log() {
     log.append(&[3.0, 3e-4, 0.125]).unwrap();
     drop(log);
     assert_eq!(read_csv(&path).unwrap().1.len(), 3);
+}
+
+#[test]
+fn pvd_appender_is_a_complete_collection_after_every_append() {
+    // Reference: the whole-file writer. After each append the file must equal, byte for byte,
+    // what PvdCollection::write produces for the entries so far, and the append must have
+    // written only the new line plus the closing tags.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("out/run.pvd");
+    let reference = dir.path().join("reference.pvd");
+    let mut live = PvdAppender::create(&path).unwrap();
+    let mut whole = PvdCollection::new();
+    whole.write(&reference).unwrap();
+    assert_eq!(fs::read(&path).unwrap(), fs::read(&reference).unwrap());
+    let tail = "  </Collection>\n</VTKFile>\n".len() as u64;
+    for i in 0..200 {
+        let (t, f) = (i as f64 * 0.125 + 1e-9, format!("snapshots/run_{i:05}.vtu"));
+        let before = fs::metadata(&path).unwrap().len();
+        let n = live.append(t, &f).unwrap();
+        whole.push(t, f.clone());
+        whole.write(&reference).unwrap();
+        let text = fs::read_to_string(&path).unwrap();
+        assert_eq!(text, fs::read_to_string(&reference).unwrap(), "after {i}");
+        assert_eq!(text.matches("<DataSet ").count(), i + 1);
+        // O(1): the new line (≈ 80 bytes + the name) and the closing tags, nothing more.
+        let grew = fs::metadata(&path).unwrap().len() - before;
+        assert_eq!(n, grew + tail);
+        assert!(n < 120 + f.len() as u64, "{n} bytes for one entry");
+    }
+    assert_eq!(live.len(), 200);
+    assert!(matches!(
+        live.append(f64::NAN, "x.vtu"),
+        Err(IoError::Invalid { .. })
+    ));
+    assert_eq!(
+        fs::read_to_string(&path).unwrap(),
+        fs::read_to_string(&reference).unwrap()
+    );
+}
+
+#[test]
+fn stale_temp_files_of_dead_writers_are_removed() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path();
+    fs::create_dir_all(root.join("jobs/a/snapshots")).unwrap();
+    // Make sure this process has handed out temp number 0 (tests share the counter).
+    write_atomic(&root.join("warm.txt"), b"x").unwrap();
+    let me = std::process::id();
+    let other = if me == 1 { 2 } else { me - 1 };
+    let stale = [
+        format!("jobs/a/.final.json.tmp-{other}-0"),
+        format!("jobs/a/snapshots/.c_00001.vtu.tmp-{other}-17"),
+        // Our pid, a number not handed out yet: a previous process with the same id.
+        format!("jobs/.summary.json.tmp-{me}-{}", u64::MAX),
+    ];
+    let kept = [
+        // Our pid and an issued number: possibly a write in flight.
+        format!("jobs/.summary.json.tmp-{me}-0"),
+        "jobs/a/final.json".to_owned(),
+        "jobs/a/notes.tmp-12-3".to_owned(),
+        "jobs/a/.x.tmp-12a-3".to_owned(),
+        "jobs/a/.x.tmp-12-".to_owned(),
+        "jobs/a/.tmp-12-3".to_owned(),
+    ];
+    for f in stale.iter().chain(&kept) {
+        fs::write(root.join(f), b"partial").unwrap();
+    }
+    assert_eq!(remove_stale_temps(&root.join("jobs")).unwrap(), stale.len());
+    for f in &stale {
+        assert!(!root.join(f).exists(), "{f} survived");
+    }
+    for f in &kept {
+        assert!(root.join(f).exists(), "{f} was removed");
+    }
+    assert_eq!(remove_stale_temps(&root.join("jobs")).unwrap(), 0);
+    assert!(remove_stale_temps(&root.join("missing")).is_err());
+}
+
+#[test]
+fn residual_log_survives_kill_9_with_whole_rows_up_to_the_last_second() {
+    use std::time::{Duration, Instant};
+    // A long march (tests/common long_case style) writing a residual row every 2000 steps:
+    // a few rows a second, so an 8 KiB buffer alone would hold them for tens of seconds.
+    let dir = tempfile::tempdir().unwrap();
+    let case = dir.path().join("long.json");
+    let mut c: serde_json::Value =
+        serde_json::from_str(tait::cases::shipped::shipped("heat_plate").unwrap()).unwrap();
+    c["name"] = "long_plate".into();
+    c["resolution"] = serde_json::json!({ "nx": 80 });
+    c["run"] = serde_json::json!({ "stop": "time", "t_end": 1e15, "max_steps": 100_000_000u64 });
+    c["output"] = serde_json::json!({ "residual_every": 2000, "snapshot_every": 0, "vtk": false });
+    fs::write(&case, c.to_string()).unwrap();
+    let out = dir.path().join("out");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_tait"))
+        .args([
+            "run",
+            case.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(["--threads", "1"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let csv = out.join("residuals.csv");
+    let rows = || {
+        fs::read_to_string(&csv)
+            .map(|t| t.lines().count().saturating_sub(1))
+            .unwrap_or(0)
+    };
+    // Wait until the run has written rows for at least 5 s of wall time (60 s at most).
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut first_row: Option<Instant> = None;
+    let mut history: Vec<(Instant, usize)> = Vec::new();
+    loop {
+        let n = rows();
+        let now = Instant::now();
+        history.push((now, n));
+        if n > 0 && first_row.is_none() {
+            first_row = Some(now);
+        }
+        if first_row.is_some_and(|f| now - f >= Duration::from_secs(5)) {
+            break;
+        }
+        assert!(now < deadline, "no rows after 60 s ({n})");
+        assert!(child.try_wait().unwrap().is_none(), "the run ended early");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    child.kill().unwrap(); // SIGKILL on Unix
+    let killed = Instant::now();
+    child.wait().unwrap();
+    let text = fs::read_to_string(&csv).unwrap();
+    // Whole lines only: every line ends with '\n' and has the header's column count, numbers.
+    assert!(
+        text.ends_with('\n'),
+        "partial last line: {:?}",
+        text.lines().last()
+    );
+    let mut lines = text.lines();
+    let cols = lines.next().unwrap().split(',').count();
+    let mut n = 0;
+    for l in lines {
+        let cells: Vec<&str> = l.split(',').collect();
+        assert_eq!(cells.len(), cols, "{l}");
+        assert!(cells.iter().all(|c| c.parse::<f64>().is_ok()), "{l}");
+        n += 1;
+    }
+    // Rows up to within a few seconds of the kill: the file grew during the last 3 s before
+    // it (rows are pushed at least every second of wall time; 3 s leaves room for a loaded
+    // machine), and holds at least what a reader saw just before it.
+    let seen_before = history
+        .iter()
+        .rev()
+        .find(|(t, _)| killed - *t >= Duration::from_secs(3))
+        .map_or(0, |(_, n)| *n);
+    assert!(n >= history.last().unwrap().1);
+    assert!(
+        n > seen_before,
+        "{n} rows at the kill, {seen_before} three seconds before"
+    );
 }

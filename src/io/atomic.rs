@@ -78,6 +78,60 @@ where
     Ok(())
 }
 
+/// Deletes the temporary files [`write_atomic_with`] leaves behind when a process dies
+/// mid-write, anywhere under `dir` (recursively; symbolic links are not followed). A file is
+/// stale when its name is `.{name}.tmp-{pid}-{n}` and it cannot belong to a write in flight in
+/// this process: `pid` is another process's, or it is this process's id but `n` is a number this
+/// process has not handed out yet (a previous process that had the same id, as a container's
+/// PID 1 always does). Returns how many files were deleted. Call it when no other process writes
+/// under `dir` (the service does, at start, on its jobs folder).
+pub fn remove_stale_temps(dir: &Path) -> std::io::Result<usize> {
+    let me = std::process::id();
+    let issued = COUNTER.load(Ordering::Relaxed);
+    let mut removed = 0;
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in fs::read_dir(&d)? {
+            let entry = entry?;
+            let kind = entry.file_type()?;
+            if kind.is_dir() {
+                stack.push(entry.path());
+                continue;
+            }
+            if !kind.is_file() {
+                continue;
+            }
+            let name = entry.file_name();
+            let Some((pid, n)) = name.to_str().and_then(temp_owner) else {
+                continue;
+            };
+            if pid != me || n >= issued {
+                match fs::remove_file(entry.path()) {
+                    Ok(()) => removed += 1,
+                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                    Err(e) => return Err(e),
+                }
+            }
+        }
+    }
+    Ok(removed)
+}
+
+/// (pid, counter) of a temporary file name `.{name}.tmp-{pid}-{counter}`, `None` for any other.
+fn temp_owner(file_name: &str) -> Option<(u32, u64)> {
+    let rest = file_name.strip_prefix('.')?;
+    let (stem, tail) = rest.rsplit_once(".tmp-")?;
+    if stem.is_empty() {
+        return None;
+    }
+    let (pid, n) = tail.split_once('-')?;
+    let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    if !digits(pid) || !digits(n) {
+        return None;
+    }
+    Some((pid.parse().ok()?, n.parse().ok()?))
+}
+
 /// Creates `dir` and its parents if missing.
 pub(crate) fn create_dir(dir: &Path) -> Result<()> {
     fs::create_dir_all(dir).map_err(|source| IoError::CreateDir {

@@ -12,6 +12,7 @@
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 use super::atomic::{create_dir, parent_dir, write_atomic_with};
 use super::vtk::fmt_f64;
@@ -201,15 +202,25 @@ fn write_number_row<W: Write>(w: &mut W, label: Option<&str>, row: &[f64]) -> st
 /// A CSV log grown row by row during a run (e.g. `residuals.csv`).
 ///
 /// [`CsvAppender::create`] truncates the file and writes the header; [`CsvAppender::append`]
-/// buffers a row; [`CsvAppender::flush`] pushes buffered rows to the OS so a live reader sees
-/// them. Rows still buffered are flushed when the appender is dropped (errors then are lost:
-/// call `flush` to see them). The file is not written atomically: a crash may cut the last row.
+/// buffers a row and pushes the buffer to the OS once [`FLUSH_INTERVAL`] of wall time has passed
+/// since the last push, so a process killed with `kill -9` loses at most about the last second of
+/// rows (the kernel keeps what was pushed; a power cut may lose more, the log is not fsynced);
+/// [`CsvAppender::flush`] pushes now (the run calls it at every snapshot and at the end). Rows
+/// are handed to the buffer whole and the buffer only ever empties at a row boundary, so the file
+/// holds whole lines; the exception is a write the kernel splits (a full disk), which can leave
+/// one partial last line. Rows still buffered are flushed when the appender is dropped (errors
+/// then are lost: call `flush` to see them).
 #[derive(Debug)]
 pub struct CsvAppender {
     path: PathBuf,
     cols: usize,
     out: BufWriter<File>,
+    last_flush: Instant,
+    bytes: u64,
 }
+
+/// Longest wall time rows wait in [`CsvAppender`]'s buffer.
+pub const FLUSH_INTERVAL: Duration = Duration::from_secs(1);
 
 impl CsvAppender {
     /// Creates (or truncates) `path`, creating missing parent directories, and writes and
@@ -221,31 +232,70 @@ impl CsvAppender {
             path: path.to_path_buf(),
             cols: header.len(),
             out: BufWriter::new(file),
+            last_flush: Instant::now(),
+            bytes: 0,
         };
-        write_text_row(&mut me.out, header.iter().copied()).map_err(|e| write_error(path, e))?;
+        let mut line = Vec::new();
+        write_text_row(&mut line, header.iter().copied()).map_err(|e| write_error(path, e))?;
+        me.out.write_all(&line).map_err(|e| write_error(path, e))?;
+        me.bytes += line.len() as u64;
         me.flush()?;
         Ok(me)
     }
 
     /// Appends one row of numbers; it must have as many values as the header has columns.
-    pub fn append(&mut self, row: &[f64]) -> Result<()> {
+    /// Returns the bytes the row takes in the file.
+    pub fn append(&mut self, row: &[f64]) -> Result<u64> {
         if row.len() != self.cols {
             return Err(IoError::invalid(
                 &self.path,
                 format!("row has {} values, expected {}", row.len(), self.cols),
             ));
         }
-        write_number_row(&mut self.out, None, row).map_err(|e| write_error(&self.path, e))
+        let mut counter = Counting {
+            inner: &mut self.out,
+            n: 0,
+        };
+        write_number_row(&mut counter, None, row).map_err(|e| write_error(&self.path, e))?;
+        let n = counter.n;
+        self.bytes += n;
+        if self.last_flush.elapsed() >= FLUSH_INTERVAL {
+            self.flush()?;
+        }
+        Ok(n)
     }
 
     /// Pushes buffered rows to the file.
     pub fn flush(&mut self) -> Result<()> {
+        self.last_flush = Instant::now();
         self.out.flush().map_err(|e| write_error(&self.path, e))
+    }
+
+    /// Bytes written so far (header and rows, buffered or not).
+    pub fn bytes_written(&self) -> u64 {
+        self.bytes
     }
 
     /// The file being written.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+}
+
+/// Counts the bytes passed to a writer.
+struct Counting<'a, W: Write> {
+    inner: &'a mut W,
+    n: u64,
+}
+
+impl<W: Write> Write for Counting<'_, W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let k = self.inner.write(buf)?;
+        self.n += k as u64;
+        Ok(k)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
     }
 }
 

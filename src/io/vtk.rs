@@ -47,7 +47,7 @@
 //! in FieldData `Step`.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::sph::snapshot::{ParticleKind, Snapshot};
 
@@ -393,10 +393,7 @@ impl PvdCollection {
             ));
         }
         let mut s = String::with_capacity(128 + 96 * self.entries.len());
-        s.push_str(
-            "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" \
-             byte_order=\"LittleEndian\">\n  <Collection>\n",
-        );
+        s.push_str(PVD_HEAD);
         for (t, f) in &self.entries {
             s.push_str("    <DataSet timestep=\"");
             s.push_str(&fmt_f64(*t));
@@ -404,8 +401,105 @@ impl PvdCollection {
             s.push_str(&xml_attr(f));
             s.push_str("\"/>\n");
         }
-        s.push_str("  </Collection>\n</VTKFile>\n");
+        s.push_str(PVD_TAIL);
         super::atomic::write_atomic(path, s.as_bytes())
+    }
+}
+
+/// The `.pvd` header, up to and including `<Collection>`.
+const PVD_HEAD: &str = "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" \
+                        byte_order=\"LittleEndian\">\n  <Collection>\n";
+/// The closing tags every complete `.pvd` ends with.
+const PVD_TAIL: &str = "  </Collection>\n</VTKFile>\n";
+
+/// A `.pvd` grown one entry at a time during a run, complete after every append.
+///
+/// [`PvdCollection::write`] rewrites the whole file per snapshot (O(n²) bytes over a run of n
+/// snapshots). This keeps the file open and, per entry, overwrites the closing tags with the new
+/// `<DataSet …/>` line followed by the closing tags again: one positioned write of O(1) bytes,
+/// after which the file is byte-for-byte what [`PvdCollection::write`] would write for the same
+/// entries. The write is followed by `sync_data`: the `.vtu` it names was itself fsynced by
+/// [`write_vtu`] just before, so one more fsync per snapshot keeps the collection from ever
+/// naming data a power cut could lose, at the cost the snapshot already pays twice. A process
+/// killed mid-append leaves the previous complete file unless the kernel tore a sub-page write
+/// (not seen on local file systems).
+#[derive(Debug)]
+pub struct PvdAppender {
+    path: PathBuf,
+    file: std::fs::File,
+    /// Offset of the closing tags.
+    tail_at: u64,
+    entries: usize,
+}
+
+impl PvdAppender {
+    /// Creates (or truncates) `path` as an empty, complete collection, creating missing parent
+    /// directories.
+    pub fn create(path: &Path) -> Result<Self> {
+        super::atomic::create_dir(&super::atomic::parent_dir(path))?;
+        let werr = |source| IoError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut file = std::fs::File::create(path).map_err(werr)?;
+        file.write_all(PVD_HEAD.as_bytes()).map_err(werr)?;
+        file.write_all(PVD_TAIL.as_bytes()).map_err(werr)?;
+        file.sync_data().map_err(werr)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            file,
+            tail_at: PVD_HEAD.len() as u64,
+            entries: 0,
+        })
+    }
+
+    /// Appends the dataset `file` (relative to the `.pvd`) at simulated time `time`, s; returns
+    /// the bytes written (the entry line plus the closing tags: O(1) whatever the count).
+    /// Fails with [`IoError::Invalid`] if `time` is not finite (the file is then unchanged).
+    pub fn append(&mut self, time: f64, file: &str) -> Result<u64> {
+        use std::io::{Seek, SeekFrom};
+        if !time.is_finite() {
+            return Err(IoError::invalid(
+                &self.path,
+                format!("time {time} of {file:?} is not finite"),
+            ));
+        }
+        let mut line = String::with_capacity(96 + file.len() + PVD_TAIL.len());
+        line.push_str("    <DataSet timestep=\"");
+        line.push_str(&fmt_f64(time));
+        line.push_str("\" group=\"\" part=\"0\" file=\"");
+        line.push_str(&xml_attr(file));
+        line.push_str("\"/>\n");
+        let entry_len = line.len() as u64;
+        line.push_str(PVD_TAIL);
+        let path = &self.path;
+        let werr = |source| IoError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
+        self.file
+            .seek(SeekFrom::Start(self.tail_at))
+            .map_err(werr)?;
+        self.file.write_all(line.as_bytes()).map_err(werr)?;
+        self.file.sync_data().map_err(werr)?;
+        self.tail_at += entry_len;
+        self.entries += 1;
+        Ok(line.len() as u64)
+    }
+
+    /// Entries appended so far.
+    pub fn len(&self) -> usize {
+        self.entries
+    }
+
+    /// Whether nothing has been appended.
+    pub fn is_empty(&self) -> bool {
+        self.entries == 0
+    }
+
+    /// Current size of the file, bytes.
+    pub fn file_len(&self) -> u64 {
+        self.tail_at + PVD_TAIL.len() as u64
     }
 }
 
