@@ -485,9 +485,7 @@ fn cmd_run(arg: &str, out: &Path, threads: Option<usize>) -> ExitCode {
         }
     }
     let mut progress = Progress::new();
-    let opts = RunOptions {
-        out_dir: out.to_owned(),
-    };
+    let opts = RunOptions::new(out);
     let cancel = CancelToken::new();
     // On a worker of the pool just configured: see `run::on_worker`.
     let result = run::on_worker(|| run::run_case(&case, &opts, &mut progress, &cancel));

@@ -17,15 +17,7 @@ fn run_observed(
     obs: &mut dyn tait::sph::observer::Observer,
 ) -> (tait::run::Summary, tempfile::TempDir) {
     let dir = tempfile::tempdir().expect("tempdir");
-    let s = run_case(
-        c,
-        &RunOptions {
-            out_dir: dir.path().to_owned(),
-        },
-        obs,
-        &CancelToken::new(),
-    )
-    .expect("run");
+    let s = run_case(c, &RunOptions::new(dir.path()), obs, &CancelToken::new()).expect("run");
     (s, dir)
 }
 

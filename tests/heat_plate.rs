@@ -2,7 +2,7 @@
 //! series solution (Carslaw & Jaeger), plus the conduction terms' own properties.
 
 use tait::cases::model::{Physics, SteadySolver, StopRule};
-use tait::cases::reference::heat_plate::PlateReference;
+use tait::cases::reference::heat_plate::{erfcx, half_line, PlateReference, EIGEN_SWITCH};
 use tait::cases::{parse_case, shipped::shipped, Case};
 use tait::run::{run_case, RunOptions, Summary};
 use tait::sph::observer::{CancelToken, NoObserver, Observer, Status};
@@ -14,15 +14,7 @@ fn case(name: &str) -> Case {
 
 fn run(case: &Case, obs: &mut dyn Observer) -> (Summary, Snapshot) {
     let dir = tempfile::tempdir().expect("temp dir");
-    let s = run_case(
-        case,
-        &RunOptions {
-            out_dir: dir.path().to_owned(),
-        },
-        obs,
-        &CancelToken::new(),
-    )
-    .expect("run");
+    let s = run_case(case, &RunOptions::new(dir.path()), obs, &CancelToken::new()).expect("run");
     let fin = tait::io::json::read_final_json(&dir.path().join("final.json")).expect("final.json");
     (s, fin)
 }
@@ -334,5 +326,165 @@ fn explicit_step_is_stable_at_the_derived_limit() {
                 t[i]
             );
         }
+    }
+}
+
+fn plate() -> PlateReference {
+    let c = case("heat_plate");
+    let Physics::Heat(spec) = &c.physics else {
+        unreachable!()
+    };
+    PlateReference::from_case(&c, spec).expect("plate problem")
+}
+
+#[test]
+fn erfcx_matches_high_precision_values() {
+    // e^{x²}·erfc(x) from mpmath at 30 digits (`mp.erfc(x)*mp.exp(x*x)`), both sides of the
+    // switch to the asymptotic series at x = 26. Documented accuracy: libm's erfc ≈ 1 ulp
+    // times e^{x²}'s x²·ε ≤ 1.5e-13 relative; the series' first omitted term ≤ 1.6e-15.
+    let table = [
+        (0.0, 1.0),
+        (0.1, 0.896_456_979_969_126_6),
+        (0.5, 0.615_690_344_192_925_9),
+        (1.0, 0.427_583_576_155_807),
+        (2.0, 0.255_395_676_310_505_74),
+        (5.0, 0.110_704_637_733_068_63),
+        (10.0, 0.056_140_992_743_822_59),
+        (25.0, 0.022_549_572_432_641_36),
+        (26.0, 0.021_683_584_850_562_907),
+        (30.0, 0.018_795_888_861_416_75),
+        (100.0, 0.005_641_613_782_989_433),
+        (1e4, 5.641_895_807_268_084e-5),
+    ];
+    for (x, want) in table {
+        let got = erfcx(x);
+        assert!(
+            ((got - want) / want).abs() < 2e-13,
+            "erfcx({x}) = {got:e}, want {want:e}"
+        );
+    }
+}
+
+#[test]
+fn half_line_solution_meets_its_boundary_initial_and_long_time_conditions() {
+    let k = 3.0 * std::f64::consts::PI;
+    for sq in [1e-6, 1e-3, 0.05, 1.0] {
+        // ĥ(0, t) = 1 exactly (erfc(−w) + erfc(w) = 2): to rounding.
+        assert!((half_line(0.0, k, sq) - 1.0).abs() < 1e-14, "sq = {sq}");
+        for z in [1e-4, 0.01, 0.1, 0.5, 2.0] {
+            let h = half_line(z, k, sq);
+            // 0 ≤ ĥ ≤ e^{−kz}, to rounding.
+            assert!(
+                h >= -1e-15 && h <= (-k * z).exp() + 1e-14,
+                "ĥ({z}, {sq}) = {h}"
+            );
+        }
+    }
+    // t → ∞: e^{−kz}; t → 0 (√(αt) = 1e-6 m, z = 0.01 m, 5000 diffusion lengths): 0.
+    assert!((half_line(0.1, k, 1e3) - (-k * 0.1f64).exp()).abs() < 1e-12);
+    assert_eq!(half_line(0.01, k, 1e-6), 0.0);
+    // ĥ_t = α(ĥ_zz − k²ĥ) by central differences in z and in t (through √(αt)); with α = 1,
+    // steps of 1e-4 give O(1e-8) truncation, so 1e-5 relative to the terms' size.
+    let (z, t, e) = (0.05f64, 2.5e-3f64, 1e-4);
+    let h = |z: f64, t: f64| half_line(z, k, t.sqrt());
+    let ht = (h(z, t + e * t) - h(z, t - e * t)) / (2.0 * e * t);
+    let hzz = (h(z + e, t) - 2.0 * h(z, t) + h(z - e, t)) / (e * e);
+    let rhs = hzz - k * k * h(z, t);
+    assert!(
+        (ht - rhs).abs() < 1e-5 * (k * k * h(z, t)),
+        "ĥ_t = {ht}, ĥ_zz − k²ĥ = {rhs}"
+    );
+}
+
+#[test]
+fn image_and_eigen_forms_agree_around_the_switch() {
+    // Both are exact; what separates them is truncation (terms < 1e-17·ΔT) and rounding
+    // (≈ 1e-15·ΔT per term, at most a few hundred terms): 1e-9 °C leaves six digits of room.
+    let r = plate();
+    let ab = 1.0; // unit plate: a·b = 1 m²
+    for factor in [0.1, 0.5, 1.0, 2.0, 10.0] {
+        let t = factor * EIGEN_SWITCH * ab / r.alpha;
+        for (x, y) in [
+            (0.5, 0.05),
+            (0.3, 0.2),
+            (0.5, 0.5),
+            (0.9, 0.7),
+            (0.02, 0.98),
+        ] {
+            let (e, _) = r.transient_eigen(x, y, t);
+            let (i, _) = r.transient_images(x, y, t);
+            assert!(
+                (e - i).abs() <= 1e-9,
+                "t = {t} s at ({x}, {y}): eigen {e}, images {i}"
+            );
+        }
+    }
+}
+
+#[test]
+fn small_time_plate_is_the_one_dimensional_erfc_profile_far_from_the_sides() {
+    // At √(αt) = 0.01 m the side walls (0.5 m away: erfc(25) ≈ 1e-274) and the top (1 m) are
+    // invisible on the centre line, so T = ΔT·erfc(η/(2√(αt))) exactly, to the series'
+    // rounding: 1e-9 °C.
+    let r = plate();
+    let sq = 0.01;
+    let t = sq * sq / r.alpha;
+    for eta in [1e-4, 0.002, 0.01, 0.02, 0.05, 0.1] {
+        let x = eta / (2.0 * sq);
+        let want = 100.0 * erfcx(x) * (-x * x).exp();
+        let got = r.transient(0.5, eta, t);
+        assert!(
+            (got - want).abs() <= 1e-9,
+            "η = {eta}: {got} °C, 1-D {want} °C"
+        );
+    }
+}
+
+#[test]
+fn transient_series_work_is_bounded_for_every_time() {
+    // The old double series needed (m_max/2)·n_max ≈ 20/(π²αt) terms per point: 2e9 at
+    // t = 1e-4 s. Now, at the 20×20 particle centres (η ≥ 0.025 m): the steady part ≤ 1 + 7
+    // terms (m odd ≤ 40/π), the image form ≤ (20/(π·0.025) + 1 = 256 modes) × 2 half-line
+    // terms, the eigen form ≤ 1.6/τ ≤ 80 terms: 600 covers every t.
+    let r = plate();
+    let bound = 600;
+    for t in [1e-9, 1e-4, 1.0, 1e2, 1e3, 2e2 / r.alpha * 1e-2, 1e4, 1e6] {
+        let mut worst = 0;
+        for i in 0..20 {
+            for j in 0..20 {
+                let (x, y) = ((i as f64 + 0.5) / 20.0, (j as f64 + 0.5) / 20.0);
+                let (v, n) = r.transient_counted(x, y, t);
+                assert!(
+                    v.is_finite() && (-1e-9..=100.0 + 1e-9).contains(&v),
+                    "T = {v}"
+                );
+                worst = worst.max(n);
+            }
+        }
+        assert!(worst <= bound, "t = {t} s: {worst} terms at one point");
+    }
+    // The steady series no longer depends on η: 8 terms on the unit plate even 1e-12 m from
+    // the hot edge (the old series needed m ≈ 1e13 there and stopped at its 200 001 guard).
+    let (v, n) = r.steady_counted(0.5, 1e-12);
+    assert!(n <= 8 && (v - 100.0).abs() < 1e-9, "{v} °C after {n} terms");
+}
+
+#[test]
+fn a_plate_stopped_at_a_tiny_time_finishes_scoring() {
+    // The defect: `"stop": "time", "t_end": 1e-4` printed `completed`, then scored for hours.
+    for t_end in [1e-9, 1e-4, 1e6] {
+        let mut c = case("heat_plate");
+        c.run.stop = StopRule::Time;
+        c.run.t_end = Some(t_end);
+        c.output.vtk = false;
+        let (s, _) = run(&c, &mut NoObserver);
+        assert_eq!(s.status, "completed", "{:?}", s.reason);
+        let rms = s.errors["rms_T"];
+        // One step from 0 °C (at t_end ≤ 1e-4 s, far below dt): only the ghost-driven rows
+        // move, the exact profile is a 1 µm boundary layer; the error is bounded by ΔT.
+        assert!(
+            rms.is_finite() && rms <= 100.0,
+            "t_end = {t_end}: rms {rms}"
+        );
     }
 }

@@ -156,9 +156,7 @@ async fn heat_plate_streams_to_end_and_its_results_match_a_local_run() {
     let local_dir = tempfile::tempdir().unwrap();
     let local = tait::run::run_case(
         &case,
-        &tait::run::RunOptions {
-            out_dir: local_dir.path().to_path_buf(),
-        },
+        &tait::run::RunOptions::new(local_dir.path()),
         &mut tait::sph::observer::NoObserver,
         &tait::sph::observer::CancelToken::new(),
     )

@@ -45,9 +45,7 @@ pub fn steady_heat(sizes: &[u32], repeat: usize, out: &Path) -> Result<Vec<Stead
             let go = |c: &crate::cases::Case, sub: &str| {
                 run_case(
                     c,
-                    &RunOptions {
-                        out_dir: out.join(format!("{}_{nx}_{sub}", c.name)),
-                    },
+                    &RunOptions::new(out.join(format!("{}_{nx}_{sub}", c.name))),
                     &mut NoObserver,
                     &CancelToken::new(),
                 )
@@ -168,9 +166,7 @@ pub fn accuracy(
             c.output.vtk = false;
             let s = match run_case(
                 &c,
-                &RunOptions {
-                    out_dir: runs.join(format!("{}_{n}", c.name)),
-                },
+                &RunOptions::new(runs.join(format!("{}_{n}", c.name))),
                 &mut NoObserver,
                 &CancelToken::new(),
             ) {

@@ -58,6 +58,8 @@ pub fn check(case: &Case, spec: &FluidSpec) -> Result<CheckReport, RunError> {
     let steps = ((t / dt).ceil() as u64).min(case.run.max_steps);
     let n = sim.fluid_count() + sim.boundary_count();
     let ps = n as f64 * steps as f64;
+    let (snaps, rows) = super::output_counts(case, steps, false);
+    let scheme = super::Scheme::Fluid;
     Ok(CheckReport {
         case: case.name.clone(),
         method: sim.plan().describe(sim.params()),
@@ -65,12 +67,100 @@ pub fn check(case: &Case, spec: &FluidSpec) -> Result<CheckReport, RunError> {
             fluid: sim.fluid_count(),
             boundary: sim.boundary_count(),
         },
+        particles_total: n,
+        estimated_memory_bytes: super::memory_bytes(scheme, n as u64),
+        estimated_output_bytes: super::output_bytes(scheme, case.output.vtk, n as u64, snaps, rows),
         dt,
         dt_limit: lim.as_str().to_owned(),
         estimated_steps: steps,
         estimated_particle_steps: ps,
         estimated_seconds: ps / THROUGHPUT,
     })
+}
+
+/// The particle counts [`FluidSpec::problem`] lays out, without laying them out: the fluid
+/// lattice cells inside the `fluid_region` (a product of an x- and a y-interval of cells,
+/// counted with the builder's own comparisons at the interval ends), and the wall frame of
+/// `layers` cells around the domain as nine blocks, less the corners (seed walls) and the
+/// blocks beyond free edges. O(1) work and memory.
+pub(crate) fn count_particles(case: &Case, spec: &FluidSpec) -> ParticleCounts {
+    use crate::cases::fluid::{FluidEdge, FluidWalls};
+    use crate::cases::model::Edge;
+    let d = case.domain;
+    let dx = spacing(case);
+    let nx = (d.width() / dx).round().max(0.0) as u64;
+    let ny = (d.height() / dx).round().max(0.0) as u64;
+    let seed = spec.walls == FluidWalls::Seed;
+    let layers = if seed {
+        2
+    } else {
+        (case.kernel.kind.support() * case.kernel.h_over_dx)
+            .ceil()
+            .max(0.0) as u64
+    };
+    let edge = |e: Edge| *spec.edges.get(e);
+    let (px, py) = (
+        edge(Edge::Left) == FluidEdge::Periodic,
+        edge(Edge::Bottom) == FluidEdge::Periodic,
+    );
+    let (lx, ly) = (if px { 0 } else { layers }, if py { 0 } else { layers });
+    let (fx, fy) = match spec.fluid_region {
+        None => (nx, ny),
+        Some(r) => (
+            cells_in(nx, d.min[0], dx, r.min[0], r.max[0]),
+            cells_in(ny, d.min[1], dx, r.min[1], r.max[1]),
+        ),
+    };
+    let free = |e: Edge| edge(e) == FluidEdge::Free;
+    // Column blocks: 0 = left frame, 1 = inside, 2 = right frame; rows likewise bottom → top.
+    let widths = [lx, nx, lx];
+    let heights = [ly, ny, ly];
+    let mut boundary = 0u64;
+    for (c, &w) in widths.iter().enumerate() {
+        for (r, &h) in heights.iter().enumerate() {
+            if c == 1 && r == 1 {
+                continue;
+            }
+            let corner = c != 1 && r != 1;
+            let beyond_free = (r == 2 && free(Edge::Top))
+                || (r == 0 && free(Edge::Bottom))
+                || (c == 0 && free(Edge::Left))
+                || (c == 2 && free(Edge::Right));
+            if (seed && corner) || beyond_free {
+                continue;
+            }
+            boundary = boundary.saturating_add(w.saturating_mul(h));
+        }
+    }
+    ParticleCounts {
+        fluid: fx.saturating_mul(fy) as usize,
+        boundary: boundary as usize,
+    }
+}
+
+/// How many of the cell centres lo + (i + ½)dx, 0 ≤ i < n, lie in [a, b): the centres increase
+/// with i, so they form one run [first ≥ a, first ≥ b); each end is guessed from the division
+/// and then moved to where the builder's comparison flips.
+fn cells_in(n: u64, lo: f64, dx: f64, a: f64, b: f64) -> u64 {
+    let c = |i: u64| lo + (i as f64 + 0.5) * dx;
+    let first_at_least = |v: f64| -> u64 {
+        let g = ((v - lo) / dx - 0.5).ceil();
+        let mut i = if g.is_nan() || g <= 0.0 {
+            0
+        } else if g >= n as f64 {
+            n
+        } else {
+            g as u64
+        };
+        while i > 0 && c(i - 1) >= v {
+            i -= 1;
+        }
+        while i < n && c(i) < v {
+            i += 1;
+        }
+        i
+    };
+    first_at_least(b).saturating_sub(first_at_least(a))
 }
 
 /// Error of one snapshot against a transient reference (`None` when not scorable).

@@ -25,7 +25,7 @@ const MARCH_THROUGHPUT: f64 = 4e7;
 
 /// Steps `check` assumes for a conjugate-gradient solve: CG needs ~√κ·ln(2/tol) iterations;
 /// the SPH Laplacian's condition number grows like (L/dx)².
-fn cg_iterations(n_across: f64, tol: f64) -> u64 {
+pub(crate) fn cg_iterations(n_across: f64, tol: f64) -> u64 {
     (n_across * (2.0 / tol).ln() / 2.0).ceil() as u64
 }
 
@@ -80,6 +80,13 @@ pub fn check(case: &Case, spec: &HeatSpec) -> Result<CheckReport, RunError> {
         ((t / p.dt()).ceil() as u64).min(case.run.max_steps)
     };
     let ps = n as f64 * steps as f64;
+    let total = n + p.boundary_len();
+    let scheme = if direct(case, &p) {
+        super::Scheme::HeatDirect
+    } else {
+        super::Scheme::HeatMarch
+    };
+    let (snaps, rows) = super::output_counts(case, steps, direct(case, &p));
     Ok(CheckReport {
         case: case.name.clone(),
         method: method(case, spec, &p),
@@ -87,6 +94,15 @@ pub fn check(case: &Case, spec: &HeatSpec) -> Result<CheckReport, RunError> {
             fluid: n,
             boundary: p.boundary_len(),
         },
+        particles_total: total,
+        estimated_memory_bytes: super::memory_bytes(scheme, total as u64),
+        estimated_output_bytes: super::output_bytes(
+            scheme,
+            case.output.vtk,
+            total as u64,
+            snaps,
+            rows,
+        ),
         dt: if direct(case, &p) { 0.0 } else { p.dt() },
         dt_limit: if direct(case, &p) {
             "steady"
@@ -140,4 +156,58 @@ pub fn run(
         errors,
         events: std::collections::BTreeMap::new(),
     })
+}
+
+/// The particle counts [`crate::cases::build::heat_setup`] produces, without laying anything
+/// out: the lattice's rows × columns (or the seed layout's n × m inner and 2(n + m) wall
+/// particles), and for antisymmetric ghosts, per inner particle one mirror per wall within the
+/// kernel's reach and one corner image per pair of them. The rows and columns within reach are
+/// counted with the builder's own comparisons, O(reach/dx) work, O(1) memory.
+pub(crate) fn count_particles(case: &Case, spec: &HeatSpec) -> ParticleCounts {
+    use crate::cases::heat::WallTreatment;
+    let d = case.domain;
+    match spec.walls {
+        WallTreatment::Seed => {
+            let n = case.resolution.nx.unwrap_or(20) as u64;
+            let dx = d.width() / (n as f64 + 1.0);
+            let m = ((d.height() / dx).round() as u64).saturating_sub(1).max(1);
+            ParticleCounts {
+                fluid: n.saturating_mul(m) as usize,
+                boundary: (2 * (n + m)) as usize,
+            }
+        }
+        WallTreatment::AntisymmetricGhosts => {
+            let dx = spacing(case);
+            let nx = ((d.max[0] - d.min[0]) / dx).round().max(0.0) as u64;
+            let ny = ((d.max[1] - d.min[1]) / dx).round().max(0.0) as u64;
+            let depth =
+                case.kernel.kind.support() * crate::cases::build::smoothing_length(case, dx);
+            // Rows (columns) whose centre is within `depth` of the low / high wall, with the
+            // expressions `lattice` and `mirror_ghosts` evaluate.
+            let near = |n: u64, lo: f64, hi: f64| -> u64 {
+                let mut c = 0;
+                let mut j = 0;
+                while j < n && (lo + (j as f64 + 0.5) * dx) - lo < depth {
+                    c += 1;
+                    j += 1;
+                }
+                let mut j = n;
+                while j > 0 && hi - (lo + ((j - 1) as f64 + 0.5) * dx) < depth {
+                    c += 1;
+                    j -= 1;
+                }
+                c
+            };
+            let sy = near(ny, d.min[1], d.max[1]);
+            let sx = near(nx, d.min[0], d.max[0]);
+            let ghosts = nx
+                .saturating_mul(sy)
+                .saturating_add(ny.saturating_mul(sx))
+                .saturating_add(sx.saturating_mul(sy));
+            ParticleCounts {
+                fluid: nx.saturating_mul(ny) as usize,
+                boundary: ghosts as usize,
+            }
+        }
+    }
 }

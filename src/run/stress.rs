@@ -780,9 +780,7 @@ fn run_in(plan: Plan, dir: PathBuf, score: bool) -> Result<StressRow, StressErro
     };
     let summary: Summary = run_case(
         &plan.case,
-        &RunOptions {
-            out_dir: dir.clone(),
-        },
+        &RunOptions::new(dir.clone()),
         &mut sampler,
         &CancelToken::new(),
     )

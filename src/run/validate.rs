@@ -211,7 +211,7 @@ pub fn run_suite(
         let dir = out.join(format!("{i:02}_{}", case.name));
         let summary = run_case(
             &case,
-            &RunOptions { out_dir: dir },
+            &RunOptions::new(dir),
             &mut NoObserver,
             &CancelToken::new(),
         )

@@ -87,7 +87,7 @@ impl Executor for LocalExecutor {
                     cancel,
                     ..
                 } = req;
-                let opts = RunOptions { out_dir };
+                let opts = RunOptions::new(out_dir);
                 let r = catch_unwind(AssertUnwindSafe(|| {
                     run(&case, &opts, &mut *observer, &cancel)
                 }));

@@ -391,9 +391,13 @@ impl HeatProblem {
                 };
             }
             if cancel.is_cancelled() {
+                let (status, reason) = match cancel.reason() {
+                    Some(r) => (Status::Failed, format!("{r} (stopped at iteration {it})")),
+                    None => (Status::Cancelled, format!("cancelled at iteration {it}")),
+                };
                 break Termination {
-                    status: Status::Cancelled,
-                    reason: Some(format!("cancelled at iteration {it}")),
+                    status,
+                    reason: Some(reason),
                     steps: it,
                     time: 0.0,
                     residual,

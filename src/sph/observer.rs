@@ -7,7 +7,7 @@
 use super::snapshot::Snapshot;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 /// Static facts about a run, sent once before the first step.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -150,18 +150,67 @@ impl Observer for Observers<'_> {
 }
 
 /// A cancellation flag shared between the solver (which checks it every step) and whoever may
-/// stop the run.
+/// stop the run. Besides a plain cancel it can carry a failure: an observer that finds a budget
+/// exceeded calls [`CancelToken::fail`], and the loop then ends `failed` with that reason
+/// instead of `cancelled` (the first reason wins).
 #[derive(Debug, Clone, Default)]
-pub struct CancelToken(Arc<AtomicBool>);
+pub struct CancelToken(Arc<Inner>);
+
+#[derive(Debug, Default)]
+struct Inner {
+    cancelled: AtomicBool,
+    reason: Mutex<Option<String>>,
+    /// A token whose cancellation this one also obeys ([`CancelToken::child`]).
+    parent: Option<CancelToken>,
+}
 
 impl CancelToken {
     pub fn new() -> Self {
         Self::default()
     }
     pub fn cancel(&self) {
-        self.0.store(true, Ordering::Relaxed);
+        self.0.cancelled.store(true, Ordering::Relaxed);
     }
     pub fn is_cancelled(&self) -> bool {
-        self.0.load(Ordering::Relaxed)
+        self.0.cancelled.load(Ordering::Relaxed)
+            || self.0.parent.as_ref().is_some_and(|p| p.is_cancelled())
+    }
+    /// A token that stops when `self` does, and that can also be failed on its own without
+    /// touching `self`: a run fails its child token when a budget runs out, so the caller's
+    /// token keeps meaning "someone asked to stop".
+    pub fn child(&self) -> CancelToken {
+        CancelToken(Arc::new(Inner {
+            parent: Some(self.clone()),
+            ..Inner::default()
+        }))
+    }
+    /// Stops the run as failed, for `reason` (e.g. "output budget exceeded: …"). Also sets the
+    /// cancel flag, so every loop that checks [`Self::is_cancelled`] stops at its next step.
+    pub fn fail(&self, reason: impl Into<String>) {
+        {
+            let mut r = self.0.reason.lock().unwrap_or_else(|e| e.into_inner());
+            if r.is_none() {
+                *r = Some(reason.into());
+            }
+        }
+        self.cancel();
+    }
+    /// The failure reason given to [`Self::fail`], if any (`None` after a plain cancel).
+    pub fn reason(&self) -> Option<String> {
+        let own = self
+            .0
+            .reason
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone();
+        own.or_else(|| self.0.parent.as_ref().and_then(|p| p.reason()))
+    }
+    /// How a loop that found the token set at `step` ends: `failed` with the failure's reason,
+    /// else `cancelled`.
+    pub fn stop_status(&self, step: u64) -> (Status, String) {
+        match self.reason() {
+            Some(r) => (Status::Failed, format!("{r} (stopped at step {step})")),
+            None => (Status::Cancelled, format!("cancelled at step {step}")),
+        }
     }
 }

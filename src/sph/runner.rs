@@ -85,13 +85,8 @@ pub fn run<S: Scheme>(
 
     let term = loop {
         if cancel.is_cancelled() {
-            break end(
-                Status::Cancelled,
-                Some(format!("cancelled at step {step}")),
-                step,
-                t,
-                residual,
-            );
+            let (status, reason) = cancel.stop_status(step);
+            break end(status, Some(reason), step, t, residual);
         }
         if step >= ctl.max_steps {
             break end(

@@ -285,13 +285,8 @@ impl FluidSim {
         };
         let term = loop {
             if cancel.is_cancelled() {
-                break end(
-                    Status::Cancelled,
-                    Some(format!("cancelled at step {step}")),
-                    step,
-                    t,
-                    res.velocity_change,
-                );
+                let (status, reason) = cancel.stop_status(step);
+                break end(status, Some(reason), step, t, res.velocity_change);
             }
             if t >= ctl.t_end * (1.0 - 1e-12) {
                 break end(Status::Completed, None, step, t, res.velocity_change);
