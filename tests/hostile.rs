@@ -305,3 +305,100 @@ async fn bad_paths_parameters_and_media_types_are_named_problems() {
         "application/problem+json"
     );
 }
+
+async fn post_json(s: &ChildServer, path: &str, body: &Value) -> (u16, Value) {
+    let r = client()
+        .post(s.url(path))
+        .header("content-type", "application/json")
+        .body(body.to_string())
+        .send()
+        .await
+        .unwrap();
+    let status = r.status().as_u16();
+    (status, r.json().await.unwrap_or(Value::Null))
+}
+
+/// Defects: `t_end = 1e12` with `snapshot_interval = 1e-12` wrote 3.6 MB/s until the disk was
+/// full, `POST /cases/check` did not report the output size, and the particle limit counted
+/// fluid particles only. Now the check reports particles (all), memory and output bytes, such a
+/// case is refused before it runs naming `output`, and the limit counts the walls too.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn budgets_are_reported_and_checked_before_a_job_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = ChildServer::spawn(dir.path(), &[("TAIT_MAX_JOB_BYTES", "100000000")]);
+    let mut flood = heat_plate();
+    flood["run"] = serde_json::json!({ "stop": "time", "t_end": 1e12 });
+    flood["output"] = serde_json::json!({ "snapshot_interval": 1e-12, "vtk": true });
+    let (st, v) = post_json(&s, "/cases/check", &flood).await;
+    assert_eq!(st, 200, "{v}");
+    assert!(
+        v["estimated_output_bytes"].as_u64().unwrap() > 100_000_000,
+        "{v}"
+    );
+    assert_eq!(v["limits"]["within"], false);
+    assert_eq!(v["particles_total"], 400 + 276);
+    assert!(v["estimated_memory_bytes"].as_u64().unwrap() > 0);
+    let (st, v) = post_json(&s, "/jobs", &flood).await;
+    assert_eq!(st, 422, "{v}");
+    assert_eq!(v["type"], "urn:tait:problem:over-budget");
+    assert_eq!(v["errors"][0]["path"], "output");
+    // The shipped plate is well within it.
+    let (st, v) = post_json(&s, "/cases/check", &heat_plate()).await;
+    assert_eq!(st, 200);
+    assert_eq!(v["limits"]["within"], true);
+    drop(s);
+
+    // 400 inner particles pass a limit of 450; with the 276 ghosts the case does not.
+    let s = ChildServer::spawn(dir.path(), &[("TAIT_MAX_PARTICLES", "450")]);
+    let (st, v) = post_json(&s, "/jobs", &heat_plate()).await;
+    assert_eq!(st, 422, "{v}");
+    assert_eq!(v["type"], "urn:tait:problem:too-many-particles");
+    assert!(
+        v["detail"].as_str().unwrap().contains("276 boundary"),
+        "{v}"
+    );
+}
+
+/// Defect: a heat plate stopped at `t_end = 1e-4` s printed `completed`, then never finished
+/// scoring (the transient series needed ~1/t terms). Now it is scored and ends `successful`.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_plate_stopped_at_a_tiny_time_is_scored_and_succeeds() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = ChildServer::spawn(dir.path(), &[]);
+    let mut c = heat_plate();
+    c["run"] = serde_json::json!({ "stop": "time", "t_end": 1e-4 });
+    let id = submit(&s, &c).await;
+    // The run is a handful of steps; scoring is bounded (≤ 600 terms per point).
+    wait_for(&s, &id, Duration::from_secs(30), |v| {
+        v["status"] == "successful"
+    })
+    .await;
+    let summary = get_json(&s, &format!("/jobs/{id}/results/summary.json")).await;
+    assert!(summary["errors"]["rms_T"].as_f64().unwrap().is_finite());
+}
+
+/// Defect: a `.pvd` temp file left by a killed writer stayed for good. Now temp files of dead
+/// processes are removed when the server starts (finished files are kept).
+#[test]
+fn stale_temp_files_are_removed_at_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let job = dir
+        .path()
+        .join("jobs")
+        .join(uuid::Uuid::new_v4().to_string());
+    std::fs::create_dir_all(job.join("snapshots")).unwrap();
+    let stale = [
+        job.join(".heat_plate.pvd.tmp-999999-0"),
+        job.join("snapshots")
+            .join(".heat_plate_00001.vtu.tmp-999998-3"),
+    ];
+    for f in &stale {
+        std::fs::write(f, b"half").unwrap();
+    }
+    std::fs::write(job.join("final.json"), b"{}").unwrap();
+    let _s = ChildServer::spawn(dir.path(), &[]);
+    for f in &stale {
+        assert!(!f.exists(), "{} is still there", f.display());
+    }
+    assert!(job.join("final.json").exists());
+}

@@ -40,14 +40,11 @@ fn body_problem(r: BytesRejection) -> Problem {
     }
 }
 
-/// Particles a valid case lays out (inner particles; walls add a thin layer).
-fn particle_estimate(case: &Case) -> f64 {
-    let dx = crate::cases::build::spacing(case);
-    let (w, h) = (case.domain.width(), case.domain.height());
-    (w / dx).round() * (h / dx).round()
-}
-
-/// Parses and validates a submitted case, including this server's particle limit.
+/// Parses and validates a submitted case, and checks it against this server's limits from
+/// its numbers alone (no particle is laid out): particles, fluid and boundary, and the output
+/// it may write. The output figure bounds unknown step counts by the case's `max_steps`, so a
+/// case over the disk budget by that figure is checked again with the scene built (see
+/// [`within_disk_budget`]) before it is refused.
 pub fn parse_submitted(body: &[u8], max_particles: u64) -> Result<Case, Problem> {
     let text = std::str::from_utf8(body)
         .map_err(|e| Problem::new(P::MalformedJson, format!("the body is not UTF-8: {e}")))?;
@@ -62,10 +59,12 @@ pub fn parse_submitted(body: &[u8], max_particles: u64) -> Result<Case, Problem>
         Problem::new(P::InvalidCase, e.to_string())
             .with_errors(e.field_errors().into_iter().map(Into::into).collect())
     })?;
-    let n = particle_estimate(&case);
-    if n > max_particles as f64 {
-        let message =
-            format!("lays out {n:.0} particles, more than this server's limit of {max_particles}");
+    let est = crate::run::estimate(&case);
+    if est.particles_total > max_particles {
+        let message = format!(
+            "lays out {} particles ({} fluid + {} boundary), more than this server's limit of {max_particles}",
+            est.particles_total, est.particles.fluid, est.particles.boundary
+        );
         return Err(
             Problem::new(P::TooManyParticles, format!("resolution: {message}")).with_errors(vec![
                 super::problem::FieldProblem {
@@ -76,6 +75,60 @@ pub fn parse_submitted(body: &[u8], max_particles: u64) -> Result<Case, Problem>
         );
     }
     Ok(case)
+}
+
+fn mb(b: u64) -> String {
+    format!("{:.1} MB", b as f64 / 1e6)
+}
+
+/// Refuses a case whose results would exceed the per-job disk budget: first by the cheap
+/// estimate; if that is over, by the check's figure (the scene built, so the step count comes
+/// from the real Δt), taking a check slot. The run enforces the budget too.
+pub async fn within_disk_budget(st: &AppState, case: &Case) -> Result<(), Problem> {
+    let limit = st.config.max_job_bytes;
+    if crate::run::estimate(case).estimated_output_bytes <= limit {
+        return Ok(());
+    }
+    let report = checked(st, case.clone()).await?;
+    if report.estimated_output_bytes <= limit {
+        return Ok(());
+    }
+    let message = format!(
+        "would write about {} ({} snapshots' worth at the case's output settings), more than this server's per-job budget of {}; raise output.snapshot_interval or output.snapshot_every, or set output.vtk to false",
+        mb(report.estimated_output_bytes),
+        if case.output.vtk { "many" } else { "no" },
+        mb(limit)
+    );
+    Err(
+        Problem::new(P::OverBudget, format!("output: {message}")).with_errors(vec![
+            super::problem::FieldProblem {
+                path: "output".to_owned(),
+                message,
+            },
+        ]),
+    )
+}
+
+/// Runs [`crate::run::check`] in a check slot, off the async threads.
+async fn checked(st: &AppState, case: Case) -> Result<crate::run::CheckReport, Problem> {
+    // A check builds the scene (about a kilobyte per particle): only so many at once. The
+    // permit moves into the blocking task, so a client that gives up frees it only when the
+    // (bounded) build is over.
+    let permit = st
+        .checks
+        .clone()
+        .acquire_owned()
+        .await
+        .map_err(|_| Problem::new(P::Busy, "the server is shutting down"))?;
+    tokio::task::spawn_blocking(move || {
+        let _permit = permit;
+        std::panic::catch_unwind(|| crate::run::check(&case))
+            .map_err(|p| super::executor::panic_message(&*p))
+    })
+    .await
+    .map_err(Problem::internal)?
+    .map_err(|p| Problem::new(P::CaseNotRunnable, format!("the check panicked: {p}")))?
+    .map_err(|e| Problem::new(P::CaseNotRunnable, e.to_string()))
 }
 
 /// Submit a case: the job is queued and runs as soon as a worker is free.
@@ -98,6 +151,7 @@ pub async fn create_job(
     super::edge::require_json(&headers)?;
     let body = body.map_err(body_problem)?;
     let case = parse_submitted(&body, st.config.max_particles)?;
+    within_disk_budget(&st, &case).await?;
     let info = st.mgr.submit(case, &who)?;
     let location = format!("/jobs/{}", info.job_id);
     let mut resp = (StatusCode::CREATED, Json(info)).into_response();
@@ -435,27 +489,15 @@ pub async fn check_case(
     super::edge::require_json(&headers)?;
     let body = body.map_err(body_problem)?;
     let case = parse_submitted(&body, st.config.max_particles)?;
-    // A check builds the scene (about a kilobyte per particle): only so many at once. The
-    // permit moves into the blocking task, so a client that gives up frees it only when the
-    // (bounded) build is over.
-    let permit = st
-        .checks
-        .clone()
-        .acquire_owned()
-        .await
-        .map_err(|_| Problem::new(P::Busy, "the server is shutting down"))?;
-    let report = tokio::task::spawn_blocking(move || {
-        let _permit = permit;
-        std::panic::catch_unwind(|| crate::run::check(&case))
-            .map_err(|p| super::executor::panic_message(&*p))
-    })
-    .await
-    .map_err(Problem::internal)?
-    .map_err(|p| Problem::new(P::CaseNotRunnable, format!("the check panicked: {p}")))?
-    .map_err(|e| Problem::new(P::CaseNotRunnable, e.to_string()))?;
-    Ok(Json(
-        serde_json::to_value(report).map_err(Problem::internal)?,
-    ))
+    let report = checked(&st, case).await?;
+    let mut v = serde_json::to_value(&report).map_err(Problem::internal)?;
+    v["limits"] = json!({
+        "max_particles": st.config.max_particles,
+        "max_job_bytes": st.config.max_job_bytes,
+        "within": report.particles_total as u64 <= st.config.max_particles
+            && report.estimated_output_bytes <= st.config.max_job_bytes,
+    });
+    Ok(Json(v))
 }
 
 /// Liveness.

@@ -256,8 +256,10 @@ mod tests {
             .unwrap()
             .to_string();
         assert!(e.contains("--idle-timeout"), "{e}");
-        let mut c = ServeConfig::default();
-        c.max_concurrent_checks = 0;
+        let c = ServeConfig {
+            max_concurrent_checks: 0,
+            ..ServeConfig::default()
+        };
         assert_eq!(c.validate().unwrap_err().var, "max_concurrent_checks");
     }
 }

@@ -21,6 +21,8 @@ pub struct ExecRequest {
     pub observer: Box<dyn Observer + Send>,
     /// Checked by the solver every step.
     pub cancel: CancelToken,
+    /// The limits the run must stay within (the server's per-job disk budget).
+    pub budget: crate::run::Budget,
 }
 
 /// How an execution ended.
@@ -87,7 +89,7 @@ impl Executor for LocalExecutor {
                     cancel,
                     ..
                 } = req;
-                let opts = RunOptions { out_dir };
+                let opts = RunOptions::new(out_dir);
                 let r = catch_unwind(AssertUnwindSafe(|| {
                     run(&case, &opts, &mut *observer, &cancel)
                 }));

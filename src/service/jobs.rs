@@ -136,6 +136,8 @@ pub struct JobManager {
     store: Store,
     jobs_dir: PathBuf,
     executor: Arc<dyn Executor>,
+    /// Limits every run gets.
+    budget: crate::run::Budget,
     queue_capacity: usize,
     queue: Mutex<VecDeque<Arc<LiveJob>>>,
     wake: Notify,
@@ -156,6 +158,7 @@ impl JobManager {
         data_dir: &Path,
         workers: usize,
         queue_capacity: usize,
+        budget: crate::run::Budget,
         executor: Arc<dyn Executor>,
     ) -> Result<Arc<Self>, StoreError> {
         let jobs_dir = data_dir.join("jobs");
@@ -165,6 +168,15 @@ impl JobManager {
             ))
         })?;
         let store = Store::open(&data_dir.join("tait.sqlite"))?;
+        // Temporary files of writers that died mid-write (a crash, kill -9) are never finished.
+        match crate::io::atomic::remove_stale_temps(&jobs_dir) {
+            Ok(0) => {}
+            Ok(n) => tracing::info!(
+                "removed {n} stale temporary file(s) under {}",
+                jobs_dir.display()
+            ),
+            Err(e) => tracing::warn!("looking for stale temporary files: {e}"),
+        }
         let rec = store.recover(Utc::now())?;
         if rec.interrupted > 0 {
             tracing::warn!(
@@ -185,6 +197,7 @@ impl JobManager {
             store,
             jobs_dir,
             executor,
+            budget,
             queue_capacity,
             queue: Mutex::new(VecDeque::new()),
             wake: Notify::new(),
@@ -548,6 +561,7 @@ impl JobManager {
                     out_dir: dir.clone(),
                     observer: Box::new(observer),
                     cancel: job.cancel.clone(),
+                    budget: self.budget,
                 });
                 let mut stopping = job.stopping.subscribe();
                 let abandoned = async move {

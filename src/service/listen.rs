@@ -251,7 +251,8 @@ pub fn raise_fd_limit() -> Option<u64> {
                 rl.rlim_cur = rl.rlim_max;
             }
         }
-        Some(rl.rlim_cur as u64)
+        #[allow(clippy::useless_conversion)] // rlim_t is u64 on Linux, not everywhere.
+        Some(u64::from(rl.rlim_cur))
     }
     #[cfg(not(unix))]
     None

@@ -145,10 +145,15 @@ impl Server {
             path: config.data_dir.clone(),
             source,
         })?;
+        let budget = crate::run::Budget {
+            max_output_bytes: Some(config.max_job_bytes),
+            ..crate::run::Budget::default()
+        };
         let mgr = JobManager::start(
             &config.data_dir,
             config.max_concurrent_jobs,
             config.queue_capacity,
+            budget,
             executor,
         )?;
         if let Some(t) = &config.admin_token {
