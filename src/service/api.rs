@@ -1,7 +1,7 @@
 //! REST handlers (OGC API – Processes shaped; deviations in `api/README.md`).
 
 use super::model::{
-    media_type, CaseEntry, CaseList, JobList, JobStatus, Link, ResultFile, ResultList, StatusInfo,
+    media_type, CaseEntry, CaseList, JobList, JobStatus, ResultFile, ResultList, StatusInfo,
 };
 use super::problem::{Kind as P, Problem};
 use super::AppState;
@@ -31,7 +31,7 @@ fn no_such_job(id: Uuid) -> Problem {
 }
 
 /// A body that could not be read: too large (413) or broken (400).
-fn body_problem(r: BytesRejection) -> Problem {
+pub(super) fn body_problem(r: BytesRejection) -> Problem {
     if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
         Problem::new(P::PayloadTooLarge, r.body_text())
     } else {
@@ -103,80 +103,53 @@ pub async fn create_job(
     Ok(resp)
 }
 
-/// Query of `GET /jobs`.
+/// Query of `GET /jobs` (OGC API – Processes job list, /req/job-list/*; parsed by
+/// [`JobListQuery`](super::processes::JobListQuery), this struct documents it).
 #[derive(Debug, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
+#[allow(dead_code)]
 pub struct ListQuery {
-    /// Comma-separated statuses to keep (`accepted,running`); all if absent.
+    /// Jobs of these processes (repeated or comma-separated); every job here is `tait-sph`.
+    #[serde(rename = "processID")]
+    pub process_id: Option<String>,
+    /// Jobs of these types (repeated or comma-separated); every job here is `process`.
+    #[serde(rename = "type")]
+    pub job_type: Option<String>,
+    /// Statuses to keep (repeated or comma-separated: `accepted,running`); all if absent.
     pub status: Option<String>,
+    /// `created` at an instant or within an interval: RFC 3339 `T`, `A/B`, `../B`, `A/..`
+    /// (bounds included, millisecond precision).
+    pub datetime: Option<String>,
+    /// Jobs that ran at least this long, s (`finished − started`; `now − started` while
+    /// running; jobs that never started are left out).
+    #[serde(rename = "minDuration")]
+    pub min_duration: Option<f64>,
+    /// Jobs that ran at most this long, s.
+    #[serde(rename = "maxDuration")]
+    pub max_duration: Option<f64>,
     /// Page size, 1–1000 (default 50).
     pub limit: Option<u64>,
     /// Jobs to skip (default 0).
     pub offset: Option<u64>,
 }
 
-/// List jobs, newest first.
+/// List jobs, newest first, filtered (OGC job list); `self`/`next`/`prev` links keep the filters.
 #[utoipa::path(get, path = "/jobs", tag = "jobs", params(ListQuery),
     responses(
         (status = 200, description = "A page of jobs", body = JobList),
-        (status = 400, description = "Invalid parameter", body = Problem, content_type = "application/problem+json"),
+        (status = 400, description = "Invalid parameter (named in `errors[0].path`)", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn list_jobs(
     State(st): State<AppState>,
-    q: Result<Query<ListQuery>, QueryRejection>,
+    q: Result<Query<Vec<(String, String)>>, QueryRejection>,
 ) -> Result<Json<JobList>, Problem> {
-    let Query(q) = q.map_err(|e| Problem::new(P::InvalidParameter, e.body_text()))?;
-    let mut statuses = Vec::new();
-    for s in q
-        .status
-        .iter()
-        .flat_map(|s| s.split(','))
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-    {
-        statuses.push(
-            s.parse::<JobStatus>()
-                .map_err(|e| Problem::new(P::InvalidParameter, format!("status: {e}")))?,
-        );
-    }
-    let limit = q.limit.unwrap_or(50);
-    if !(1..=1000).contains(&limit) {
-        return Err(Problem::new(
-            P::InvalidParameter,
-            format!("limit: must be within 1..=1000, got {limit}"),
-        ));
-    }
-    let offset = q.offset.unwrap_or(0);
-    let (jobs, total) = st.mgr.list(&statuses, limit, offset)?;
-    let filter = q
-        .status
-        .as_deref()
-        .map(|s| format!("&status={s}"))
-        .unwrap_or_default();
-    let mut links = Vec::new();
-    if offset + limit < total {
-        links.push(Link::new(
-            format!("/jobs?limit={limit}&offset={}{filter}", offset + limit),
-            "next",
-            "application/json",
-            "next page",
-        ));
-    }
-    if offset > 0 {
-        links.push(Link::new(
-            format!(
-                "/jobs?limit={limit}&offset={}{filter}",
-                offset.saturating_sub(limit)
-            ),
-            "prev",
-            "application/json",
-            "previous page",
-        ));
-    }
+    let Query(pairs) = q.map_err(|e| Problem::new(P::InvalidParameter, e.body_text()))?;
+    let q = super::processes::JobListQuery::parse(&pairs)?;
+    let (jobs, total) = st.mgr.list(&q.filter, q.limit, q.offset)?;
     Ok(Json(JobList {
         jobs,
         number_matched: total,
-        links,
+        links: q.links(total),
     }))
 }
 
@@ -469,7 +442,7 @@ pub async fn openapi_json() -> Json<Value> {
     Json(super::openapi::document())
 }
 
-/// Landing page (OGC API common).
+/// Landing page (OGC API – Processes /req/core/landingpage-success).
 #[utoipa::path(get, path = "/", tag = "service",
     responses((status = 200, description = "Links to the API", body = Object)))]
 pub async fn landing() -> Json<Value> {
@@ -477,21 +450,25 @@ pub async fn landing() -> Json<Value> {
         "title": "Tait",
         "description": "Runs Smoothed Particle Hydrodynamics simulations",
         "links": [
+            { "href": "/", "rel": "self", "type": "application/json", "title": "This document" },
             { "href": "/openapi.json", "rel": "service-desc", "type": "application/vnd.oai.openapi+json;version=3.1", "title": "API definition" },
             { "href": "/conformance", "rel": "http://www.opengis.net/def/rel/ogc/1.0/conformance", "type": "application/json", "title": "Conformance" },
+            { "href": "/processes", "rel": "http://www.opengis.net/def/rel/ogc/1.0/processes", "type": "application/json", "title": "Processes" },
             { "href": "/jobs", "rel": "http://www.opengis.net/def/rel/ogc/1.0/job-list", "type": "application/json", "title": "Jobs" },
             { "href": "/cases", "rel": "data", "type": "application/json", "title": "Shipped cases" },
         ]
     }))
 }
 
-/// Conformance classes this API follows (in part: see `api/README.md`).
+/// Conformance classes this API implements (with the deviations listed in `api/README.md`).
+/// Not claimed: `html`, `oas30` (the API definition is OpenAPI 3.1), `callback`.
 #[utoipa::path(get, path = "/conformance", tag = "service",
     responses((status = 200, description = "Conformance classes", body = Object)))]
 pub async fn conformance() -> Json<Value> {
     Json(json!({
         "conformsTo": [
             "http://www.opengis.net/spec/ogcapi-processes-1/1.0/conf/core",
+            "http://www.opengis.net/spec/ogcapi-processes-1/1.0/conf/ogc-process-description",
             "http://www.opengis.net/spec/ogcapi-processes-1/1.0/conf/json",
             "http://www.opengis.net/spec/ogcapi-processes-1/1.0/conf/job-list",
             "http://www.opengis.net/spec/ogcapi-processes-1/1.0/conf/dismiss",

@@ -239,13 +239,13 @@ impl JobManager {
     /// A page of jobs, newest first, and how many match in all.
     pub fn list(
         &self,
-        statuses: &[JobStatus],
+        filter: &super::store::JobFilter,
         limit: u64,
         offset: u64,
     ) -> Result<(Vec<StatusInfo>, u64), Problem> {
         let (recs, total) = self
             .store
-            .list(statuses, limit, offset)
+            .list(filter, limit, offset)
             .map_err(Problem::internal)?;
         let live = lock(&self.live);
         let infos = recs

@@ -22,6 +22,7 @@ pub mod model;
 pub mod observe;
 pub mod openapi;
 pub mod problem;
+pub mod processes;
 pub mod store;
 pub mod ws;
 
@@ -83,6 +84,9 @@ pub fn router(state: AppState) -> Router {
         .route("/cases", get(api::list_cases))
         .route("/cases/check", post(api::check_case))
         .route("/cases/{name}", get(api::get_case))
+        .route("/processes", get(processes::list_processes))
+        .route("/processes/{id}", get(processes::describe_process))
+        .route("/processes/{id}/execution", post(processes::execute))
         .route("/jobs", post(api::create_job).get(api::list_jobs))
         .route("/jobs/{id}", get(api::get_job).delete(api::dismiss_job))
         .route("/jobs/{id}/results", get(api::list_results))

@@ -7,6 +7,9 @@ use std::collections::BTreeMap;
 use utoipa::ToSchema;
 use uuid::Uuid;
 
+/// The one process this server offers (OGC API – Processes `processID`): run a case.
+pub const PROCESS_ID: &str = "tait-sph";
+
 /// A job's state (OGC `statusCode`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
 #[serde(rename_all = "lowercase")]

@@ -3,12 +3,12 @@
 //! `api/openapi.json`; `tests/api_jobs.rs` fails when the file is stale
 //! (`TAIT_UPDATE_API=1 cargo test --test api_jobs openapi` rewrites it).
 
-use super::api;
 use super::model::{
     CaseEntry, CaseList, JobList, JobStatus, Link, Metrics, Particles, ResultFile, ResultList,
     StatusInfo,
 };
 use super::problem::{FieldProblem, Problem};
+use super::{api, processes};
 use serde_json::{json, Value};
 use utoipa::OpenApi;
 
@@ -16,7 +16,7 @@ use utoipa::OpenApi;
 #[openapi(
     info(
         title = "Tait",
-        description = "Runs Smoothed Particle Hydrodynamics simulations as jobs. Shaped after OGC API – Processes (Part 1 core, job management); deviations in api/README.md. Live stream: GET /jobs/{id}/stream (WebSocket, api/ws-protocol.md).",
+        description = "Runs Smoothed Particle Hydrodynamics simulations as jobs. OGC API – Processes – Part 1: Core (one process, tait-sph; job list; dismiss); deviations in api/README.md. Live stream: GET /jobs/{id}/stream (WebSocket, api/ws-protocol.md).",
         license(name = "MIT OR Apache-2.0")
     ),
     paths(
@@ -24,12 +24,14 @@ use utoipa::OpenApi;
         api::list_cases, api::get_case, api::check_case,
         api::create_job, api::list_jobs, api::get_job, api::dismiss_job,
         api::list_results, api::get_result,
+        processes::list_processes, processes::describe_process, processes::execute,
     ),
     components(schemas(
         StatusInfo, JobStatus, Metrics, Particles, Link, JobList, ResultFile, ResultList,
         CaseEntry, CaseList, Problem, FieldProblem,
     )),
     tags(
+        (name = "processes", description = "OGC API – Processes: the process list, its description, execution"),
         (name = "jobs", description = "Submit, follow and dismiss simulation jobs"),
         (name = "results", description = "Result files of finished jobs"),
         (name = "cases", description = "Shipped cases and validation"),
@@ -78,6 +80,52 @@ pub fn document() -> Value {
         doc["paths"][path]["post"]["requestBody"]["content"]["application/json"]["schema"] =
             json!({ "$ref": "#/components/schemas/Case" });
     }
+    // The execute request of OGC API – Processes (execute.yaml) for the one input, `case`.
+    doc["paths"]["/processes/{processID}/execution"]["post"]["requestBody"]["content"]
+        ["application/json"]["schema"] = json!({
+        "type": "object",
+        "required": ["inputs"],
+        "additionalProperties": false,
+        "properties": {
+            "inputs": {
+                "type": "object",
+                "required": ["case"],
+                "additionalProperties": false,
+                "properties": {
+                    "case": {
+                        "oneOf": [
+                            { "$ref": "#/components/schemas/Case" },
+                            {
+                                "type": "object",
+                                "description": "A qualified value",
+                                "required": ["value"],
+                                "properties": {
+                                    "value": { "$ref": "#/components/schemas/Case" },
+                                    "mediaType": { "type": "string", "enum": ["application/json"] },
+                                    "encoding": { "type": "string" },
+                                    "schema": {}
+                                },
+                                "additionalProperties": false
+                            }
+                        ]
+                    }
+                }
+            },
+            "outputs": {
+                "type": "object",
+                "description": "Outputs to return (all are produced anyway)",
+                "propertyNames": { "enum": processes::OUTPUTS.iter().map(|o| o.0).collect::<Vec<_>>() },
+                "additionalProperties": {
+                    "type": "object",
+                    "properties": {
+                        "format": { "type": "object" },
+                        "transmissionMode": { "type": "string", "enum": ["reference"] }
+                    }
+                }
+            },
+            "response": { "type": "string", "enum": ["raw", "document"] }
+        }
+    });
     doc["paths"]["/cases/{name}"]["get"]["responses"]["200"]["content"]["application/json"]
         ["schema"] = json!({ "$ref": "#/components/schemas/Case" });
     // The WebSocket stream cannot be described by OpenAPI beyond its upgrade request.

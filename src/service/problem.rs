@@ -1,6 +1,7 @@
 //! Every error is an RFC 9457 `application/problem+json` document with a stable `type`.
 //!
-//! The two types OGC API – Processes defines (`no-such-job`, `result-not-ready`) use OGC's URIs;
+//! The types OGC API – Processes defines (`no-such-process`, `no-such-job`, `result-not-ready`)
+//! use OGC's URIs;
 //! the others are `urn:tait:problem:{slug}`. Clients should match on `type`, never on `title` or
 //! `detail`.
 
@@ -36,7 +37,8 @@ pub struct Problem {
     /// The request path the problem is about.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub instance: Option<String>,
-    /// Invalid fields (for `invalid-case` and `too-many-particles`).
+    /// Invalid fields (`invalid-case`, `too-many-particles`, `invalid-execute-request`,
+    /// `invalid-parameter`).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub errors: Vec<FieldProblem>,
     /// Seconds to wait before retrying (also sent as `Retry-After`).
@@ -48,9 +50,11 @@ pub struct Problem {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Kind {
     MalformedJson,
+    InvalidExecuteRequest,
     InvalidCase,
     TooManyParticles,
     CaseNotRunnable,
+    NoSuchProcess,
     NoSuchJob,
     NoSuchCase,
     ResultNotReady,
@@ -64,11 +68,13 @@ pub enum Kind {
 }
 
 impl Kind {
-    pub const ALL: [Kind; 14] = [
+    pub const ALL: [Kind; 16] = [
         Kind::MalformedJson,
+        Kind::InvalidExecuteRequest,
         Kind::InvalidCase,
         Kind::TooManyParticles,
         Kind::CaseNotRunnable,
+        Kind::NoSuchProcess,
         Kind::NoSuchJob,
         Kind::NoSuchCase,
         Kind::ResultNotReady,
@@ -84,9 +90,11 @@ impl Kind {
     pub fn slug(self) -> &'static str {
         match self {
             Kind::MalformedJson => "malformed-json",
+            Kind::InvalidExecuteRequest => "invalid-execute-request",
             Kind::InvalidCase => "invalid-case",
             Kind::TooManyParticles => "too-many-particles",
             Kind::CaseNotRunnable => "case-not-runnable",
+            Kind::NoSuchProcess => "no-such-process",
             Kind::NoSuchJob => "no-such-job",
             Kind::NoSuchCase => "no-such-case",
             Kind::ResultNotReady => "result-not-ready",
@@ -102,11 +110,14 @@ impl Kind {
 
     pub fn status(self) -> StatusCode {
         match self {
-            Kind::MalformedJson | Kind::InvalidParameter => StatusCode::BAD_REQUEST,
+            Kind::MalformedJson | Kind::InvalidExecuteRequest | Kind::InvalidParameter => {
+                StatusCode::BAD_REQUEST
+            }
             Kind::InvalidCase | Kind::TooManyParticles | Kind::CaseNotRunnable => {
                 StatusCode::UNPROCESSABLE_ENTITY
             }
-            Kind::NoSuchJob
+            Kind::NoSuchProcess
+            | Kind::NoSuchJob
             | Kind::NoSuchCase
             | Kind::ResultNotReady
             | Kind::NoSuchResult
@@ -121,9 +132,11 @@ impl Kind {
     pub fn title(self) -> &'static str {
         match self {
             Kind::MalformedJson => "The body is not well-formed JSON",
+            Kind::InvalidExecuteRequest => "The execute request does not fit the process",
             Kind::InvalidCase => "The case is invalid",
             Kind::TooManyParticles => "The case lays out more particles than this server allows",
             Kind::CaseNotRunnable => "The case cannot be set up",
+            Kind::NoSuchProcess => "No such process",
             Kind::NoSuchJob => "No such job",
             Kind::NoSuchCase => "No such shipped case",
             Kind::ResultNotReady => "The job's results are not ready",
@@ -140,7 +153,9 @@ impl Kind {
     /// The stable `type` URI.
     pub fn uri(self) -> String {
         match self {
-            Kind::NoSuchJob | Kind::ResultNotReady => format!("{OGC_EXCEPTIONS}{}", self.slug()),
+            Kind::NoSuchProcess | Kind::NoSuchJob | Kind::ResultNotReady => {
+                format!("{OGC_EXCEPTIONS}{}", self.slug())
+            }
             _ => format!("urn:tait:problem:{}", self.slug()),
         }
     }

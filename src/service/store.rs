@@ -58,6 +58,78 @@ impl JobRecord {
     }
 }
 
+/// Which jobs [`Store::list`] returns (OGC API – Processes, job list, /req/job-list/*). Every
+/// field narrows the list; the default keeps every job. Build it with `..Default::default()`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct JobFilter {
+    /// Jobs with one of these statuses (any if empty).
+    pub statuses: Vec<JobStatus>,
+    /// Jobs of one of these processes (any if empty). Every job here runs
+    /// [`PROCESS_ID`](super::model::PROCESS_ID).
+    pub process_ids: Vec<String>,
+    /// Jobs of one of these types (any if empty); every job here is of type `process`.
+    pub job_types: Vec<String>,
+    /// Jobs created at or after this instant (compared at millisecond precision).
+    pub created_from: Option<DateTime<Utc>>,
+    /// Jobs created at or before this instant.
+    pub created_to: Option<DateTime<Utc>>,
+    /// Jobs that ran at least this long, s: `finished − started`, or `now − started` for a
+    /// running job (/req/job-list/duration-response). A job that never started, or has stopped
+    /// without a `finished` time yet, has no duration and is left out when either bound is set.
+    pub min_duration: Option<f64>,
+    /// Jobs that ran at most this long, s.
+    pub max_duration: Option<f64>,
+}
+
+impl JobFilter {
+    /// The SQL `WHERE` clause (empty for no filter) and its parameters, in order.
+    fn sql(&self, now: DateTime<Utc>) -> (String, Vec<rusqlite::types::Value>) {
+        use rusqlite::types::Value as V;
+        let mut clauses: Vec<String> = Vec::new();
+        let mut args: Vec<V> = Vec::new();
+        let placeholders = |n: usize| vec!["?"; n].join(", ");
+        if !self.statuses.is_empty() {
+            clauses.push(format!("status IN ({})", placeholders(self.statuses.len())));
+            args.extend(self.statuses.iter().map(|s| V::Text(s.as_str().to_owned())));
+        }
+        // Process and type are the same for every job (no column yet): the clause is constant,
+        // but bound like the others so a per-job column can replace the first argument.
+        if !self.process_ids.is_empty() {
+            clauses.push(format!("? IN ({})", placeholders(self.process_ids.len())));
+            args.push(V::Text(super::model::PROCESS_ID.to_owned()));
+            args.extend(self.process_ids.iter().map(|p| V::Text(p.clone())));
+        }
+        if !self.job_types.is_empty() {
+            clauses.push(format!("? IN ({})", placeholders(self.job_types.len())));
+            args.push(V::Text("process".to_owned()));
+            args.extend(self.job_types.iter().map(|p| V::Text(p.clone())));
+        }
+        if let Some(t) = self.created_from {
+            clauses.push("julianday(created) >= julianday(?)".to_owned());
+            args.push(V::Text(ts(&t)));
+        }
+        if let Some(t) = self.created_to {
+            clauses.push("julianday(created) <= julianday(?)".to_owned());
+            args.push(V::Text(ts(&t)));
+        }
+        // Seconds; NULL (so never matching) when the job has no complete duration.
+        const DURATION: &str = "((CASE WHEN status = 'running' THEN julianday(?) \
+                                ELSE julianday(finished) END) - julianday(started)) * 86400.0";
+        for (bound, op) in [(self.min_duration, ">="), (self.max_duration, "<=")] {
+            if let Some(d) = bound {
+                clauses.push(format!("{DURATION} {op} ?"));
+                args.push(V::Text(ts(&now)));
+                args.push(V::Real(d));
+            }
+        }
+        if clauses.is_empty() {
+            (String::new(), args)
+        } else {
+            (format!("WHERE {}", clauses.join(" AND ")), args)
+        }
+    }
+}
+
 pub struct Store {
     conn: Mutex<Connection>,
 }
@@ -83,8 +155,11 @@ CREATE INDEX IF NOT EXISTS jobs_status ON jobs(status);
 const COLUMNS: &str =
     "id, case_name, case_json, status, message, created, started, finished, updated, progress, metrics";
 
+/// Timestamps are stored as the API shows them (RFC 3339, UTC, milliseconds), so a `datetime`
+/// filter compares exactly the instants a client has seen. Rows written before this rule
+/// (nanoseconds, `+00:00`) still parse; SQLite's `julianday` rounds them to the millisecond.
 fn ts(t: &DateTime<Utc>) -> String {
-    t.to_rfc3339()
+    super::model::rfc3339(*t)
 }
 
 fn parse_ts(id: &str, s: Option<String>) -> Result<Option<DateTime<Utc>>, StoreError> {
@@ -234,32 +309,29 @@ impl Store {
         raw.map(record).transpose()
     }
 
-    /// Jobs with one of `statuses` (all if empty), newest first, and how many match in all.
+    /// Jobs that pass `filter`, newest first, and how many pass in all.
     pub fn list(
         &self,
-        statuses: &[JobStatus],
+        filter: &JobFilter,
         limit: u64,
         offset: u64,
     ) -> Result<(Vec<JobRecord>, u64), StoreError> {
-        let filter = if statuses.is_empty() {
-            String::new()
-        } else {
-            let list: Vec<String> = statuses
-                .iter()
-                .map(|s| format!("'{}'", s.as_str()))
-                .collect();
-            format!("WHERE status IN ({})", list.join(", "))
-        };
+        let (clause, args) = filter.sql(Utc::now());
         let conn = self.conn();
-        let total: i64 =
-            conn.query_row(&format!("SELECT COUNT(*) FROM jobs {filter}"), [], |r| {
-                r.get(0)
-            })?;
+        let total: i64 = conn.query_row(
+            &format!("SELECT COUNT(*) FROM jobs {clause}"),
+            rusqlite::params_from_iter(args.iter()),
+            |r| r.get(0),
+        )?;
         let mut stmt = conn.prepare(&format!(
-            "SELECT {COLUMNS} FROM jobs {filter} ORDER BY n DESC LIMIT ?1 OFFSET ?2"
+            "SELECT {COLUMNS} FROM jobs {clause} ORDER BY n DESC LIMIT ? OFFSET ?"
         ))?;
+        let page = [
+            rusqlite::types::Value::Integer(limit.min(i64::MAX as u64) as i64),
+            rusqlite::types::Value::Integer(offset.min(i64::MAX as u64) as i64),
+        ];
         let rows = stmt
-            .query_map(params![limit as i64, offset as i64], raw)?
+            .query_map(rusqlite::params_from_iter(args.iter().chain(&page)), raw)?
             .collect::<Result<Vec<_>, _>>()?;
         drop(stmt);
         drop(conn);
@@ -322,10 +394,14 @@ mod tests {
         let got = s.get(b.id).unwrap().unwrap();
         assert_eq!(got.status, JobStatus::Running);
         assert_eq!(got.metrics.unwrap().step, 3);
-        let (list, total) = s.list(&[], 10, 0).unwrap();
+        let (list, total) = s.list(&JobFilter::default(), 10, 0).unwrap();
         assert_eq!(total, 2);
         assert_eq!(list[0].id, b.id);
-        let (list, total) = s.list(&[JobStatus::Accepted], 10, 0).unwrap();
+        let accepted = JobFilter {
+            statuses: vec![JobStatus::Accepted],
+            ..Default::default()
+        };
+        let (list, total) = s.list(&accepted, 10, 0).unwrap();
         assert_eq!((list.len(), total), (1, 1));
         let (n, queued) = s.recover(Utc::now()).unwrap();
         assert_eq!(n, 1);
@@ -333,5 +409,125 @@ mod tests {
         let b = s.get(b.id).unwrap().unwrap();
         assert_eq!(b.status, JobStatus::Failed);
         assert_eq!(b.message.as_deref(), Some(INTERRUPTED));
+    }
+
+    /// Five jobs one second apart: `a` ran 10 s, `b` 2 s, `c` has been running for an hour,
+    /// `d` is queued, `e` was dismissed before it started (finished, never started).
+    fn five_jobs(s: &Store) -> (DateTime<Utc>, [Uuid; 5]) {
+        use chrono::Duration;
+        let t0 = DateTime::parse_from_rfc3339("2026-01-02T03:04:05.678Z")
+            .unwrap()
+            .with_timezone(&Utc);
+        let at = |k: i64| t0 + Duration::seconds(k);
+        let mut ids = [Uuid::nil(); 5];
+        for (k, id) in ids.iter_mut().enumerate() {
+            *id = Uuid::new_v4();
+            let mut r = JobRecord::new(*id, format!("j{k}"), "{}".into(), at(k as i64));
+            match k {
+                0 => {
+                    r.status = JobStatus::Successful;
+                    r.started = Some(at(0));
+                    r.finished = Some(at(10));
+                }
+                1 => {
+                    r.status = JobStatus::Failed;
+                    r.started = Some(at(1));
+                    r.finished = Some(at(3));
+                }
+                2 => {
+                    r.status = JobStatus::Running;
+                    r.started = Some(Utc::now() - Duration::hours(1));
+                }
+                3 => {}
+                _ => {
+                    r.status = JobStatus::Dismissed;
+                    r.finished = Some(at(4));
+                }
+            }
+            s.insert(&r).unwrap();
+        }
+        (t0, ids)
+    }
+
+    fn ids(s: &Store, f: &JobFilter) -> Vec<Uuid> {
+        let (list, total) = s.list(f, 100, 0).unwrap();
+        assert_eq!(total as usize, list.len(), "{f:?}");
+        let mut v: Vec<Uuid> = list.into_iter().map(|r| r.id).collect();
+        v.reverse(); // oldest first, like `five_jobs`
+        v
+    }
+
+    #[test]
+    fn created_filter_keeps_jobs_inside_the_interval_bounds_included() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = Store::open(&dir.path().join("t.sqlite")).unwrap();
+        let (t0, [a, b, c, d, e]) = five_jobs(&s);
+        let sec = |k: i64| Some(t0 + chrono::Duration::seconds(k));
+        let f = |from, to| JobFilter {
+            created_from: from,
+            created_to: to,
+            ..Default::default()
+        };
+        assert_eq!(ids(&s, &f(sec(1), None)), vec![b, c, d, e]);
+        assert_eq!(ids(&s, &f(None, sec(1))), vec![a, b]);
+        assert_eq!(ids(&s, &f(sec(1), sec(3))), vec![b, c, d]);
+        // An instant is the interval [t, t]: the job created at that millisecond.
+        assert_eq!(ids(&s, &f(sec(2), sec(2))), vec![c]);
+        // One millisecond off either side of an instant misses it.
+        let ms = chrono::Duration::milliseconds(1);
+        assert_eq!(
+            ids(&s, &f(Some(t0 + ms), Some(t0 + ms))),
+            Vec::<Uuid>::new()
+        );
+        assert_eq!(ids(&s, &f(Some(t0 - ms), Some(t0))), vec![a]);
+    }
+
+    #[test]
+    fn duration_filter_uses_finished_or_now_minus_started_and_skips_jobs_without_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = Store::open(&dir.path().join("t.sqlite")).unwrap();
+        let (_, [a, b, c, _d, _e]) = five_jobs(&s);
+        let f = |min, max| JobFilter {
+            min_duration: min,
+            max_duration: max,
+            ..Default::default()
+        };
+        // a: 10 s, b: 2 s, c: ~3600 s and counting; d, e never started.
+        assert_eq!(ids(&s, &f(Some(5.0), None)), vec![a, c]);
+        assert_eq!(ids(&s, &f(None, Some(5.0))), vec![b]);
+        assert_eq!(ids(&s, &f(Some(2.0), Some(10.0))), vec![a, b]);
+        assert_eq!(ids(&s, &f(Some(3500.0), Some(7200.0))), vec![c]);
+        assert_eq!(ids(&s, &f(Some(0.0), None)), vec![a, b, c]);
+        let failed_long = JobFilter {
+            statuses: vec![JobStatus::Failed, JobStatus::Successful],
+            min_duration: Some(5.0),
+            ..Default::default()
+        };
+        assert_eq!(ids(&s, &failed_long), vec![a]);
+    }
+
+    #[test]
+    fn process_and_type_filters_match_the_one_process() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = Store::open(&dir.path().join("t.sqlite")).unwrap();
+        let (_, all) = five_jobs(&s);
+        let by = |p: &[&str], t: &[&str]| JobFilter {
+            process_ids: p.iter().map(|s| s.to_string()).collect(),
+            job_types: t.iter().map(|s| s.to_string()).collect(),
+            ..Default::default()
+        };
+        assert_eq!(ids(&s, &by(&["other", "tait-sph"], &[])), all.to_vec());
+        assert_eq!(ids(&s, &by(&["other"], &[])), Vec::<Uuid>::new());
+        assert_eq!(ids(&s, &by(&[], &["process"])), all.to_vec());
+        assert_eq!(ids(&s, &by(&[], &["wps"])), Vec::<Uuid>::new());
+        // Filters combine; paging counts every match.
+        let f = JobFilter {
+            process_ids: vec!["tait-sph".into()],
+            statuses: vec![JobStatus::Accepted, JobStatus::Dismissed],
+            ..Default::default()
+        };
+        let (page, total) = s.list(&f, 1, 1).unwrap();
+        assert_eq!((page.len(), total), (1, 2));
+        assert_eq!(page[0].id, all[3]);
     }
 }
