@@ -112,9 +112,12 @@ impl JobFilter {
             clauses.push("julianday(created) <= julianday(?)".to_owned());
             args.push(V::Text(ts(&t)));
         }
-        // Seconds; NULL (so never matching) when the job has no complete duration.
-        const DURATION: &str = "((CASE WHEN status = 'running' THEN julianday(?) \
-                                ELSE julianday(finished) END) - julianday(started)) * 86400.0";
+        // Seconds; NULL (so never matching) when the job has no complete duration. Rounded to
+        // the millisecond the times are stored at: a difference of julianday doubles is off by
+        // ~1e-5 s, enough to drop a job of exactly `maxDuration` or `minDuration` seconds.
+        const DURATION: &str = "ROUND(((CASE WHEN status = 'running' THEN julianday(?) \
+                                ELSE julianday(finished) END) - julianday(started)) * 86400000.0) \
+                                / 1000.0";
         for (bound, op) in [(self.min_duration, ">="), (self.max_duration, "<=")] {
             if let Some(d) = bound {
                 clauses.push(format!("{DURATION} {op} ?"));
