@@ -313,19 +313,19 @@ impl JobManager {
     /// A page of jobs, newest first, and how many match in all.
     pub fn list(
         &self,
-        statuses: &[JobStatus],
+        filter: &super::store::JobFilter,
         who: &Principal,
         limit: u64,
         offset: u64,
     ) -> Result<(Vec<StatusInfo>, u64), Problem> {
-        let owner = if who.sees_all() {
-            None
-        } else {
-            Some(who.owner().unwrap_or(""))
-        };
+        let mut filter = filter.clone();
+        if !who.sees_all() {
+            // A token sees its own jobs only ("" matches none: every token has an id).
+            filter.owner = Some(who.owner().unwrap_or("").to_owned());
+        }
         let (recs, total) = self
             .store
-            .list(statuses, owner, limit, offset)
+            .list(&filter, limit, offset)
             .map_err(Problem::internal)?;
         let live = lock(&self.live);
         let infos = recs
