@@ -605,14 +605,22 @@ fn cmd_check(arg: &str) -> ExitCode {
             println!("case       {}", r.case);
             println!("method     {}", r.method);
             println!(
-                "particles  {} fluid/inner + {} boundary",
-                r.particles.fluid, r.particles.boundary
+                "particles  {} fluid/inner + {} boundary = {}",
+                r.particles.fluid, r.particles.boundary, r.particles_total
             );
             println!("time step  {:.6e} s ({} limit)", r.dt, r.dt_limit);
             println!("steps      ~{}", r.estimated_steps);
             println!(
                 "cost       ~{:.3e} particle-steps, ~{:.1} s on 2 cores",
                 r.estimated_particle_steps, r.estimated_seconds
+            );
+            println!(
+                "memory     ~{:.1} MB peak",
+                r.estimated_memory_bytes as f64 / 1e6
+            );
+            println!(
+                "output     ~{:.1} MB (results folder)",
+                r.estimated_output_bytes as f64 / 1e6
             );
             ExitCode::SUCCESS
         }

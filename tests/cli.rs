@@ -92,7 +92,15 @@ fn check_reports_counts_and_cases_lists_the_shipped_cases() {
     let out = tait().args(["check", "heat_plate_seed"]).output().unwrap();
     assert!(out.status.success());
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("400 fluid/inner + 80 boundary"), "{text}");
+    assert!(
+        text.contains("400 fluid/inner + 80 boundary = 480"),
+        "{text}"
+    );
+    // The budgets a server checks are printed too (issue #15).
+    assert!(
+        text.contains("memory     ~") && text.contains("output     ~"),
+        "{text}"
+    );
     let out = tait().args(["cases"]).output().unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     for (name, _) in tait::cases::shipped::SHIPPED {
