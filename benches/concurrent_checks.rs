@@ -10,20 +10,11 @@
 #[path = "../tests/fuzz_support/mod.rs"]
 mod fuzz_support;
 
-use fuzz_support::{simple, Outcome, ServerProcess};
+use fuzz_support::{rss_mib, simple, Outcome, ServerProcess};
 use serde_json::Value;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-
-fn rss_mib(pid: u32) -> f64 {
-    std::fs::read_to_string(format!("/proc/{pid}/status"))
-        .unwrap_or_default()
-        .lines()
-        .find_map(|l| l.strip_prefix("VmRSS:"))
-        .and_then(|v| v.split_whitespace().next()?.parse::<f64>().ok())
-        .map_or(f64::NAN, |kib| kib / 1024.0)
-}
 
 fn main() {
     let mut clients = 10usize;

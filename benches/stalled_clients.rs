@@ -25,7 +25,7 @@
 #[path = "../tests/fuzz_support/mod.rs"]
 mod fuzz_support;
 
-use fuzz_support::{simple, Outcome, ServerProcess};
+use fuzz_support::{rss_mib, simple, Outcome, ServerProcess};
 use serde_json::Value;
 use std::net::SocketAddr;
 use std::time::{Duration, Instant};
@@ -115,16 +115,6 @@ fn cpu_seconds(pid: u32) -> f64 {
     let ticks: f64 = f.get(11).and_then(|v| v.parse().ok()).unwrap_or(f64::NAN)
         + f.get(12).and_then(|v| v.parse().ok()).unwrap_or(f64::NAN);
     ticks / 100.0
-}
-
-/// VmRSS of `pid`, MiB.
-fn rss_mib(pid: u32) -> f64 {
-    std::fs::read_to_string(format!("/proc/{pid}/status"))
-        .unwrap_or_default()
-        .lines()
-        .find_map(|l| l.strip_prefix("VmRSS:"))
-        .and_then(|v| v.split_whitespace().next()?.parse::<f64>().ok())
-        .map_or(f64::NAN, |kib| kib / 1024.0)
 }
 
 fn soft_nofile() -> Option<u64> {

@@ -12,7 +12,7 @@
 //! limits cap its running and queued jobs.
 
 use super::problem::{Kind as P, Problem};
-use super::store::{Store, StoreError};
+use super::store::{ts, Store, StoreError};
 use super::AppState;
 use axum::extract::{Request, State};
 use axum::http::{header, HeaderValue};
@@ -105,10 +105,6 @@ pub fn new_secret() -> Result<String, AuthError> {
     getrandom::fill(&mut buf).map_err(|e| AuthError::Random(e.to_string()))?;
     let hex: String = buf.iter().map(|b| format!("{b:02x}")).collect();
     Ok(format!("{TOKEN_PREFIX}{hex}"))
-}
-
-fn ts(t: &DateTime<Utc>) -> String {
-    t.to_rfc3339()
 }
 
 fn parse_ts(s: &str) -> DateTime<Utc> {

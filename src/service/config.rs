@@ -251,7 +251,7 @@ mod tests {
 
     #[test]
     fn a_bad_value_names_the_setting() {
-        let e = Wrap::try_parse_from(["x", "--idle-timeout", "-1"])
+        let e = Wrap::try_parse_from(["x", "--idle-timeout=-1"])
             .err()
             .unwrap()
             .to_string();

@@ -151,6 +151,27 @@ impl IdleIo {
     }
 }
 
+impl IdleIo {
+    /// A write's outcome: progress resets the idle clock; a pending write checks it.
+    fn wrote(
+        &mut self,
+        r: Poll<io::Result<usize>>,
+        cx: &mut Context<'_>,
+    ) -> Poll<io::Result<usize>> {
+        match r {
+            Poll::Ready(r) => {
+                if matches!(r, Ok(n) if n > 0) {
+                    self.last = Instant::now();
+                }
+                Poll::Ready(r)
+            }
+            Poll::Pending => {
+                Self::check_idle(self.last, self.timeout, &mut self.write_sleep, cx).map(Err)
+            }
+        }
+    }
+}
+
 impl AsyncRead for IdleIo {
     fn poll_read(
         self: Pin<&mut Self>,
@@ -178,17 +199,8 @@ impl AsyncWrite for IdleIo {
         buf: &[u8],
     ) -> Poll<io::Result<usize>> {
         let me = self.get_mut();
-        match Pin::new(&mut me.inner).poll_write(cx, buf) {
-            Poll::Ready(r) => {
-                if matches!(r, Ok(n) if n > 0) {
-                    me.last = Instant::now();
-                }
-                Poll::Ready(r)
-            }
-            Poll::Pending => {
-                Self::check_idle(me.last, me.timeout, &mut me.write_sleep, cx).map(Err)
-            }
-        }
+        let r = Pin::new(&mut me.inner).poll_write(cx, buf);
+        me.wrote(r, cx)
     }
 
     fn poll_write_vectored(
@@ -197,17 +209,8 @@ impl AsyncWrite for IdleIo {
         bufs: &[io::IoSlice<'_>],
     ) -> Poll<io::Result<usize>> {
         let me = self.get_mut();
-        match Pin::new(&mut me.inner).poll_write_vectored(cx, bufs) {
-            Poll::Ready(r) => {
-                if matches!(r, Ok(n) if n > 0) {
-                    me.last = Instant::now();
-                }
-                Poll::Ready(r)
-            }
-            Poll::Pending => {
-                Self::check_idle(me.last, me.timeout, &mut me.write_sleep, cx).map(Err)
-            }
-        }
+        let r = Pin::new(&mut me.inner).poll_write_vectored(cx, bufs);
+        me.wrote(r, cx)
     }
 
     fn is_write_vectored(&self) -> bool {

@@ -190,7 +190,7 @@ const COLUMNS: &str = "id, case_name, case_json, status, message, created, start
 /// Timestamps are stored as the API shows them (RFC 3339, UTC, milliseconds), so a `datetime`
 /// filter compares exactly the instants a client has seen. Rows written before this rule
 /// (nanoseconds, `+00:00`) still parse; SQLite's `julianday` rounds them to the millisecond.
-fn ts(t: &DateTime<Utc>) -> String {
+pub(crate) fn ts(t: &DateTime<Utc>) -> String {
     super::model::rfc3339(*t)
 }
 
