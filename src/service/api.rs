@@ -94,9 +94,8 @@ pub async fn within_disk_budget(st: &AppState, case: &Case) -> Result<(), Proble
         return Ok(());
     }
     let message = format!(
-        "would write about {} ({} snapshots' worth at the case's output settings), more than this server's per-job budget of {}; raise output.snapshot_interval or output.snapshot_every, or set output.vtk to false",
+        "would write about {} at its output settings, more than this server's per-job budget of {}; raise output.snapshot_interval or output.snapshot_every, or set output.vtk to false",
         mb(report.estimated_output_bytes),
-        if case.output.vtk { "many" } else { "no" },
         mb(limit)
     );
     Err(

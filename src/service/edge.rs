@@ -125,14 +125,14 @@ pub fn cors(origins: &[String]) -> CorsLayer {
         .map(|s| s.trim())
         .filter(|s| !s.is_empty())
         .collect();
+    if origins.is_empty() {
+        return CorsLayer::new();
+    }
     let base = CorsLayer::new()
         .allow_methods([Method::GET, Method::POST, Method::DELETE])
         .allow_headers([header::AUTHORIZATION, header::CONTENT_TYPE])
         .expose_headers([header::LOCATION, header::RETRY_AFTER])
         .max_age(Duration::from_secs(600));
-    if origins.is_empty() {
-        return CorsLayer::new();
-    }
     if origins.contains(&"*") {
         return base.allow_origin(AllowOrigin::any());
     }
