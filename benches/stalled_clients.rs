@@ -15,7 +15,8 @@
 //! Per job: `wall_seconds` from its `summary.json`; server CPU seconds (utime + stime of
 //! `/proc/PID/stat`, in clock ticks of 1/100 s — `USER_HZ` is 100 on Linux x86-64 and arm64)
 //! from the measured job's start to its end; server RSS (`VmRSS`) idle before the run, the peak
-//! while it runs (sampled every 50 ms), and 5 s after the clients disconnected. Prints every run,
+//! while it runs (sampled every 50 ms), and 5 s after the clients disconnected (and once more 25 s
+//! after the last run, past two heap-trim periods). Prints every run,
 //! the medians and the ratios stalled/none.
 //!
 //! File descriptors: N clients need N descriptors here and N in the server; the bench checks
@@ -311,5 +312,13 @@ fn main() {
     println!(
         "fresh-server RSS {baseline:.1} MiB; after the last stalled run {last_after:.1} MiB = {:.2}x (goals: wall <= 1.05, RSS after <= 2x idle)",
         last_after / baseline
+    );
+    // The server returns freed heap to the OS every 10 s (`service::edge`, malloc_trim): one
+    // more sample after two trim periods shows where memory settles once the load has ended.
+    std::thread::sleep(Duration::from_secs(20));
+    let settled = rss_mib(server.pid);
+    println!(
+        "25 s after the last stalled run: {settled:.1} MiB = {:.2}x the fresh server",
+        settled / baseline
     );
 }

@@ -224,10 +224,14 @@ async fn live_stream_has_binary_snapshots_subscriptions_resumption_and_reset() {
             _ => {}
         }
     }
-    // Switch to JSON with a smaller budget: the latest snapshot comes right back.
-    ws.send(Message::text(
-        json!({"type": "subscribe", "format": "json", "max_points": 50}).to_string(),
-    ))
+    // Switch to JSON with a smaller budget: the latest snapshot comes right back. The message
+    // is padded to 20 KiB of JSON whitespace, five times the server's 4 KiB WebSocket read
+    // buffer (`ws::stream`): a client message longer than the buffer still arrives whole.
+    let subscribe = json!({"type": "subscribe", "format": "json", "max_points": 50}).to_string();
+    ws.send(Message::text(format!(
+        "{}{subscribe}",
+        " ".repeat(20 << 10)
+    )))
     .await
     .unwrap();
     // Frames the server had already sent before it read the subscribe message may still be

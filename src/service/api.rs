@@ -138,7 +138,7 @@ async fn checked(st: &AppState, case: Case) -> Result<crate::run::CheckReport, P
             headers(("Location" = String, description = "/jobs/{id}"))),
         (status = 400, description = "Malformed JSON", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "Invalid case, or too many particles", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid case, too many particles, or over a budget (particles, memory, output bytes; `/cases/check` reports them)", body = Problem, content_type = "application/problem+json"),
         (status = 503, description = "Queue full (see Retry-After)", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn create_job(

@@ -147,7 +147,61 @@ pub fn document() -> Value {
             }
         }
     });
+    edge_responses(&mut doc);
     doc
+}
+
+/// What the edge (`service::edge`, `service::auth`, `service::listen`) answers for any
+/// operation, before or around its handler: the bearer-token scheme and its 401, the request
+/// timeout's 408, 415 for a body that is not JSON, 429 for a token's job quota, 503 at the
+/// connection cap or while stopping.
+fn edge_responses(doc: &mut Value) {
+    let problem = |d: &str| {
+        json!({ "description": d, "content": { "application/problem+json": {
+            "schema": { "$ref": "#/components/schemas/Problem" } } } })
+    };
+    doc["components"]["securitySchemes"]["bearer"] = json!({
+        "type": "http",
+        "scheme": "bearer",
+        "description": "An API token (`tait token create`), as `Authorization: Bearer TOKEN` or `?access_token=TOKEN`. Needed only when the server has tokens (or TAIT_ADMIN_TOKEN); without, every request is anonymous."
+    });
+    let Some(paths) = doc["paths"].as_object_mut() else {
+        return;
+    };
+    for (path, item) in paths.iter_mut() {
+        let Some(ops) = item.as_object_mut() else {
+            continue;
+        };
+        for (method, op) in ops.iter_mut() {
+            let has_body = op.get("requestBody").is_some();
+            let responses = &mut op["responses"];
+            let mut add = |code: &str, v: Value| {
+                if responses.get(code).is_none() {
+                    responses[code] = v;
+                }
+            };
+            if path != "/healthz" {
+                add("401", problem("An API token is needed, or the one sent is unknown or revoked (`WWW-Authenticate` says which)"));
+            }
+            add(
+                "408",
+                problem("The request (body and handler) took longer than the request timeout"),
+            );
+            add("503", problem("The server is at its connection cap (in all or for this client address), or stopping"));
+            if method == "post" && has_body {
+                add("415", problem("The body is not `application/json`"));
+            }
+            if method == "post" && (path == "/jobs" || path.ends_with("/execution")) {
+                add(
+                    "429",
+                    problem("This token's limit of running or queued jobs is reached"),
+                );
+            }
+            if path != "/healthz" {
+                op["security"] = json!([{ "bearer": [] }, {}]);
+            }
+        }
+    }
 }
 
 /// The document as checked in: pretty JSON with a final newline.

@@ -405,7 +405,7 @@ fn prefers_async(headers: &HeaderMap) -> bool {
         (status = 400, description = "Malformed JSON, or an execute request this process does not take (the member is named)", body = Problem, content_type = "application/problem+json"),
         (status = 404, description = "No such process", body = Problem, content_type = "application/problem+json"),
         (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
-        (status = 422, description = "Invalid case, or too many particles (paths under `inputs.case`)", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid case, too many particles, or over a budget (paths under `inputs.case`)", body = Problem, content_type = "application/problem+json"),
         (status = 503, description = "Queue full (see Retry-After)", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn execute(

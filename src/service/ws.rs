@@ -162,6 +162,12 @@ pub async fn stream(
     let shutdown = st.shutdown.clone();
     let ping = st.config.ws_ping_interval;
     Ok(ws
+        // Clients send only short control messages. tungstenite zeroes its whole free read
+        // capacity before every read attempt, and every client is polled for input each time
+        // a message wakes it: at the 128 KiB default, 1 000 clients memset 128 MB per message
+        // (13 % of the server's CPU in the stalled-clients bench, perf). 4 KiB costs 32×
+        // less; a longer message still arrives (the buffer grows up to max_message_size).
+        .read_buffer_size(4 << 10)
         // A stalled client holds at most this much beside the socket's own buffer; its writes
         // then wait (and the connection's idle timeout ends them), never the solver.
         .write_buffer_size(64 << 10)
