@@ -584,6 +584,12 @@ fn cmd_run(arg: &str, out: &Path, threads: Option<usize>) -> ExitCode {
             for (k, v) in &s.errors {
                 println!("  error {k} = {v:.6e}");
             }
+            if let Some(p) = &s.provenance {
+                println!(
+                    "case sha256 {} · tait {} ({}) · {} threads",
+                    p.case_sha256, p.tait_version, p.git_commit, p.threads
+                );
+            }
             println!("results in {}", out.display());
             if matches!(s.status.as_str(), "converged" | "completed") {
                 ExitCode::SUCCESS

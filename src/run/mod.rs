@@ -6,13 +6,14 @@
 //! * `final.json` — the final particle state (`x`, `y`, `kind`, fields);
 //! * `residuals.csv` — the residual history (step, time, dt, residuals…);
 //! * `<case>.pvd` + `snapshots/<case>_NNNNN.vtu` — the VTK time series (ParaView, pyvista, meshio);
-//! * `case.json` — the case as run.
+//! * `case.json` — the case as run (its SHA-256 is in the summary's [`Provenance`]).
 //!
 //! Used by the CLI and the service alike.
 
 pub mod bench;
 pub mod fluid;
 pub mod heat;
+pub mod provenance;
 pub mod stress;
 pub mod throughput;
 pub mod validate;
@@ -24,6 +25,7 @@ use crate::io::vtk::{write_vtu, PvdAppender};
 use crate::io::{json, IoError};
 use crate::sph::observer::{CancelToken, Observer, Observers, RunInfo, StepReport, Termination};
 use crate::sph::snapshot::Snapshot;
+pub use provenance::Provenance;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -71,6 +73,10 @@ pub struct Summary {
     /// reflections). Absent when there were none.
     #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
     pub events: BTreeMap<String, u64>,
+    /// What computed this result, from which case, where and when. Always written; absent only
+    /// in folders written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<Provenance>,
 }
 
 /// What a case will cost, without running it.
@@ -458,6 +464,12 @@ pub fn run_case(
     })?;
     let case_json = dir.join("case.json");
     json::write_json(&case_json, case)?;
+    // The digest is of the bytes on disk, so `sha256sum case.json` reproduces it.
+    let case_bytes = std::fs::read(&case_json).map_err(|source| IoError::Read {
+        path: case_json.clone(),
+        source,
+    })?;
+    let mut provenance = Provenance::start(&case_bytes);
     let token = cancel.child();
     let mut files = FileObserver::new(dir, &case.name, case.output.vtk, opts.budget, &token);
     files.written += file_len(&case_json);
@@ -496,6 +508,10 @@ pub fn run_case(
         },
         method: outcome.method,
         events: outcome.events,
+        provenance: {
+            provenance.finish();
+            Some(provenance)
+        },
     };
     json::write_json(&dir.join("summary.json"), &summary)?;
     Ok(summary)

@@ -29,7 +29,7 @@ pub struct ExecRequest {
 #[derive(Debug)]
 pub enum ExecOutcome {
     /// The run ended and wrote its results (its own status may still be `diverged`, …).
-    Finished(Summary),
+    Finished(Box<Summary>),
     /// The run could not start or write its results.
     Error(String),
     /// The solver panicked; the message.
@@ -95,7 +95,7 @@ impl Executor for LocalExecutor {
                 }));
                 drop(observer);
                 match r {
-                    Ok(Ok(summary)) => ExecOutcome::Finished(summary),
+                    Ok(Ok(summary)) => ExecOutcome::Finished(Box::new(summary)),
                     Ok(Err(e)) => ExecOutcome::Error(e.to_string()),
                     Err(p) => ExecOutcome::Panicked(panic_message(&*p)),
                 }
