@@ -528,6 +528,23 @@ fn mb(bytes: u64) -> String {
     format!("{v} MB")
 }
 
+/// The `.pvd` timestep of a snapshot at simulated `time` and `step`, after an entry at
+/// `last` = (timestep, step): strictly increasing, so ParaView's time slider tells every state
+/// apart. A marched run's snapshots are listed at their simulated time. A state at no later time
+/// than the last entry — a direct steady solve, which does not march, reports its initial and
+/// converged states both at t = 0 — is listed at the last entry's timestep plus the steps (solver
+/// iterations) since it: the heat plate's converged state sits at its iteration count. The same
+/// step again is the same state: `None`, not written twice. (Each `.vtu` keeps the physical time
+/// in its `TimeValue`.)
+fn pvd_timestep(last: Option<(f64, u64)>, time: f64, step: u64) -> Option<f64> {
+    match last {
+        None => Some(time),
+        Some((_, s)) if step <= s => None,
+        Some((t, _)) if time > t => Some(time),
+        Some((t, s)) => Some(t + (step - s) as f64),
+    }
+}
+
 /// Writes snapshots (VTK + `.pvd`) and the residual history as the run goes, counting the
 /// bytes, and enforces the run's [`Budget`]. The first write error is kept and reported at the
 /// end (the solver is never interrupted by a full disk).
@@ -544,6 +561,8 @@ struct FileObserver {
     written: u64,
     /// Size of the last snapshot file, bytes: what the next one is expected to take.
     last_snapshot: u64,
+    /// `.pvd` timestep and step of the last entry ([`pvd_timestep`]).
+    last_entry: Option<(f64, u64)>,
     budget: Budget,
     started: Instant,
     token: CancelToken,
@@ -564,6 +583,7 @@ impl FileObserver {
             count: 0,
             written: 0,
             last_snapshot: 0,
+            last_entry: None,
             budget,
             started: Instant::now(),
             token: token.clone(),
@@ -690,6 +710,9 @@ impl Observer for FileObserver {
         if !self.vtk || self.spent {
             return;
         }
+        let Some(timestep) = pvd_timestep(self.last_entry, snap.time, snap.step) else {
+            return;
+        };
         // The snapshot that would cross the output budget is not written.
         self.check(snap.step, self.last_snapshot);
         if self.spent {
@@ -702,8 +725,9 @@ impl Observer for FileObserver {
             self.count += 1;
             self.last_snapshot = file_len(&path);
             self.written += self.last_snapshot;
+            self.last_entry = Some((timestep, snap.step));
             if let Some(mut pvd) = self.pvd.take() {
-                let r = pvd.append(snap.time, &file);
+                let r = pvd.append(timestep, &file);
                 if let Some(n) = self.keep(r) {
                     self.written += n;
                 }
@@ -711,5 +735,21 @@ impl Observer for FileObserver {
             }
         }
         self.check(snap.step, 0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::pvd_timestep;
+
+    #[test]
+    fn pvd_timesteps_increase_strictly_and_a_repeated_step_is_not_listed() {
+        // Marched: simulated times.
+        assert_eq!(pvd_timestep(None, 0.0, 0), Some(0.0));
+        assert_eq!(pvd_timestep(Some((0.0, 0)), 0.5, 100), Some(0.5));
+        // A direct steady solve: both states at t = 0; the converged one at its iterations.
+        assert_eq!(pvd_timestep(Some((0.0, 0)), 0.0, 37), Some(37.0));
+        // The same step again (a final snapshot that repeats the last periodic one).
+        assert_eq!(pvd_timestep(Some((0.5, 100)), 0.5, 100), None);
     }
 }
