@@ -5,6 +5,8 @@
 #   docker run -p 8080:8080 -v tait-data:/data -e TAIT_ADMIN_TOKEN="$(openssl rand -hex 32)" tait
 # The server listens on 0.0.0.0 in the container, so it refuses to start without a token
 # (or TAIT_INSECURE=true). The API is then at http://localhost:8080 (see README, api/README.md).
+# `.git` is not copied in, so results name their commit "unknown" unless it is passed:
+#   docker build --build-arg TAIT_GIT_COMMIT="$(git rev-parse HEAD)" -t tait .
 
 # ---- build ----
 FROM rust:1-slim-bookworm AS builder
@@ -14,6 +16,8 @@ COPY Cargo.toml Cargo.lock ./
 RUN mkdir -p src && echo 'fn main() {}' > src/main.rs && touch src/lib.rs \
     && cargo build --release --locked --bin tait || true
 COPY . .
+# Read by build.rs (empty: "unknown").
+ARG TAIT_GIT_COMMIT=""
 # Make sure cargo sees the real sources as newer than the stub build.
 RUN touch src/main.rs src/lib.rs \
     && cargo build --release --locked --bin tait \

@@ -1,5 +1,6 @@
-//! Embeds the git commit the binary is built from as `TAIT_GIT_COMMIT` ("unknown" outside a
-//! checkout or without git; a `TAIT_GIT_COMMIT` set at build time wins), for the provenance block of every `summary.json`.
+//! Embeds the git commit the binary is built from as `TAIT_GIT_COMMIT`, for the provenance
+//! block of every `summary.json`: a `TAIT_GIT_COMMIT` set at build time wins, else
+//! `git rev-parse HEAD`, else "unknown" (outside a checkout or without git).
 
 use std::path::Path;
 use std::process::Command;

@@ -11,8 +11,8 @@ use std::time::{SystemTime, UNIX_EPOCH};
 pub struct Provenance {
     /// Tait's version (`Cargo.toml`).
     pub tait_version: String,
-    /// The git commit the binary was built from (`git rev-parse HEAD` at build time), or
-    /// `unknown` when it was built outside a checkout.
+    /// The git commit the binary was built from (`git rev-parse HEAD` at build time, or the
+    /// `TAIT_GIT_COMMIT` the build was given), `unknown` when built outside a checkout.
     pub git_commit: String,
     /// SHA-256 (hex) of `case.json` in the results folder: the case as run, every default
     /// filled in. Equal digests mean equal cases.
@@ -34,7 +34,8 @@ pub struct Provenance {
 pub const GIT_COMMIT: &str = env!("TAIT_GIT_COMMIT");
 
 impl Provenance {
-    /// Everything but the end time, which [`Provenance::finish`] sets.
+    /// The provenance of a run starting now on this thread's pool; `finished` is set to the
+    /// start until [`Provenance::finish`] records the end.
     pub fn start(case_json: &[u8]) -> Self {
         let now = rfc3339(SystemTime::now());
         Self {
