@@ -21,7 +21,6 @@ use axum::response::{IntoResponse, Response};
 use chrono::{DateTime, Utc};
 use rusqlite::{params, OptionalExtension};
 use serde::Serialize;
-use sha2::{Digest, Sha256};
 
 /// Prefix of every token (makes them recognisable to secret scanners).
 pub const TOKEN_PREFIX: &str = "tait_";
@@ -93,10 +92,9 @@ impl From<rusqlite::Error> for AuthError {
     }
 }
 
-/// The stored digest of a token, hex.
+/// The stored digest of a token: SHA-256, hex.
 pub fn digest(token: &str) -> String {
-    let d = Sha256::digest(token.as_bytes());
-    d.iter().map(|b| format!("{b:02x}")).collect()
+    crate::run::provenance::sha256_hex(token.as_bytes())
 }
 
 /// A fresh token secret.
