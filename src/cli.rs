@@ -23,13 +23,31 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a case and write its results folder.
+    /// Run a case and write its results folder. Ctrl-C stops at the next step and writes a
+    /// checkpoint and the results so far; `--resume` continues from there.
     Run {
-        /// Case file, or the name of a shipped case (see `tait cases`).
-        case: String,
+        /// Case file, or the name of a shipped case (see `tait cases`); with `--resume`, the
+        /// folder's own `case.json` is used when it is left out.
+        #[arg(required_unless_present = "resume")]
+        case: Option<String>,
         /// Results folder (created; existing files are replaced).
-        #[arg(long, short)]
-        out: PathBuf,
+        #[arg(
+            long,
+            short,
+            required_unless_present = "resume",
+            conflicts_with = "resume"
+        )]
+        out: Option<PathBuf>,
+        /// Continue the stopped run in this results folder from its newest valid checkpoint
+        /// (its residuals and snapshots carry on; a run without one starts again).
+        #[arg(long, value_name = "DIR")]
+        resume: Option<PathBuf>,
+        /// Start from the end state of the finished (or stopped) run in this results folder
+        /// (its `checkpoints/final.tait`, else its newest checkpoint), e.g. with a later
+        /// `run.t_end`; the case may differ from that run's only in its stop rule and output
+        /// settings.
+        #[arg(long = "continue-from", value_name = "DIR", conflicts_with = "resume")]
+        continue_from: Option<PathBuf>,
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
@@ -169,6 +187,26 @@ enum BenchCommand {
         #[arg(long, default_value_t = 3)]
         repeat: usize,
     },
+    /// Checkpoints: size per particle, write, read and resume time, and the overhead on a
+    /// run (alternating runs without checkpoints and with one every --interval s; the
+    /// overhead at the default 60 s follows from the cost of one).
+    Checkpoint {
+        /// Shipped case or case file.
+        #[arg(long, default_value = "lid_driven_cavity_re1000")]
+        case: String,
+        /// Simulated time of each timed run, s.
+        #[arg(long, default_value_t = 1.0)]
+        t_end: f64,
+        /// Checkpoint interval of the runs with checkpoints, s of wall time.
+        #[arg(long, default_value_t = 1.0)]
+        interval: f64,
+        /// Runs of each variant (the median is reported).
+        #[arg(long, default_value_t = 3)]
+        repeat: usize,
+        /// Scratch folder (the runs' results).
+        #[arg(long, default_value = "runs/bench-checkpoint")]
+        out: PathBuf,
+    },
     /// Run time against error: each reference case over a resolution sweep; writes
     /// accuracy.csv / .json / .svg.
     Accuracy {
@@ -221,7 +259,13 @@ enum BenchCommand {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { case, out, threads } => cmd_run(&case, &out, threads),
+        Command::Run {
+            case,
+            out,
+            resume,
+            continue_from,
+            threads,
+        } => cmd_run(case.as_deref(), out, resume, continue_from, threads),
         Command::Check { case } => cmd_check(&case),
         Command::Cases { name } => cmd_cases(name.as_deref()),
         // Solver work runs on a rayon worker, not the main thread (`run::on_worker`).
@@ -432,6 +476,36 @@ fn cmd_bench(what: BenchCommand) -> ExitCode {
             }
             Err(e) => fail(e),
         },
+        BenchCommand::Checkpoint {
+            case,
+            t_end,
+            interval,
+            repeat,
+            out,
+        } => match run::bench::checkpoint(&case, t_end, interval, repeat, &out) {
+            Ok(r) => {
+                println!("| case | particles | steps | checkpoint | per particle | write | read | resume | run without / with (every {} s) | written | cost of one | overhead at 60 s |", r.interval);
+                println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+                println!(
+                    "| {} | {} | {} | {:.2} MB | {:.0} B | {:.0} ms | {:.0} ms | {:.2} s | {:.2} / {:.2} s | {} | {:.0} ms | {:.3} % |",
+                    r.case,
+                    r.particles,
+                    r.steps,
+                    r.checkpoint_bytes as f64 / 1e6,
+                    r.bytes_per_particle,
+                    r.write_seconds * 1e3,
+                    r.read_seconds * 1e3,
+                    r.resume_seconds,
+                    r.off_seconds,
+                    r.on_seconds,
+                    r.written,
+                    r.cost_per_checkpoint * 1e3,
+                    r.overhead_at_60s * 100.0
+                );
+                ExitCode::SUCCESS
+            }
+            Err(e) => fail(e),
+        },
         BenchCommand::Accuracy { only, out } => {
             println!(
                 "| case | n | particles | steps | wall s | particle-steps/s | error | status |"
@@ -546,8 +620,45 @@ fn load(arg: &str) -> Result<Case, String> {
     parse_case(&text).map_err(|e| format!("{arg}: {e}"))
 }
 
-fn cmd_run(arg: &str, out: &Path, threads: Option<usize>) -> ExitCode {
-    let case = match load(arg) {
+/// The checkpoint a continuation starts from: the run's end state, else its newest checkpoint.
+fn continuation_checkpoint(dir: &Path) -> Result<PathBuf, String> {
+    run::checkpoint::continuation_source(dir).ok_or_else(|| {
+        format!(
+            "{}: no checkpoint to continue from (the run kept none: output.checkpoint_interval null?)",
+            dir.display()
+        )
+    })
+}
+
+fn cmd_run(
+    arg: Option<&str>,
+    out: Option<PathBuf>,
+    resume: Option<PathBuf>,
+    continue_from: Option<PathBuf>,
+    threads: Option<usize>,
+) -> ExitCode {
+    let (out, start) = match (out, &resume, continue_from) {
+        (_, Some(dir), _) => (dir.clone(), run::Start::Resume),
+        (Some(out), None, Some(from)) => match continuation_checkpoint(&from) {
+            Ok(checkpoint) => (
+                out,
+                run::Start::Continue {
+                    checkpoint,
+                    source: from.display().to_string(),
+                },
+            ),
+            Err(e) => return fail(e),
+        },
+        (Some(out), None, None) => (out, run::Start::Fresh),
+        (None, None, _) => return fail("--out is required"),
+    };
+    let own_case = out.join("case.json");
+    let arg = match (arg, &resume) {
+        (Some(a), _) => a.to_owned(),
+        (None, Some(_)) => own_case.display().to_string(),
+        (None, None) => return fail("a case is required"),
+    };
+    let case = match load(&arg) {
         Ok(c) => c,
         Err(e) => return fail(e),
     };
@@ -560,13 +671,30 @@ fn cmd_run(arg: &str, out: &Path, threads: Option<usize>) -> ExitCode {
         }
     }
     let mut progress = Progress::new();
-    let opts = RunOptions::new(out);
+    let opts = RunOptions {
+        start,
+        ..RunOptions::new(&out)
+    };
     let cancel = CancelToken::new();
+    let interrupted = interrupt::watch(&cancel);
     // On a worker of the pool just configured: see `run::on_worker`.
     let result = run::on_worker(|| run::run_case(&case, &opts, &mut progress, &cancel));
     progress.finish();
     match result {
         Err(e) => fail(e),
+        Ok(s)
+            if s.status == "cancelled" && interrupted.load(std::sync::atomic::Ordering::SeqCst) =>
+        {
+            println!(
+                "{}: interrupted at step {}, t = {:.6e} s; results so far and a checkpoint are in {}",
+                s.case,
+                s.steps,
+                s.simulated_time,
+                out.display()
+            );
+            println!("resume with: tait run --resume {}", out.display());
+            ExitCode::from(130)
+        }
         Ok(s) => {
             println!(
                 "{}: {}{} after {} steps, t = {:.6e} s, {:.3} s wall, {:.3e} particle-steps/s",
@@ -588,6 +716,16 @@ fn cmd_run(arg: &str, out: &Path, threads: Option<usize>) -> ExitCode {
                 println!(
                     "case sha256 {} · tait {} ({}) · {} threads",
                     p.case_sha256, p.tait_version, p.git_commit, p.threads
+                );
+            }
+            if let Some(c) = s
+                .provenance
+                .as_ref()
+                .and_then(|p| p.continued_from.as_ref())
+            {
+                println!(
+                    "continued from {} at step {}, t = {} s",
+                    c.source, c.step, c.time
                 );
             }
             println!("results in {}", out.display());
@@ -816,5 +954,51 @@ impl Observer for Progress {
                 .map(|r| format!(": {r}"))
                 .unwrap_or_default()
         );
+    }
+}
+
+/// Ctrl-C during `tait run`: the first SIGINT cancels the run (it stops at its next step and
+/// writes a checkpoint and its results); a second one exits at once.
+mod interrupt {
+    use crate::sph::observer::CancelToken;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::sync::Arc;
+    use std::time::Duration;
+
+    static HIT: AtomicBool = AtomicBool::new(false);
+
+    extern "C" fn on_sigint(_: libc::c_int) {
+        // Only async-signal-safe calls here: an atomic swap and _exit.
+        if HIT.swap(true, Ordering::SeqCst) {
+            unsafe { libc::_exit(130) };
+        }
+    }
+
+    /// Installs the handler and a thread that turns the flag into `cancel.cancel()`; the
+    /// returned flag says whether SIGINT arrived.
+    pub fn watch(cancel: &CancelToken) -> Arc<AtomicBool> {
+        let seen = Arc::new(AtomicBool::new(false));
+        // SAFETY: the handler only touches an atomic and calls _exit, both async-signal-safe.
+        let installed = unsafe {
+            libc::signal(
+                libc::SIGINT,
+                on_sigint as extern "C" fn(libc::c_int) as libc::sighandler_t,
+            )
+        } != libc::SIG_ERR;
+        if installed {
+            let (c, s) = (cancel.clone(), seen.clone());
+            let _ = std::thread::Builder::new()
+                .name("tait-sigint".to_owned())
+                .spawn(move || loop {
+                    if HIT.load(Ordering::SeqCst) {
+                        s.store(true, Ordering::SeqCst);
+                        eprintln!("interrupted: stopping at the next step and writing a checkpoint (Ctrl-C again to quit at once)");
+                        c.cancel();
+                        return;
+                    }
+                    std::thread::sleep(Duration::from_millis(50));
+                });
+        }
+        seen
     }
 }

@@ -9,21 +9,6 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 use tait::service::LocalExecutor;
 
-async fn problem(r: reqwest::Response, status: u16, kind: &str) -> Value {
-    assert_eq!(r.status().as_u16(), status);
-    assert_eq!(
-        r.headers()["content-type"].to_str().unwrap(),
-        "application/problem+json"
-    );
-    let v: Value = r.json().await.unwrap();
-    assert!(
-        v["type"].as_str().unwrap().ends_with(kind),
-        "expected problem type {kind}, got {v}"
-    );
-    assert_eq!(v["status"], status);
-    v
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn heat_plate_job_runs_to_successful_with_downloadable_results() {
     let dir = tempfile::tempdir().unwrap();

@@ -15,8 +15,8 @@ fn case(name: &str) -> Case {
 
 fn run_with(c: &Case, dir: &Path, budget: Budget) -> Summary {
     let opts = RunOptions {
-        out_dir: dir.to_owned(),
         budget,
+        ..RunOptions::new(dir)
     };
     run_case(c, &opts, &mut NoObserver, &CancelToken::new()).expect("run")
 }
@@ -62,7 +62,7 @@ fn output_budget_stops_a_run_that_would_fill_the_disk() {
     );
     assert_eq!(s.status, "failed", "{:?}", s.reason);
     let reason = s.reason.clone().unwrap();
-    assert!(reason.starts_with("output budget exceeded: "), "{reason}");
+    assert!(reason.starts_with("disk budget exceeded: "), "{reason}");
     assert!(reason.contains("limit 1 MB"), "{reason}");
     // Under the budget, plus final.json and summary.json (written whatever the budget: the
     // final state, about one snapshot).

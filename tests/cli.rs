@@ -107,3 +107,94 @@ fn check_reports_counts_and_cases_lists_the_shipped_cases() {
         assert!(text.contains(name), "{name} not listed");
     }
 }
+
+/// Ctrl-C during `tait run` (SIGINT to a child process) stops at the next step with a
+/// checkpoint, `summary.json` `cancelled` and the way to resume; `tait run --resume` then ends
+/// with the `final.json` of a run that was never interrupted (same thread count).
+#[test]
+fn sigint_then_resume_gives_the_uninterrupted_result() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut v: serde_json::Value =
+        serde_json::from_str(tait::cases::shipped::shipped("lid_driven_cavity").unwrap()).unwrap();
+    v["resolution"] = serde_json::json!({ "nx": 20 });
+    v["run"]["t_end"] = 6.0.into();
+    v["output"] = serde_json::json!({
+        "snapshot_interval": 1.0, "residual_every": 50, "checkpoint_interval": 0.05
+    });
+    let case = dir.path().join("cavity.json");
+    std::fs::write(&case, v.to_string()).unwrap();
+    let (straight, stopped) = (dir.path().join("straight"), dir.path().join("stopped"));
+    // One thread count for every run: resume is exact on the same count.
+    let run = || {
+        let mut c = tait();
+        c.env("RAYON_NUM_THREADS", "2").arg("run");
+        c
+    };
+    let out = run()
+        .arg(&case)
+        .arg("--out")
+        .arg(&straight)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    let mut child = run()
+        .arg(&case)
+        .arg("--out")
+        .arg(&stopped)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Interrupt once the run is well under way (it has written a periodic checkpoint).
+    let t0 = std::time::Instant::now();
+    while tait::io::checkpoint::list(&stopped.join("checkpoints"))
+        .unwrap()
+        .is_empty()
+    {
+        assert!(t0.elapsed() < std::time::Duration::from_secs(120));
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let ok = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok);
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(said.contains("resume with: tait run --resume"), "{said}");
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(stopped.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "cancelled");
+    assert!(summary["simulated_time"].as_f64().unwrap() < 6.0);
+
+    let out = run().arg("--resume").arg(&stopped).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(stopped.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "completed");
+    assert_eq!(
+        summary["provenance"]["resumed"].as_array().unwrap().len(),
+        1
+    );
+    assert!(
+        std::fs::read(stopped.join("final.json")).unwrap()
+            == std::fs::read(straight.join("final.json")).unwrap(),
+        "the resumed final.json differs from the uninterrupted run's"
+    );
+}

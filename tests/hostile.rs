@@ -26,18 +26,7 @@ async fn get_json(base: &ChildServer, path: &str) -> Value {
 }
 
 async fn submit(s: &ChildServer, case: &Value) -> String {
-    let r = client()
-        .post(s.url("/jobs"))
-        .header("content-type", "application/json")
-        .body(case.to_string())
-        .send()
-        .await
-        .unwrap();
-    assert_eq!(r.status(), 201);
-    r.json::<Value>().await.unwrap()["jobID"]
-        .as_str()
-        .unwrap()
-        .to_owned()
+    s.submit(&client(), case).await
 }
 
 async fn wait_for(

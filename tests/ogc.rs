@@ -11,21 +11,6 @@ use std::time::Duration;
 
 const OGC_EXC: &str = "http://www.opengis.net/def/exceptions/ogcapi-processes-1/1.0/";
 
-async fn problem(r: reqwest::Response, status: u16, kind: &str) -> Value {
-    assert_eq!(r.status().as_u16(), status);
-    assert_eq!(
-        r.headers()["content-type"].to_str().unwrap(),
-        "application/problem+json"
-    );
-    let v: Value = r.json().await.unwrap();
-    assert!(
-        v["type"].as_str().unwrap().ends_with(kind),
-        "expected problem type {kind}, got {v}"
-    );
-    assert_eq!(v["status"], status);
-    v
-}
-
 fn hrefs_by_rel(v: &Value) -> Vec<(String, String)> {
     v["links"]
         .as_array()

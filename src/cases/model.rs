@@ -242,6 +242,19 @@ pub struct OutputSpec {
     /// Write VTK snapshots (`.vtu` + `.pvd`) (default true).
     #[serde(default = "default_true")]
     pub vtk: bool,
+    /// Wall time between checkpoints, s (default 60; `null`: no checkpoints, so the run cannot
+    /// be resumed or continued). A checkpoint is taken at the first step boundary after each
+    /// interval, and whenever the run is cancelled; the newest two are kept while it runs.
+    #[serde(default = "default_checkpoint_interval")]
+    pub checkpoint_interval: Option<f64>,
+    /// Keep the periodic checkpoints once the run has ended successfully (default false: only
+    /// its end state, `checkpoints/final.tait`, stays, so that the run can be continued).
+    #[serde(default)]
+    pub keep_checkpoints: bool,
+}
+
+fn default_checkpoint_interval() -> Option<f64> {
+    Some(60.0)
 }
 
 fn default_snapshot_every() -> u64 {
@@ -261,6 +274,8 @@ impl Default for OutputSpec {
             snapshot_every: default_snapshot_every(),
             residual_every: default_residual_every(),
             vtk: true,
+            checkpoint_interval: default_checkpoint_interval(),
+            keep_checkpoints: false,
         }
     }
 }

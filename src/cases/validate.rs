@@ -185,6 +185,14 @@ pub fn validate(case: &Case) -> Vec<FieldError> {
     if let Some(s) = case.output.snapshot_interval {
         c.positive("output.snapshot_interval", s);
     }
+    if let Some(iv) = case.output.checkpoint_interval {
+        if !(iv.is_finite() && iv > 0.0) {
+            c.fail(
+                "output.checkpoint_interval",
+                format!("must be a positive number of seconds or null, got {iv}"),
+            );
+        }
+    }
     if case.output.residual_every == 0 {
         c.fail("output.residual_every", "must be ≥ 1, got 0");
     }

@@ -243,6 +243,52 @@ impl CsvAppender {
         Ok(me)
     }
 
+    /// Reopens a log a previous run of the same writer left, cut back to its first `len` bytes
+    /// (a checkpoint's record of it: the rows after the checkpoint are dropped, so a resumed run
+    /// writes them once). Fails if the file is shorter than `len` (rows were lost) or does not
+    /// start with `header`.
+    pub fn reopen(path: &Path, header: &[&str], len: u64) -> Result<Self> {
+        use std::io::{Read, Seek, SeekFrom};
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .open(path)
+            .map_err(|e| IoError::read(path, e))?;
+        let have = file.metadata().map_err(|e| IoError::read(path, e))?.len();
+        if have < len {
+            return Err(IoError::invalid(
+                path,
+                format!("{have} bytes, shorter than the {len} the checkpoint recorded"),
+            ));
+        }
+        let mut line = Vec::new();
+        write_text_row(&mut line, header.iter().copied()).map_err(|e| write_error(path, e))?;
+        let mut head = vec![0u8; line.len()];
+        file.read_exact(&mut head)
+            .map_err(|e| IoError::read(path, e))?;
+        if head != line {
+            return Err(IoError::invalid(path, "its header is not this run's"));
+        }
+        file.set_len(len).map_err(|e| write_error(path, e))?;
+        file.seek(SeekFrom::Start(len))
+            .map_err(|e| write_error(path, e))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            cols: header.len(),
+            out: BufWriter::new(file),
+            last_flush: Instant::now(),
+            bytes: len,
+        })
+    }
+
+    /// A handle on the file for `sync_data` from another thread (after [`CsvAppender::flush`]).
+    pub fn sync_handle(&self) -> Result<File> {
+        self.out
+            .get_ref()
+            .try_clone()
+            .map_err(|e| write_error(&self.path, e))
+    }
+
     /// Appends one row of numbers; it must have as many values as the header has columns.
     /// Returns the bytes the row takes in the file.
     pub fn append(&mut self, row: &[f64]) -> Result<u64> {

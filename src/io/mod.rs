@@ -9,6 +9,7 @@
 //!
 //! - [`vtk`]: `.vtu` particle snapshots (base64 binary, Float64) and the `.pvd` time collection.
 //! - [`json`]: the `final.json` results contract and pretty JSON for anything serialisable.
+//! - [`checkpoint`]: versioned, checksummed checkpoint files (the binary format is documented there).
 //! - [`csv`]: small CSV tables (`profiles.csv`, …) and the appending residual log.
 //!
 //! Layer rule: this module may use `crate::sph` data types and nothing above it.
@@ -16,6 +17,7 @@
 use std::path::PathBuf;
 
 pub mod atomic;
+pub mod checkpoint;
 pub mod csv;
 pub mod json;
 pub mod plot;

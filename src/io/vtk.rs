@@ -453,6 +453,45 @@ impl PvdAppender {
         })
     }
 
+    /// Reopens a collection a previous run of the same writer left, keeping its first `entries`
+    /// entries: `tail_at` is where the closing tags stood after them ([`PvdAppender::tail_at`]
+    /// at a checkpoint). The later entries are dropped and the file is complete again.
+    pub fn reopen(path: &Path, tail_at: u64, entries: usize) -> Result<Self> {
+        use std::io::{Seek, SeekFrom};
+        let werr = |source| IoError::Write {
+            path: path.to_path_buf(),
+            source,
+        };
+        let mut file = std::fs::OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(|e| IoError::read(path, e))?;
+        let have = file.metadata().map_err(|e| IoError::read(path, e))?.len();
+        if tail_at < PVD_HEAD.len() as u64 || have < tail_at {
+            return Err(IoError::invalid(
+                path,
+                format!(
+                    "{have} bytes; the checkpoint recorded its entries ending at byte {tail_at}"
+                ),
+            ));
+        }
+        file.set_len(tail_at).map_err(werr)?;
+        file.seek(SeekFrom::Start(tail_at)).map_err(werr)?;
+        file.write_all(PVD_TAIL.as_bytes()).map_err(werr)?;
+        file.sync_data().map_err(werr)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            file,
+            tail_at,
+            entries,
+        })
+    }
+
+    /// Offset of the closing tags: the end of the last entry.
+    pub fn tail_at(&self) -> u64 {
+        self.tail_at
+    }
+
     /// Appends the dataset `file` (relative to the `.pvd`) at simulated time `time`, s; returns
     /// the bytes written (the entry line plus the closing tags: O(1) whatever the count).
     /// Fails with [`IoError::Invalid`] if `time` is not finite (the file is then unchanged).

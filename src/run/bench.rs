@@ -346,3 +346,144 @@ fn load(name: &str) -> Result<crate::cases::Case, String> {
     let text = shipped(name).ok_or_else(|| format!("no shipped case named {name}"))?;
     parse_case(text).map_err(|e| format!("{name}: {e}"))
 }
+
+/// What [`checkpoint`] measured.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct CheckpointRow {
+    pub case: String,
+    /// Fluid + boundary particles.
+    pub particles: usize,
+    /// Steps of each timed run.
+    pub steps: u64,
+    /// Size of one checkpoint file, bytes, and per particle.
+    pub checkpoint_bytes: u64,
+    pub bytes_per_particle: f64,
+    /// Median time to encode, checksum and write one atomically (temp, fsync, rename, fsync of
+    /// the folder), s: the writer thread's work.
+    pub write_seconds: f64,
+    /// Median time to read, verify and decode one, s.
+    pub read_seconds: f64,
+    /// Median wall time of a resume: build the scene, load the checkpoint, restore the state,
+    /// and end at once (a continuation to the checkpoint's own time), s.
+    pub resume_seconds: f64,
+    /// Medians of the timed runs without checkpoints and with one every `interval` s, s.
+    pub off_seconds: f64,
+    pub on_seconds: f64,
+    pub interval: f64,
+    /// Checkpoints the run with them wrote (median run).
+    pub written: u64,
+    /// (on − off) / written: what one checkpoint costs the run, copy and the writer thread's
+    /// share of the cores together, s.
+    pub cost_per_checkpoint: f64,
+    /// That cost as a fraction of run time at one checkpoint every 60 s (the default).
+    pub overhead_at_60s: f64,
+}
+
+/// Measures checkpoints on `name` (a shipped case or file) run for `t_end` simulated seconds:
+/// size, write, read and resume time, and the overhead — `repeat` alternating runs without
+/// checkpoints and with one every `interval` s of wall time (amplified from the default 60 s
+/// so the difference stands above the noise; the overhead at 60 s is the per-checkpoint cost
+/// over 60 s).
+pub fn checkpoint(
+    name: &str,
+    t_end: f64,
+    interval: f64,
+    repeat: usize,
+    work: &Path,
+) -> Result<CheckpointRow, String> {
+    use std::time::Instant;
+    let mut case = load_or_file(name)?;
+    case.run.stop = crate::cases::model::StopRule::Time;
+    case.run.t_end = Some(t_end);
+    case.output.vtk = false;
+    case.output.snapshot_interval = None;
+    case.output.snapshot_every = 0;
+    let run = |c: &crate::cases::Case, dir: &Path, start: super::Start| {
+        let _ = std::fs::remove_dir_all(dir);
+        let opts = RunOptions {
+            start,
+            ..RunOptions::new(dir)
+        };
+        run_case(c, &opts, &mut NoObserver, &CancelToken::new()).map_err(|e| e.to_string())
+    };
+    let (mut off, mut on, mut written) = (Vec::new(), Vec::new(), Vec::new());
+    let (dir_off, dir_on) = (work.join("off"), work.join("on"));
+    let mut steps = 0;
+    let mut particles = 0;
+    for _ in 0..repeat.max(1) {
+        let mut c = case.clone();
+        c.output.checkpoint_interval = None;
+        let s: Summary = run(&c, &dir_off, super::Start::Fresh)?;
+        off.push(s.wall_seconds);
+        steps = s.steps;
+        particles = s.particles.fluid + s.particles.boundary;
+        c.output.checkpoint_interval = Some(interval);
+        c.output.keep_checkpoints = true;
+        let s = run(&c, &dir_on, super::Start::Fresh)?;
+        on.push(s.wall_seconds);
+        written.push(s.checkpoints_written.unwrap_or(0) as f64);
+    }
+    // The last run's newest periodic checkpoint: size, read, write, resume.
+    let newest = crate::io::checkpoint::list(&dir_on.join(super::checkpoint::DIR))
+        .map_err(|e| e.to_string())?
+        .pop()
+        .ok_or("the run with checkpoints wrote none: raise t_end or lower the interval")?
+        .1;
+    let bytes = std::fs::read(&newest).map_err(|e| e.to_string())?;
+    let (mut reads, mut writes, mut resumes) = (Vec::new(), Vec::new(), Vec::new());
+    let scratch = work.join("scratch");
+    std::fs::create_dir_all(&scratch).map_err(|e| e.to_string())?;
+    let mut at_time = 0.0;
+    for k in 0..5 {
+        let t0 = Instant::now();
+        let rec = super::checkpoint::load_file(&newest).map_err(|e| e.to_string())?;
+        reads.push(t0.elapsed().as_secs_f64());
+        at_time = rec.checkpoint.runner.time;
+        let t0 = Instant::now();
+        let enc = crate::io::checkpoint::encode(&rec).map_err(|e| e.to_string())?;
+        crate::io::checkpoint::write(&scratch, k, &enc, 2).map_err(|e| e.to_string())?;
+        writes.push(t0.elapsed().as_secs_f64());
+    }
+    for _ in 0..3 {
+        let mut c = case.clone();
+        c.run.t_end = Some(at_time);
+        c.output.checkpoint_interval = None;
+        let t0 = Instant::now();
+        run(
+            &c,
+            &work.join("resumed"),
+            super::Start::Continue {
+                checkpoint: newest.clone(),
+                source: "bench".into(),
+            },
+        )?;
+        resumes.push(t0.elapsed().as_secs_f64());
+    }
+    let (off_s, on_s, n) = (median(off), median(on), median(written));
+    let cost = if n > 0.0 { (on_s - off_s) / n } else { 0.0 };
+    Ok(CheckpointRow {
+        case: case.name.clone(),
+        particles,
+        steps,
+        checkpoint_bytes: bytes.len() as u64,
+        bytes_per_particle: bytes.len() as f64 / particles.max(1) as f64,
+        write_seconds: median(writes),
+        read_seconds: median(reads),
+        resume_seconds: median(resumes),
+        off_seconds: off_s,
+        on_seconds: on_s,
+        interval,
+        written: n as u64,
+        cost_per_checkpoint: cost,
+        overhead_at_60s: cost / 60.0,
+    })
+}
+
+/// A shipped case by name, else a case file.
+fn load_or_file(name: &str) -> Result<crate::cases::Case, String> {
+    if shipped(name).is_some() {
+        return load(name);
+    }
+    let text = std::fs::read_to_string(name).map_err(|e| format!("{name}: {e}"))?;
+    parse_case(&text).map_err(|e| format!("{name}: {e}"))
+}

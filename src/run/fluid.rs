@@ -9,8 +9,9 @@ use crate::cases::reference::{
     couette, ghia1982, martin_moyce, poiseuille, shepard, taylor_green, ProfileRow,
 };
 use crate::io::csv::write_csv_labeled;
+use crate::sph::checkpoint::{Checkpoint, Moment, Resume};
 use crate::sph::fluid::{FluidSim, RESIDUAL_NAMES};
-use crate::sph::observer::{CancelToken, Observer, RunInfo, StepReport, Termination};
+use crate::sph::observer::{CancelToken, Observer, Resumed, RunInfo, StepReport, Termination};
 use crate::sph::runner;
 use crate::sph::snapshot::{ParticleKind, Snapshot};
 use std::cell::RefCell;
@@ -69,7 +70,7 @@ pub fn check(case: &Case, spec: &FluidSpec) -> Result<CheckReport, RunError> {
         },
         particles_total: n,
         estimated_memory_bytes: super::memory_bytes(scheme, n as u64),
-        estimated_output_bytes: super::output_bytes(scheme, case.output.vtk, n as u64, snaps, rows),
+        estimated_output_bytes: super::output_bytes(scheme, &case.output, n as u64, snaps, rows),
         dt,
         dt_limit: lim.as_str().to_owned(),
         estimated_steps: steps,
@@ -171,7 +172,19 @@ struct Transient<'a> {
     inner: &'a mut dyn Observer,
     score: SnapshotScore<'a>,
     worst: f64,
+    /// The dam break's front series, which the score closure fills.
+    front: Option<&'a RefCell<Vec<(f64, f64)>>>,
 }
+
+/// [`Transient`]'s state in a checkpoint.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct TransientState {
+    worst: f64,
+    front: Vec<(f64, f64)>,
+}
+
+/// The name [`Transient`]'s state has in a checkpoint.
+const TRANSIENT_STATE: &str = "transient";
 
 impl Observer for Transient<'_> {
     fn on_start(&mut self, info: &RunInfo) {
@@ -196,6 +209,25 @@ impl Observer for Transient<'_> {
     }
     fn on_end(&mut self, e: &Termination) {
         self.inner.on_end(e);
+    }
+    fn wants_checkpoint(&self, m: Moment) -> bool {
+        self.inner.wants_checkpoint(m)
+    }
+    fn on_checkpoint(&mut self, c: &std::sync::Arc<Checkpoint>) {
+        self.inner.on_checkpoint(c);
+    }
+    fn on_resume(&mut self, r: &Resumed) {
+        self.inner.on_resume(r);
+    }
+    fn save_state(&self, out: &mut Vec<(String, String)>) {
+        self.inner.save_state(out);
+        let st = TransientState {
+            worst: self.worst,
+            front: self.front.map(|f| f.borrow().clone()).unwrap_or_default(),
+        };
+        if let Ok(json) = serde_json::to_string(&st) {
+            out.push((TRANSIENT_STATE.to_owned(), json));
+        }
     }
 }
 
@@ -286,15 +318,32 @@ fn peak_speed(s: &Snapshot) -> Option<f64> {
     Some(m)
 }
 
+/// Runs the fluid case, from `resume` = (a checkpoint, whether it starts a new folder) when given.
 pub fn run(
     case: &Case,
     spec: &FluidSpec,
     dir: &Path,
     obs: &mut dyn Observer,
     cancel: &CancelToken,
+    resume: Option<(Checkpoint, bool)>,
 ) -> Result<Outcome, RunError> {
     let (mut sim, dx) = build(case, spec)?;
     sim.configure_residuals(case.output.residual_every, spec.reference_velocity);
+    let mut restored: Option<TransientState> = None;
+    let from = match resume {
+        None => None,
+        Some((ck, first_snapshot)) => {
+            restored = ck
+                .observer(TRANSIENT_STATE)
+                .and_then(|j| serde_json::from_str(j).ok());
+            runner::Scheme::restore_state(&mut sim, ck.scheme)
+                .map_err(|e| RunError::Setup(format!("resuming from the checkpoint: {e}")))?;
+            Some(Resume {
+                state: ck.runner,
+                first_snapshot,
+            })
+        }
+    };
     let particles = ParticleCounts {
         fluid: sim.fluid_count(),
         boundary: sim.boundary_count(),
@@ -346,18 +395,23 @@ pub fn run(
         }
         _ => None,
     };
+    let dam_break = spec.reference == FluidReference::MartinMoyce;
+    if let Some(st) = &restored {
+        front.borrow_mut().extend_from_slice(&st.front);
+    }
     let (termination, last, transient) = match scorer {
         Some(score) => {
             let mut t = Transient {
                 inner: obs,
                 score,
-                worst: 0.0,
+                worst: restored.as_ref().map_or(0.0, |st| st.worst),
+                front: dam_break.then_some(&front),
             };
-            let (term, last) = runner::run(&mut sim, &info, &ctl, &mut t, cancel);
+            let (term, last) = runner::run_from(&mut sim, &info, &ctl, &mut t, cancel, from);
             (term, last, Some(t.worst))
         }
         None => {
-            let (term, last) = runner::run(&mut sim, &info, &ctl, obs, cancel);
+            let (term, last) = runner::run_from(&mut sim, &info, &ctl, obs, cancel, from);
             (term, last, None)
         }
     };

@@ -10,6 +10,7 @@ use crate::cases::build::{heat_setup, spacing};
 use crate::cases::heat::HeatSpec;
 use crate::cases::model::{Case, SteadySolver, StopRule};
 use crate::cases::reference::heat_plate;
+use crate::sph::checkpoint::{Checkpoint, Resume, SchemeState};
 use crate::sph::heat::HeatProblem;
 use crate::sph::observer::{CancelToken, Observer};
 use crate::sph::runner;
@@ -98,7 +99,7 @@ pub fn check(case: &Case, spec: &HeatSpec) -> Result<CheckReport, RunError> {
         estimated_memory_bytes: super::memory_bytes(scheme, total as u64),
         estimated_output_bytes: super::output_bytes(
             scheme,
-            case.output.vtk,
+            &case.output,
             total as u64,
             snaps,
             rows,
@@ -116,12 +117,15 @@ pub fn check(case: &Case, spec: &HeatSpec) -> Result<CheckReport, RunError> {
     })
 }
 
+/// Runs the heat case, from `resume` = (a checkpoint, whether it starts a new folder) when
+/// given (marched runs only: a direct steady solve takes no checkpoints).
 pub fn run(
     case: &Case,
     spec: &HeatSpec,
     _dir: &Path,
     obs: &mut dyn Observer,
     cancel: &CancelToken,
+    resume: Option<(Checkpoint, bool)>,
 ) -> Result<Outcome, RunError> {
     let mut p = build(case, spec)?;
     let particles = ParticleCounts {
@@ -145,7 +149,26 @@ pub fn run(
         )
     } else {
         let ctl = super::control(case);
-        runner::run(&mut p, &info, &ctl, obs, cancel)
+        let from = match resume {
+            None => None,
+            Some((ck, first_snapshot)) => {
+                p.restore_state(match ck.scheme {
+                    SchemeState::Heat(s) => s,
+                    other => {
+                        return Err(RunError::Setup(format!(
+                            "a heat case cannot continue a {} checkpoint",
+                            other.kind()
+                        )))
+                    }
+                })
+                .map_err(|e| RunError::Setup(format!("resuming from the checkpoint: {e}")))?;
+                Some(Resume {
+                    state: ck.runner,
+                    first_snapshot,
+                })
+            }
+        };
+        runner::run_from(&mut p, &info, &ctl, obs, cancel, from)
     };
     let errors = heat_plate::score(case, spec, &last, steady, spacing(case));
     Ok(Outcome {

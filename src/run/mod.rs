@@ -11,6 +11,7 @@
 //! Used by the CLI and the service alike.
 
 pub mod bench;
+pub mod checkpoint;
 pub mod fluid;
 pub mod heat;
 pub mod provenance;
@@ -23,8 +24,12 @@ use crate::cases::Case;
 use crate::io::csv::CsvAppender;
 use crate::io::vtk::{write_vtu, PvdAppender};
 use crate::io::{json, IoError};
-use crate::sph::observer::{CancelToken, Observer, Observers, RunInfo, StepReport, Termination};
+use crate::sph::checkpoint::{Checkpoint, Moment};
+use crate::sph::observer::{
+    CancelToken, Observer, Observers, Resumed, RunInfo, StepReport, Termination,
+};
 use crate::sph::snapshot::Snapshot;
+pub use checkpoint::Start;
 pub use provenance::Provenance;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -53,7 +58,8 @@ pub struct ParticleCounts {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub case: String,
-    /// `converged | completed | diverged | cancelled | failed`.
+    /// `converged | completed | stopped | diverged | cancelled | failed` (`stopped`: ended early
+    /// on request, results kept; see [`STOPPED`]).
     pub status: String,
     pub reason: Option<String>,
     pub steps: u64,
@@ -77,6 +83,11 @@ pub struct Summary {
     /// in folders written before it existed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub provenance: Option<Provenance>,
+    /// Checkpoints this session of the run wrote (a resumed run counts its own); absent when
+    /// checkpoints were off. Depends on wall time, unlike everything above but `wall_seconds`,
+    /// `particle_steps_per_second` and `provenance`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoints_written: Option<u64>,
 }
 
 /// What a case will cost, without running it.
@@ -130,19 +141,21 @@ pub struct Budget {
     pub max_wall_seconds: Option<f64>,
 }
 
-/// Where the results go, and the limits the run must respect.
+/// Where the results go, the limits the run must respect, and where it starts from.
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
     pub out_dir: PathBuf,
     pub budget: Budget,
+    pub start: Start,
 }
 
 impl RunOptions {
-    /// Results in `out_dir`, no budget.
+    /// Results in `out_dir`, no budget, a fresh start.
     pub fn new(out_dir: impl Into<PathBuf>) -> Self {
         Self {
             out_dir: out_dir.into(),
             budget: Budget::default(),
+            start: Start::Fresh,
         }
     }
 }
@@ -212,13 +225,20 @@ const NUMBER_BYTES: u64 = 14;
 /// [`Scheme::memory`]: 3 000 020 bytes for 42 436 heat particles), one
 /// `final.json` (x, y, kind and the fields as text), `rows` residual rows, and 4 KiB for
 /// `case.json`, `summary.json` and the `.pvd`'s fixed part (plus 100 bytes per entry).
+///
+/// With checkpoints on (`output.checkpoint_interval`), three checkpoint files on top: the two
+/// periodic ones kept while the run goes and the one being written (or, at the end, the end
+/// state before the periodic ones are pruned). Measured with `tait run` on the 20² cavity
+/// (676 particles): 146 216 bytes, 216 per particle; on the marched heat plate, 7 111 bytes,
+/// 10.5 per particle (see docs/benchmarks.md, "Checkpoints").
 pub(crate) fn output_bytes(
     scheme: Scheme,
-    vtk: bool,
+    output: &crate::cases::model::OutputSpec,
     particles: u64,
     snapshots: u64,
     rows: u64,
 ) -> u64 {
+    let vtk = output.vtk;
     let (fields, velocity, cols) = scheme.output_shape();
     let b64 = |bytes_per: u64| 4 * (8 + particles.saturating_mul(bytes_per)).div_ceil(3) + 120;
     let vtu = 2048
@@ -235,10 +255,29 @@ pub(crate) fn output_bytes(
     };
     let final_json = particles.saturating_mul((2 + fields) * NUMBER_BYTES + 2) + 256;
     let residuals = rows.saturating_mul(cols * NUMBER_BYTES);
+    let checkpoints = if output.checkpoint_interval.is_some() {
+        3 * checkpoint_bytes(scheme, particles)
+    } else {
+        0
+    };
     snaps
         .saturating_add(final_json)
         .saturating_add(residuals)
+        .saturating_add(checkpoints)
         .saturating_add(4096)
+}
+
+/// Estimated size of one checkpoint file of `particles` particles, bytes: per particle 220
+/// for a fluid (positions, velocities, density, the integrator's previous level, the wall
+/// state: 216 measured) and 16 for the marched heat plate (10.5 measured), plus 2 KiB of
+/// header, runner and observer state. The direct heat solve takes none.
+pub(crate) fn checkpoint_bytes(scheme: Scheme, particles: u64) -> u64 {
+    let per = match scheme {
+        Scheme::HeatDirect => return 0,
+        Scheme::HeatMarch => 16,
+        Scheme::Fluid => 220,
+    };
+    particles.saturating_mul(per).saturating_add(2048)
 }
 
 /// Snapshots and residual rows a run of `steps` steps writes under the case's output rules
@@ -299,7 +338,7 @@ pub fn estimate(case: &Case) -> Estimate {
         particles,
         particles_total: total,
         estimated_memory_bytes: memory_bytes(scheme, total),
-        estimated_output_bytes: output_bytes(scheme, case.output.vtk, total, snaps, rows),
+        estimated_output_bytes: output_bytes(scheme, &case.output, total, snaps, rows),
     }
 }
 
@@ -448,9 +487,14 @@ pub fn on_worker<R: Send>(f: impl FnOnce() -> R + Send) -> R {
 /// at its next step with status `failed` and a reason naming the limit, and the folder stays a
 /// valid result of the steps done — every snapshot written is complete and listed in the `.pvd`,
 /// `residuals.csv` holds whole rows up to the stop, `final.json` is the state at the stop and
-/// `summary.json` says why it stopped. The output budget covers everything the run writes as it
-/// goes (`case.json`, `residuals.csv`, snapshots, `.pvd`); `final.json` and `summary.json` come
-/// on top of it (together about one more snapshot), written even when the budget is spent.
+/// `summary.json` says why it stopped. The disk budget covers everything the run writes as it
+/// goes (`case.json`, `residuals.csv`, snapshots, `.pvd`, checkpoints); `final.json` and
+/// `summary.json` come on top of it (together about one more snapshot), written even when the
+/// budget is spent.
+///
+/// [`RunOptions::start`] says whether the run starts afresh, resumes from the folder's newest
+/// valid checkpoint, or continues another run's ([`checkpoint::Start`]). A resumed run's
+/// `final.json` is bit-identical to the uninterrupted run's on the same thread count.
 pub fn run_case(
     case: &Case,
     opts: &RunOptions,
@@ -458,10 +502,39 @@ pub fn run_case(
     cancel: &CancelToken,
 ) -> Result<Summary, RunError> {
     let dir = &opts.out_dir;
-    std::fs::create_dir_all(dir).map_err(|source| IoError::CreateDir {
-        path: dir.clone(),
-        source,
-    })?;
+    let create = |dir: &PathBuf| {
+        std::fs::create_dir_all(dir).map_err(|source| IoError::CreateDir {
+            path: dir.clone(),
+            source,
+        })
+    };
+    create(dir)?;
+    // Where the run starts from: a checkpoint record, its file, and for a continuation the
+    // earlier run's name.
+    let mut skipped = Vec::new();
+    let (from, source) = match &opts.start {
+        Start::Fresh => (None, None),
+        Start::Resume => {
+            // Temporary files of writers killed mid-write are never finished.
+            let _ = crate::io::atomic::remove_stale_temps(dir);
+            let found = checkpoint::load_latest(dir)?;
+            skipped = found.skipped.iter().map(|(_, e)| e.to_string()).collect();
+            let got = found.newest;
+            if got.is_none() {
+                // Nothing to resume: whatever an earlier attempt left goes, the run starts afresh.
+                std::fs::remove_dir_all(dir).map_err(|source| IoError::Write {
+                    path: dir.clone(),
+                    source,
+                })?;
+                create(dir)?;
+            }
+            (got, None)
+        }
+        Start::Continue { checkpoint, source } => {
+            let rec = checkpoint::load_file(checkpoint)?;
+            (Some((rec, checkpoint.clone())), Some(source.clone()))
+        }
+    };
     let case_json = dir.join("case.json");
     json::write_json(&case_json, case)?;
     // The digest is of the bytes on disk, so `sha256sum case.json` reproduces it.
@@ -469,28 +542,137 @@ pub fn run_case(
         path: case_json.clone(),
         source,
     })?;
+    let case_sha256 = provenance::sha256_hex(&case_bytes);
+    let case_key = checkpoint::continuation_key(case);
     let mut provenance = Provenance::start(&case_bytes);
+    if let Some((rec, path)) = &from {
+        let at = rec.checkpoint.runner;
+        if source.is_none() {
+            if rec.case_sha256 != case_sha256 {
+                return Err(RunError::Setup(format!(
+                    "{} was written for another case (case.json SHA-256 {}, this one {case_sha256}); \
+                     resume with the case it was started with",
+                    path.display(),
+                    rec.case_sha256
+                )));
+            }
+            if let Ok(p) = serde_json::from_str::<Provenance>(&rec.provenance) {
+                provenance = Provenance {
+                    threads: provenance.threads,
+                    ..p
+                };
+            }
+            provenance.resumed.push(provenance::ResumePoint {
+                step: at.step,
+                time: at.time,
+                at: Provenance::now(),
+            });
+        } else {
+            if rec.case_key != case_key {
+                return Err(RunError::Setup(format!(
+                    "{} belongs to a case that differs from this one in more than the fields a \
+                     continuation may change (name, description, run.stop, run.t_end, \
+                     run.steady_tolerance, run.max_steps, and the output settings other than \
+                     residual_every)",
+                    path.display()
+                )));
+            }
+            provenance.continued_from = Some(provenance::ContinuedFrom {
+                source: source.clone().unwrap_or_default(),
+                case_sha256: rec.case_sha256.clone(),
+                step: at.step,
+                time: at.time,
+            });
+        }
+        let mut message = format!(
+            "{} at step {}, t = {} s, from {}",
+            if source.is_some() {
+                "continued"
+            } else {
+                "resumed"
+            },
+            at.step,
+            at.time,
+            path.file_name().map_or_else(
+                || path.display().to_string(),
+                |n| n.to_string_lossy().into_owned()
+            )
+        );
+        for s in &skipped {
+            message.push_str(&format!("; skipped {s}"));
+        }
+        observer.on_resume(&Resumed {
+            step: at.step,
+            time: at.time,
+            message,
+        });
+    } else {
+        for s in &skipped {
+            observer.on_log(&format!("no checkpoint to resume from; skipped {s}"));
+        }
+    }
     let token = cancel.child();
     let mut files = FileObserver::new(dir, &case.name, case.output.vtk, opts.budget, &token);
-    files.written += file_len(&case_json);
-    let started = Instant::now();
+    if let (Some((rec, _)), None) = (&from, &source) {
+        let st = rec
+            .checkpoint
+            .observer(FILES_STATE)
+            .and_then(|j| serde_json::from_str::<FilesState>(j).ok())
+            .ok_or_else(|| RunError::Setup("the checkpoint has no file-writer state".to_owned()))?;
+        files.resume_from(st)?;
+    }
+    // case.json is rewritten by a resume: counted once.
+    if source.is_some() || from.is_none() {
+        files.written += file_len(&case_json);
+    }
+    if let Some(iv) = case.output.checkpoint_interval {
+        files.checkpoints = Some(CheckpointPlan {
+            writer: checkpoint::Writer::start(dir, case.output.keep_checkpoints),
+            interval: std::time::Duration::from_secs_f64(iv.clamp(0.0, 1e9)),
+            case_sha256: case_sha256.clone(),
+            case_key,
+            provenance: serde_json::to_string(&provenance).unwrap_or_default(),
+        });
+    }
+    let resume = from.map(|(rec, _)| (rec.checkpoint, source.is_some()));
     let outcome = {
         let mut fan = Observers::new();
         fan.push(&mut files).push(observer);
         match &case.physics {
-            Physics::Heat(spec) => heat::run(case, spec, dir, &mut fan, &token),
-            Physics::Fluid(spec) => fluid::run(case, spec, dir, &mut fan, &token),
+            Physics::Heat(spec) => heat::run(case, spec, dir, &mut fan, &token, resume),
+            Physics::Fluid(spec) => fluid::run(case, spec, dir, &mut fan, &token, resume),
         }
     };
-    let wall = started.elapsed().as_secs_f64();
-    files.finish()?;
-    let outcome = outcome?;
+    let wall = files.wall_seconds();
+    let report = files.finish()?;
+    let mut outcome = outcome?;
+    if let Some(r) = &report {
+        if r.failures > 0 {
+            outcome
+                .events
+                .insert("checkpoint_write_failures".to_owned(), r.failures);
+        }
+    }
     json::write_final_json(&dir.join("final.json"), &outcome.last)?;
     let t = &outcome.termination;
+    // A stop asked for with `CancelToken::stop_and_keep` ends the run like a cancel; it is
+    // reported `stopped`, a result the caller keeps (and may continue from its checkpoint).
+    let (status, reason) =
+        if t.status == crate::sph::observer::Status::Cancelled && cancel.keep_requested() {
+            (
+                STOPPED.to_owned(),
+                Some(format!(
+                    "stopped by request at step {}, t = {} s",
+                    t.steps, t.time
+                )),
+            )
+        } else {
+            (t.status.as_str().to_owned(), t.reason.clone())
+        };
     let summary = Summary {
         case: case.name.clone(),
-        status: t.status.as_str().to_owned(),
-        reason: t.reason.clone(),
+        status,
+        reason,
         steps: t.steps,
         simulated_time: t.time,
         wall_seconds: wall,
@@ -512,10 +694,15 @@ pub fn run_case(
             provenance.finish();
             Some(provenance)
         },
+        checkpoints_written: report.as_ref().map(|r| r.written),
     };
     json::write_json(&dir.join("summary.json"), &summary)?;
     Ok(summary)
 }
+
+/// `summary.json`'s status of a run ended early by [`CancelToken::stop_and_keep`]: its files
+/// and its checkpoint are a result, kept (the service reports the job `successful`).
+pub const STOPPED: &str = "stopped";
 
 /// Size of a file, bytes (0 if it cannot be read: the budget then undercounts, never fails).
 fn file_len(path: &Path) -> u64 {
@@ -545,19 +732,50 @@ fn pvd_timestep(last: Option<(f64, u64)>, time: f64, step: u64) -> Option<f64> {
     }
 }
 
-/// Writes snapshots (VTK + `.pvd`) and the residual history as the run goes, counting the
-/// bytes, and enforces the run's [`Budget`]. The first write error is kept and reported at the
-/// end (the solver is never interrupted by a full disk).
+/// What the file writer must know to carry on after a resume (a checkpoint's `files` entry).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct FilesState {
+    /// Snapshots written (the next one's number).
+    count: usize,
+    /// Bytes written, checkpoints aside.
+    written: u64,
+    last_snapshot: u64,
+    last_entry: Option<(f64, u64)>,
+    /// Length of `residuals.csv`, bytes (its rows up to the checkpoint).
+    csv_len: u64,
+    /// The `.pvd`'s closing-tag offset and entry count.
+    pvd: Option<(u64, usize)>,
+    /// Wall time of the run up to the checkpoint, s.
+    wall_seconds: f64,
+}
+
+/// The checkpoint settings of a run and the facts every record carries.
+struct CheckpointPlan {
+    writer: checkpoint::Writer,
+    /// Wall time between periodic checkpoints.
+    interval: std::time::Duration,
+    case_sha256: String,
+    case_key: String,
+    provenance: String,
+}
+
+/// Writes snapshots (VTK + `.pvd`), the residual history and checkpoints as the run goes,
+/// counting the bytes, and enforces the run's [`Budget`] (checkpoints count towards the disk
+/// budget). The first write error of a result file is kept and reported at the end (the solver
+/// is never interrupted by a full disk); a failed checkpoint is counted in the summary's events
+/// (`checkpoint_write_failures`) and does not fail the run.
 struct FileObserver {
     dir: PathBuf,
     name: String,
     vtk: bool,
     pvd: Option<PvdAppender>,
     residuals: Option<CsvAppender>,
+    /// A handle on `residuals.csv` for the checkpoint writer's fsync.
+    residuals_sync: Option<std::fs::File>,
     names: Vec<String>,
     error: Option<IoError>,
     count: usize,
-    /// Bytes written so far.
+    /// Bytes written so far, checkpoints aside.
     written: u64,
     /// Size of the last snapshot file, bytes: what the next one is expected to take.
     last_snapshot: u64,
@@ -565,9 +783,15 @@ struct FileObserver {
     last_entry: Option<(f64, u64)>,
     budget: Budget,
     started: Instant,
+    /// Wall time of earlier sessions of this run (before a resume), s.
+    wall_before: f64,
     token: CancelToken,
     /// A budget ran out: nothing more is written.
     spent: bool,
+    checkpoints: Option<CheckpointPlan>,
+    last_checkpoint: Instant,
+    /// The state to continue from, until `on_start` reopens the files.
+    resume: Option<FilesState>,
 }
 
 impl FileObserver {
@@ -578,6 +802,7 @@ impl FileObserver {
             vtk,
             pvd: None,
             residuals: None,
+            residuals_sync: None,
             names: Vec::new(),
             error: None,
             count: 0,
@@ -586,9 +811,51 @@ impl FileObserver {
             last_entry: None,
             budget,
             started: Instant::now(),
+            wall_before: 0.0,
             token: token.clone(),
             spent: false,
+            checkpoints: None,
+            last_checkpoint: Instant::now(),
+            resume: None,
         }
+    }
+
+    /// Continues a run from a checkpoint's `files` state: `on_start` reopens `residuals.csv`
+    /// and the `.pvd` cut back to it; snapshots numbered from `count` on are deleted now.
+    fn resume_from(&mut self, st: FilesState) -> Result<(), IoError> {
+        let snaps = self.dir.join("snapshots");
+        if let Ok(rd) = std::fs::read_dir(&snaps) {
+            let prefix = format!("{}_", self.name);
+            for e in rd.flatten() {
+                let name = e.file_name();
+                let Some(k) = name
+                    .to_str()
+                    .and_then(|n| n.strip_prefix(&prefix))
+                    .and_then(|n| n.strip_suffix(".vtu"))
+                    .and_then(|n| n.parse::<usize>().ok())
+                else {
+                    continue;
+                };
+                if k >= st.count {
+                    std::fs::remove_file(e.path()).map_err(|source| IoError::Write {
+                        path: e.path(),
+                        source,
+                    })?;
+                }
+            }
+        }
+        self.count = st.count;
+        self.written = st.written;
+        self.last_snapshot = st.last_snapshot;
+        self.last_entry = st.last_entry;
+        self.wall_before = st.wall_seconds;
+        self.resume = Some(st);
+        Ok(())
+    }
+
+    /// Wall time of the run so far, over all its sessions, s.
+    fn wall_seconds(&self) -> f64 {
+        self.wall_before + self.started.elapsed().as_secs_f64()
     }
 
     fn keep<T>(&mut self, r: Result<T, IoError>) -> Option<T> {
@@ -612,6 +879,13 @@ impl FileObserver {
         }
     }
 
+    /// Bytes the checkpoint folder holds.
+    fn checkpoint_bytes(&self) -> u64 {
+        self.checkpoints
+            .as_ref()
+            .map_or(0, |c| c.writer.report().bytes_on_disk)
+    }
+
     /// Checks the budget after step `step` (or before a write of `next` more bytes).
     fn check(&mut self, step: u64, next: u64) {
         if self.spent {
@@ -619,20 +893,18 @@ impl FileObserver {
         }
         let b = self.budget;
         if let Some(limit) = b.max_output_bytes {
-            if self.written.saturating_add(next) > limit {
+            let on_disk = self.written.saturating_add(self.checkpoint_bytes());
+            if on_disk.saturating_add(next) > limit {
                 let what = if next > 0 {
                     format!(
-                        "{} written, the next snapshot would add {}",
-                        mb(self.written),
+                        "{} written, the next file would add {}",
+                        mb(on_disk),
                         mb(next)
                     )
                 } else {
-                    format!("{} written", mb(self.written))
+                    format!("{} written", mb(on_disk))
                 };
-                return self.fail(format!(
-                    "output budget exceeded: {what}, limit {}",
-                    mb(limit)
-                ));
+                return self.fail(format!("disk budget exceeded: {what}, limit {}", mb(limit)));
             }
         }
         if let Some(limit) = b.max_steps {
@@ -641,7 +913,7 @@ impl FileObserver {
             }
         }
         if let (Some(limit), true) = (b.max_wall_seconds, step > 0) {
-            let wall = self.started.elapsed().as_secs_f64();
+            let wall = self.wall_seconds();
             if wall > limit {
                 self.fail(format!(
                     "wall-time budget exceeded: {wall:.1} s, limit {limit} s"
@@ -650,14 +922,17 @@ impl FileObserver {
         }
     }
 
-    fn finish(mut self) -> Result<(), IoError> {
+    /// Flushes the residual log and waits for the checkpoint writer; the first write error of a
+    /// result file, else what the checkpoint writer reported.
+    fn finish(mut self) -> Result<Option<checkpoint::WriterReport>, IoError> {
         if let Some(mut r) = self.residuals.take() {
             let res = r.flush();
             self.keep(res);
         }
+        let report = self.checkpoints.take().map(|c| c.writer.finish());
         match self.error {
             Some(e) => Err(e),
-            None => Ok(()),
+            None => Ok(report),
         }
     }
 }
@@ -667,15 +942,28 @@ impl Observer for FileObserver {
         self.names = info.residual_names.clone();
         let mut header: Vec<&str> = vec!["step", "time", "dt"];
         header.extend(self.names.iter().map(|s| s.as_str()));
-        let r = CsvAppender::create(&self.dir.join("residuals.csv"), &header);
+        let csv_path = self.dir.join("residuals.csv");
+        let pvd_path = self.dir.join(format!("{}.pvd", self.name));
+        let resume = self.resume.take();
+        let r = match &resume {
+            Some(st) => CsvAppender::reopen(&csv_path, &header, st.csv_len),
+            None => CsvAppender::create(&csv_path, &header),
+        };
         self.residuals = self.keep(r);
         if let Some(csv) = &self.residuals {
-            self.written += csv.bytes_written();
+            if resume.is_none() {
+                self.written += csv.bytes_written();
+            }
+            let h = csv.sync_handle();
+            self.residuals_sync = self.keep(h);
         }
         if self.vtk {
-            let r = PvdAppender::create(&self.dir.join(format!("{}.pvd", self.name)));
+            let r = match resume.as_ref().and_then(|st| st.pvd) {
+                Some((tail, entries)) => PvdAppender::reopen(&pvd_path, tail, entries),
+                None => PvdAppender::create(&pvd_path),
+            };
             self.pvd = self.keep(r);
-            if let Some(p) = &self.pvd {
+            if let (Some(p), None) = (&self.pvd, &resume) {
                 self.written += p.file_len();
             }
         }
@@ -736,7 +1024,79 @@ impl Observer for FileObserver {
         }
         self.check(snap.step, 0);
     }
+
+    fn wants_checkpoint(&self, moment: Moment) -> bool {
+        let Some(c) = &self.checkpoints else {
+            return false;
+        };
+        match moment {
+            Moment::Interval => {
+                !self.spent && !c.writer.busy() && self.last_checkpoint.elapsed() >= c.interval
+            }
+            Moment::Cancelled | Moment::End => true,
+        }
+    }
+
+    fn save_state(&self, out: &mut Vec<(String, String)>) {
+        let st = FilesState {
+            count: self.count,
+            written: self.written,
+            last_snapshot: self.last_snapshot,
+            last_entry: self.last_entry,
+            csv_len: self.residuals.as_ref().map_or(0, |c| c.bytes_written()),
+            pvd: self.pvd.as_ref().map(|p| (p.tail_at(), p.len())),
+            wall_seconds: self.wall_seconds(),
+        };
+        if let Ok(json) = serde_json::to_string(&st) {
+            out.push((FILES_STATE.to_owned(), json));
+        }
+    }
+
+    fn on_checkpoint(&mut self, ck: &std::sync::Arc<Checkpoint>) {
+        if self.checkpoints.is_none() {
+            return;
+        }
+        // The rows the checkpoint counts must be in the file before it is written.
+        if let Some(mut csv) = self.residuals.take() {
+            let r = csv.flush();
+            self.keep(r);
+            self.residuals = Some(csv);
+        }
+        // A checkpoint that would cross the disk budget is not written (the run stops).
+        let next = self
+            .checkpoints
+            .as_ref()
+            .map_or(0, |c| c.writer.report().last_bytes);
+        self.check(ck.runner.step, next);
+        if self.spent && ck.moment == Moment::Interval {
+            return;
+        }
+        let sync: Vec<std::fs::File> = self
+            .residuals_sync
+            .as_ref()
+            .and_then(|f| f.try_clone().ok())
+            .into_iter()
+            .collect();
+        let wall = self.wall_seconds();
+        if let Some(c) = &self.checkpoints {
+            c.writer.send(
+                checkpoint::Record {
+                    tait_version: env!("CARGO_PKG_VERSION").to_owned(),
+                    case_sha256: c.case_sha256.clone(),
+                    case_key: c.case_key.clone(),
+                    wall_seconds: wall,
+                    provenance: c.provenance.clone(),
+                    checkpoint: ck.clone(),
+                },
+                sync,
+            );
+        }
+        self.last_checkpoint = Instant::now();
+    }
 }
+
+/// The name the file writer's state has in a checkpoint.
+const FILES_STATE: &str = "files";
 
 #[cfg(test)]
 mod tests {

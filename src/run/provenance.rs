@@ -7,7 +7,7 @@ use sha2::{Digest, Sha256};
 use std::time::{SystemTime, UNIX_EPOCH};
 
 /// `summary.json`'s `provenance` block.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Provenance {
     /// Tait's version (`Cargo.toml`).
     pub tait_version: String,
@@ -28,6 +28,34 @@ pub struct Provenance {
     /// When the run started and ended, UTC, RFC 3339 (seconds).
     pub started: String,
     pub finished: String,
+    /// Where the run was resumed from checkpoints after a stop (a restart, `tait run --resume`),
+    /// in order. Absent when it ran in one go.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub resumed: Vec<ResumePoint>,
+    /// The finished or stopped run this one continued (its end state was this run's start).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub continued_from: Option<ContinuedFrom>,
+}
+
+/// A resume: the checkpoint's step and simulated time, and when (UTC, RFC 3339).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ResumePoint {
+    pub step: u64,
+    /// s.
+    pub time: f64,
+    pub at: String,
+}
+
+/// What a continued run started from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ContinuedFrom {
+    /// The earlier run's job id (service) or results folder (CLI).
+    pub source: String,
+    /// SHA-256 of the earlier run's `case.json`.
+    pub case_sha256: String,
+    /// The step and simulated time (s) of the state continued from.
+    pub step: u64,
+    pub time: f64,
 }
 
 /// The git commit embedded by `build.rs`.
@@ -48,7 +76,14 @@ impl Provenance {
             os: os(),
             started: now.clone(),
             finished: now,
+            resumed: Vec::new(),
+            continued_from: None,
         }
+    }
+
+    /// Now, UTC, RFC 3339.
+    pub fn now() -> String {
+        rfc3339(SystemTime::now())
     }
 
     pub fn finish(&mut self) {

@@ -108,6 +108,43 @@ pub async fn within_disk_budget(st: &AppState, case: &Case) -> Result<(), Proble
     )
 }
 
+/// Refuses new work with `507 disk-full` while the data disk has less than
+/// `TAIT_MIN_FREE_BYTES` free (what `statvfs` reports available to this user).
+pub fn disk_has_room(st: &AppState) -> Result<(), Problem> {
+    let min = st.config.min_free_bytes;
+    if min == 0 {
+        return Ok(());
+    }
+    match free_bytes(&st.config.data_dir) {
+        Some(free) if free < min => Err(Problem::new(
+            P::DiskFull,
+            format!(
+                "the server's data disk has {} free, less than the {} it keeps free (TAIT_MIN_FREE_BYTES); no new jobs until results are downloaded and dismissed",
+                mb(free),
+                mb(min)
+            ),
+        )
+        .retry_after(60)),
+        _ => Ok(()),
+    }
+}
+
+/// Bytes available to this user on the file system holding `path` (`None` if unknown).
+fn free_bytes(path: &std::path::Path) -> Option<u64> {
+    use std::os::unix::ffi::OsStrExt;
+    let c = std::ffi::CString::new(path.as_os_str().as_bytes()).ok()?;
+    let mut st = std::mem::MaybeUninit::<libc::statvfs>::uninit();
+    // SAFETY: `c` is a NUL-terminated path and `st` a writable statvfs; statvfs only writes it.
+    let rc = unsafe { libc::statvfs(c.as_ptr(), st.as_mut_ptr()) };
+    if rc != 0 {
+        return None;
+    }
+    // SAFETY: statvfs returned 0, so it filled `st`.
+    let st = unsafe { st.assume_init() };
+    #[allow(clippy::unnecessary_cast)] // the field types differ between platforms
+    Some((st.f_bavail as u64).saturating_mul(st.f_frsize as u64))
+}
+
 /// Runs [`crate::run::check`] in a check slot, off the async threads.
 async fn checked(st: &AppState, case: Case) -> Result<crate::run::CheckReport, Problem> {
     // A check builds the scene (about a kilobyte per particle): only so many at once. The
@@ -150,14 +187,20 @@ pub async fn create_job(
     super::edge::require_json(&headers)?;
     let body = body.map_err(body_problem)?;
     let case = parse_submitted(&body, st.config.max_particles)?;
+    disk_has_room(&st)?;
     within_disk_budget(&st, &case).await?;
     let info = st.mgr.submit(case, &who)?;
+    Ok(created(info))
+}
+
+/// `201 Created` with the new job's status info and `Location: /jobs/{id}`.
+pub fn created(info: StatusInfo) -> Response {
     let location = format!("/jobs/{}", info.job_id);
     let mut resp = (StatusCode::CREATED, Json(info)).into_response();
     if let Ok(v) = HeaderValue::from_str(&location) {
         resp.headers_mut().insert(header::LOCATION, v);
     }
-    Ok(resp)
+    resp
 }
 
 /// Query of `GET /jobs` (OGC API – Processes job list, /req/job-list/*; parsed by
@@ -257,6 +300,60 @@ pub async fn dismiss_job(
     let id = job_id(&id)?;
     visible_record(&st, &who, id)?;
     st.mgr.dismiss(id)?.map(Json).ok_or_else(|| no_such_job(id))
+}
+
+/// Stop a running job early and keep its results: it ends at its next step, writes a
+/// checkpoint and its results (`summary.json` status `stopped`, with the step, time and errors
+/// at that point) and becomes `successful`; it can then be continued.
+#[utoipa::path(post, path = "/jobs/{id}/stop", tag = "jobs",
+    params(("id" = Uuid, Path, description = "Job id")),
+    responses(
+        (status = 202, description = "Stopping: the status info (`running` until the run has stopped)", body = StatusInfo),
+        (status = 404, description = "No such job", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The job is not running", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn stop_job(
+    State(st): State<AppState>,
+    Extension(who): Extension<Principal>,
+    Path(id): Path<String>,
+) -> Result<Response, Problem> {
+    let id = job_id(&id)?;
+    visible_record(&st, &who, id)?;
+    let info = st.mgr.stop(id)?.ok_or_else(|| no_such_job(id))?;
+    Ok((StatusCode::ACCEPTED, Json(info)).into_response())
+}
+
+/// Submit a job that continues a successful job from its end state (or the checkpoint its stop
+/// wrote), under a case that may differ from that job's only in name, description, `run.stop`,
+/// `run.t_end`, `run.steady_tolerance`, `run.max_steps` and the output settings other than
+/// `residual_every` — a later `t_end` or a tighter tolerance.
+#[utoipa::path(post, path = "/jobs/{id}/continue", tag = "jobs",
+    params(("id" = Uuid, Path, description = "The job to continue")),
+    request_body(content = Object, description = "The case to run on (the schema of `cases/*.json`)", content_type = "application/json"),
+    responses(
+        (status = 201, description = "Queued", body = StatusInfo,
+            headers(("Location" = String, description = "/jobs/{new id}"))),
+        (status = 404, description = "No such job", body = Problem, content_type = "application/problem+json"),
+        (status = 409, description = "The job is not successful, or has no end-state checkpoint", body = Problem, content_type = "application/problem+json"),
+        (status = 422, description = "Invalid case, or one that differs from the job's in a field a continuation may not change (named in `errors[0].path`)", body = Problem, content_type = "application/problem+json"),
+        (status = 507, description = "The data disk is nearly full", body = Problem, content_type = "application/problem+json"),
+    ))]
+pub async fn continue_job(
+    State(st): State<AppState>,
+    Extension(who): Extension<Principal>,
+    Path(id): Path<String>,
+    headers: HeaderMap,
+    body: Result<Bytes, BytesRejection>,
+) -> Result<Response, Problem> {
+    let id = job_id(&id)?;
+    let source = visible_record(&st, &who, id)?;
+    super::edge::require_json(&headers)?;
+    let body = body.map_err(body_problem)?;
+    let case = parse_submitted(&body, st.config.max_particles)?;
+    disk_has_room(&st)?;
+    within_disk_budget(&st, &case).await?;
+    let info = st.mgr.continue_job(&source, case, &who)?;
+    Ok(created(info))
 }
 
 fn not_ready(id: Uuid, status: JobStatus) -> Problem {

@@ -43,6 +43,11 @@ pub struct ServeConfig {
     /// output before it runs and enforced while it runs (the job fails, nothing else is harmed).
     #[arg(long, env = "TAIT_MAX_JOB_BYTES", default_value_t = 4 << 30)]
     pub max_job_bytes: u64,
+    /// Free space the data disk must keep, bytes: while it has less, new jobs (and
+    /// continuations) are refused with 507 `disk-full`; running jobs go on (their own budget
+    /// bounds them).
+    #[arg(long, env = "TAIT_MIN_FREE_BYTES", default_value_t = 1 << 30)]
+    pub min_free_bytes: u64,
     /// Case checks (`POST /cases/check`) that build a scene at once; more wait (up to the
     /// request timeout) for a free slot. Each holds up to ~1 kB per particle.
     #[arg(long, env = "TAIT_MAX_CONCURRENT_CHECKS", default_value_t = 1)]

@@ -23,6 +23,9 @@ pub struct ExecRequest {
     pub cancel: CancelToken,
     /// The limits the run must stay within (the server's per-job disk budget).
     pub budget: crate::run::Budget,
+    /// Where the run starts: afresh, from the folder's newest checkpoint (a job that was
+    /// running when the server stopped), or from another job's (a continuation).
+    pub start: crate::run::Start,
 }
 
 /// How an execution ended.
@@ -87,9 +90,15 @@ impl Executor for LocalExecutor {
                     out_dir,
                     mut observer,
                     cancel,
+                    budget,
+                    start,
                     ..
                 } = req;
-                let opts = RunOptions::new(out_dir);
+                let opts = RunOptions {
+                    budget,
+                    start,
+                    ..RunOptions::new(out_dir)
+                };
                 let r = catch_unwind(AssertUnwindSafe(|| {
                     run(&case, &opts, &mut *observer, &cancel)
                 }));

@@ -194,7 +194,7 @@ impl Hub {
         Self {
             job,
             inner: Mutex::new(Inner {
-                next_seq: 1,
+                next_seq: first_seq(),
                 replay: VecDeque::new(),
                 history: History::default(),
                 status: Value::Null,
@@ -398,6 +398,22 @@ impl Hub {
         // `end` is the last message a job publishes, so it is always still in the replay buffer.
         out
     }
+}
+
+/// The first `seq` of every hub this process makes: its start time in milliseconds since the
+/// Unix epoch, times 1000. A server started later numbers from higher up, so a `?since=` from
+/// before a restart is never taken for a message of the new process (it is older than the
+/// buffer: `reset`). Below 2⁵³ until the year 2255, so JavaScript clients read it exactly; a
+/// hub would need more than 1000 messages per millisecond of the server's uptime to reach the
+/// next start's numbers.
+fn first_seq() -> u64 {
+    static FIRST: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
+    *FIRST.get_or_init(|| {
+        let ms = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_millis() as u64);
+        ms.saturating_mul(1000).max(1)
+    })
 }
 
 #[cfg(test)]

@@ -28,6 +28,9 @@ use uuid::Uuid;
 
 /// Ended jobs whose stream hub stays in memory (for `?since=` after the end).
 const KEEP_ENDED: usize = 64;
+/// The message of a job a shutdown stopped, to resume after the next start.
+pub const REQUEUED: &str =
+    "queued again: the server shut down while it ran; resumes from its checkpoint";
 /// `Retry-After` sent with `queue-full`, s.
 pub const RETRY_AFTER_SECONDS: u64 = 5;
 
@@ -180,7 +183,7 @@ impl JobManager {
         let rec = store.recover(Utc::now())?;
         if rec.interrupted > 0 {
             tracing::warn!(
-                "{} job(s) were running when the server stopped; marked failed",
+                "{} job(s) were running when the server stopped; queued again to resume from their latest checkpoints",
                 rec.interrupted
             );
         }
@@ -258,6 +261,60 @@ impl JobManager {
 
     /// Queues `case` for `who`.
     pub fn submit(&self, case: Case, who: &Principal) -> Result<StatusInfo, Problem> {
+        self.submit_job(case, who, None)
+    }
+
+    /// Queues `case` as a continuation of job `source`: it starts from that job's end state
+    /// (its `checkpoints/final.tait`, or the checkpoint a stop wrote) instead of the case's
+    /// initial state. `source` must be `successful` and still have that checkpoint, and `case`
+    /// may differ from its case only in the fields a continuation may change (a later `t_end`,
+    /// a tighter `steady_tolerance`, the output settings, …); a `409` or a `422` naming the
+    /// field otherwise.
+    pub fn continue_job(
+        &self,
+        source: &JobRecord,
+        case: Case,
+        who: &Principal,
+    ) -> Result<StatusInfo, Problem> {
+        let id = source.id;
+        let instance = format!("/jobs/{id}/continue");
+        if source.status != JobStatus::Successful {
+            return Err(Problem::new(
+                P::JobConflict,
+                format!(
+                    "job {id} is {}; only a successful job (completed, converged or stopped) can be continued",
+                    source.status
+                ),
+            )
+            .with_instance(instance));
+        }
+        if crate::run::checkpoint::continuation_source(&self.job_dir(id)).is_none() {
+            return Err(Problem::new(
+                P::JobConflict,
+                format!("job {id} has no end-state checkpoint to continue from (it ran with output.checkpoint_interval null, or its files were deleted)"),
+            )
+            .with_instance(instance));
+        }
+        let earlier = crate::cases::parse_case(&source.case_json).map_err(Problem::internal)?;
+        if let Some(path) = crate::run::checkpoint::continuation_difference(&earlier, &case) {
+            let message = format!(
+                "differs from job {id}'s case; a continuation may change only name, description, \
+                 run.stop, run.t_end, run.steady_tolerance, run.max_steps and the output settings \
+                 other than residual_every"
+            );
+            return Err(Problem::new(P::InvalidCase, format!("{path}: {message}"))
+                .with_instance(instance)
+                .with_errors(vec![super::problem::FieldProblem { path, message }]));
+        }
+        self.submit_job(case, who, Some(id))
+    }
+
+    fn submit_job(
+        &self,
+        case: Case,
+        who: &Principal,
+        continues: Option<Uuid>,
+    ) -> Result<StatusInfo, Problem> {
         let case_json = serde_json::to_string(&case).map_err(Problem::internal)?;
         let owner = who.owner().map(str::to_owned);
         let token = who.info();
@@ -288,6 +345,7 @@ impl JobManager {
         }
         let mut rec = JobRecord::new(Uuid::new_v4(), case.name.clone(), case_json, Utc::now());
         rec.owner = owner;
+        rec.continues = continues;
         self.store.insert(&rec).map_err(Problem::internal)?;
         let info = status_info(&rec);
         let job = LiveJob::new(rec, case, token.and_then(|t| t.max_running));
@@ -405,6 +463,32 @@ impl JobManager {
         Ok(Some(status_info(&r)))
     }
 
+    /// Stops a running job early and keeps what it has done: the run ends at its next step,
+    /// writes a checkpoint and its results (`summary.json` status `stopped`, with the step, the
+    /// time and the errors at that point), and the job becomes `successful` — its results
+    /// downloadable, and it can be continued. A job that is not running is a `409`.
+    pub fn stop(&self, id: Uuid) -> Result<Option<StatusInfo>, Problem> {
+        let Some(job) = self.live(id) else {
+            let Some(r) = self.store.get(id).map_err(Problem::internal)? else {
+                return Ok(None);
+            };
+            return Err(not_running(id, r.status));
+        };
+        let mut r = lock(&job.record);
+        if r.status != JobStatus::Running {
+            return Err(not_running(id, r.status));
+        }
+        job.cancel.stop_and_keep();
+        job.stopping.send_replace(true);
+        r.message = Some("stopping on request; its results are kept".to_owned());
+        r.updated = Utc::now();
+        self.save(&r);
+        let info = status_info(&r);
+        drop(r);
+        job.hub.publish_status(to_value(&info));
+        Ok(Some(info))
+    }
+
     /// Jobs waiting to run.
     pub fn queue_depth(&self) -> usize {
         lock(&self.queue).len()
@@ -465,10 +549,8 @@ impl JobManager {
             );
             let mut r = lock(&job.record);
             r.status = JobStatus::Accepted;
-            r.started = None;
-            r.progress = 0;
             r.updated = Utc::now();
-            r.message = Some("queued again: the server shut down while it ran".to_owned());
+            r.message = Some(REQUEUED.to_owned());
             self.save(&r);
             let info = status_info(&r);
             drop(r);
@@ -533,7 +615,8 @@ impl JobManager {
                 return;
             }
             r.status = JobStatus::Running;
-            r.started = Some(now);
+            // A job resumed after a restart keeps the time it first started.
+            r.started.get_or_insert(now);
             r.updated = now;
             r.message = Some("running".to_owned());
             self.save(&r);
@@ -546,13 +629,13 @@ impl JobManager {
         }
         job.hub.publish_status(to_value(&info));
         let dir = self.job_dir(job.id);
-        // A folder left by a run that was interrupted goes; the job starts afresh.
-        let _ = std::fs::remove_dir_all(&dir);
+        let start = self.start_of(&job.record(), &dir);
         let case = lock(&job.case).take();
-        let outcome = match (std::fs::create_dir_all(&dir), case) {
-            (Err(e), _) => ExecOutcome::Error(format!("creating {}: {e}", dir.display())),
-            (_, None) => ExecOutcome::Error("the job's case is gone".to_owned()),
-            (Ok(()), Some(case)) => {
+        let outcome = match (start, std::fs::create_dir_all(&dir), case) {
+            (Err(e), _, _) => ExecOutcome::Error(e),
+            (_, Err(e), _) => ExecOutcome::Error(format!("creating {}: {e}", dir.display())),
+            (_, _, None) => ExecOutcome::Error("the job's case is gone".to_owned()),
+            (Ok(start), Ok(()), Some(case)) => {
                 let (observer, taps) = StreamObserver::new();
                 let pump = tokio::spawn(pump(taps, job.clone()));
                 let mut exec = self.executor.execute(ExecRequest {
@@ -562,6 +645,7 @@ impl JobManager {
                     observer: Box::new(observer),
                     cancel: job.cancel.clone(),
                     budget: self.budget,
+                    start,
                 });
                 let mut stopping = job.stopping.subscribe();
                 let abandoned = async move {
@@ -613,6 +697,33 @@ impl JobManager {
         self.wake.notify_waiters();
     }
 
+    /// Where job `r`'s run starts. A folder with checkpoints is a run the server stopped
+    /// (restart, shutdown, crash): it resumes from the newest valid one. Otherwise the folder
+    /// is emptied and the run starts afresh, or from the job it continues.
+    fn start_of(&self, r: &JobRecord, dir: &Path) -> Result<crate::run::Start, String> {
+        use crate::run::checkpoint::{continuation_source, has_checkpoints};
+        if has_checkpoints(dir) {
+            return Ok(crate::run::Start::Resume);
+        }
+        if let Err(e) = std::fs::remove_dir_all(dir) {
+            if e.kind() != std::io::ErrorKind::NotFound {
+                return Err(format!("emptying {}: {e}", dir.display()));
+            }
+        }
+        match r.continues {
+            None => Ok(crate::run::Start::Fresh),
+            Some(src) => match continuation_source(&self.job_dir(src)) {
+                Some(checkpoint) => Ok(crate::run::Start::Continue {
+                    checkpoint,
+                    source: format!("job {src}"),
+                }),
+                None => Err(format!(
+                    "job {src}, which this job continues, has no end-state checkpoint any more (dismissed?)"
+                )),
+            },
+        }
+    }
+
     fn finish(&self, job: &LiveJob, outcome: ExecOutcome) {
         let now = Utc::now();
         let mut r = lock(&job.record);
@@ -638,17 +749,15 @@ impl JobManager {
             r.finished = Some(now);
             self.remove_files(job.id);
         } else if cancelled && self.shutting_down.load(Ordering::SeqCst) {
-            // Graceful shutdown: the job runs again from the start after the restart.
+            // Graceful shutdown: the run wrote a checkpoint as it stopped and resumes from it
+            // after the restart; its files stay.
             r.status = JobStatus::Accepted;
-            r.started = None;
-            r.progress = 0;
-            r.message = Some("queued again: the server shut down while it ran".to_owned());
+            r.message = Some(REQUEUED.to_owned());
             requeued = true;
-            self.remove_files(job.id);
         } else {
             let (status, message) = match &outcome {
                 ExecOutcome::Finished(s) => match s.status.as_str() {
-                    "converged" | "completed" => (
+                    "converged" | "completed" | crate::run::STOPPED => (
                         JobStatus::Successful,
                         s.reason.clone().unwrap_or_else(|| s.status.clone()),
                     ),
@@ -686,6 +795,14 @@ impl JobManager {
         }));
         self.retire(job.id);
     }
+}
+
+fn not_running(id: Uuid, status: JobStatus) -> Problem {
+    Problem::new(
+        P::JobConflict,
+        format!("job {id} is {status}; only a running job can be stopped (dismiss a queued one)"),
+    )
+    .with_instance(format!("/jobs/{id}/stop"))
 }
 
 fn final_metrics(prev: Option<Metrics>, s: &Summary) -> Metrics {
@@ -762,6 +879,16 @@ async fn pump(mut taps: Taps, job: Arc<LiveJob>) {
             super::observe::Event::Snapshot => publish_latest(&mut last, &taps),
             super::observe::Event::Log(message) => {
                 hub.publish(Kind::Log, &json!({ "message": message }));
+            }
+            super::observe::Event::Resumed(message) => {
+                let info = {
+                    let mut r = lock(&job.record);
+                    r.message = Some(message.clone());
+                    r.updated = Utc::now();
+                    status_info(&r)
+                };
+                hub.publish(Kind::Log, &json!({ "message": message }));
+                hub.publish_status(to_value(&info));
             }
         }
         lagged(&taps);

@@ -103,6 +103,8 @@ pub fn router(state: AppState) -> Router {
         .route("/processes/{id}/execution", post(processes::execute))
         .route("/jobs", post(api::create_job).get(api::list_jobs))
         .route("/jobs/{id}", get(api::get_job).delete(api::dismiss_job))
+        .route("/jobs/{id}/stop", post(api::stop_job))
+        .route("/jobs/{id}/continue", post(api::continue_job))
         .route("/jobs/{id}/results", get(api::list_results))
         .route("/jobs/{id}/results/{*file}", get(api::get_result))
         .route("/jobs/{id}/stream", get(ws::stream))

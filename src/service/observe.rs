@@ -10,7 +10,7 @@
 //!   returned, so they can never be dropped.
 
 use super::model::{Metrics, Particles};
-use crate::sph::observer::{Observer, RunInfo, StepReport, Termination};
+use crate::sph::observer::{Observer, Resumed, RunInfo, StepReport, Termination};
 use crate::sph::snapshot::{Field, Snapshot};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -37,6 +37,8 @@ pub enum Event {
     /// A new snapshot is in the watch.
     Snapshot,
     Log(String),
+    /// The run resumed from a checkpoint (or continued another's): the message for the job.
+    Resumed(String),
 }
 
 /// The receiving ends, for the pump.
@@ -61,6 +63,10 @@ pub struct StreamObserver {
     last_flush: Option<Instant>,
     /// The latest step not yet flushed (`pending`), sent at the end.
     last: LastStep,
+    /// Set by a resume: rates and the ETA then count from this session's first step (step,
+    /// progress), not from step 0.
+    resumed: bool,
+    base: Option<(u64, f64)>,
 }
 
 /// An owned copy of the latest [`StepReport`] not yet sent (its buffers are reused).
@@ -118,6 +124,8 @@ impl StreamObserver {
                 started: Instant::now(),
                 last_flush: None,
                 last: LastStep::default(),
+                resumed: false,
+                base: None,
             },
             Taps {
                 events,
@@ -141,8 +149,9 @@ impl StreamObserver {
     fn flush(&mut self, r: &StepReport) {
         self.last_flush = Some(Instant::now());
         let elapsed = self.started.elapsed().as_secs_f64();
-        let eta =
-            (r.progress > 0.0 && elapsed > 0.0).then(|| elapsed * (1.0 - r.progress) / r.progress);
+        let (step0, p0) = self.base.unwrap_or((0, 0.0));
+        let done = r.progress - p0;
+        let eta = (done > 0.0 && elapsed > 0.0).then(|| elapsed * (1.0 - r.progress) / done);
         let m = Metrics {
             step: r.step,
             simulated_time: r.time,
@@ -155,7 +164,7 @@ impl StreamObserver {
                 .zip(r.residuals.iter().copied())
                 .collect(),
             particle_steps_per_second: if elapsed > 0.0 {
-                self.particles.fluid as f64 * r.step as f64 / elapsed
+                self.particles.fluid as f64 * r.step.saturating_sub(step0) as f64 / elapsed
             } else {
                 0.0
             },
@@ -188,6 +197,9 @@ impl Observer for StreamObserver {
     }
 
     fn on_step(&mut self, r: &StepReport) {
+        if self.resumed && self.base.is_none() {
+            self.base = Some((r.step.saturating_sub(1), r.progress));
+        }
         if r.record {
             if self.pending.len() >= PENDING_ROWS_CAP {
                 self.pending.remove(0);
@@ -224,6 +236,13 @@ impl Observer for StreamObserver {
         self.snap.send_replace(Some((Arc::new(s), total)));
         if self.send(Event::Snapshot).is_err() {
             // The pump looks at the watch once more at the end; nothing is lost but a frame.
+        }
+    }
+
+    fn on_resume(&mut self, r: &Resumed) {
+        self.resumed = true;
+        if self.send(Event::Resumed(r.message.clone())).is_err() {
+            self.drop_one();
         }
     }
 

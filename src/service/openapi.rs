@@ -22,7 +22,8 @@ use utoipa::OpenApi;
     paths(
         api::landing, api::conformance, api::healthz, api::metrics, api::openapi_json,
         api::list_cases, api::get_case, api::check_case,
-        api::create_job, api::list_jobs, api::get_job, api::dismiss_job,
+        api::create_job, api::list_jobs, api::get_job, api::dismiss_job, api::stop_job,
+        api::continue_job,
         api::list_results, api::get_result,
         processes::list_processes, processes::describe_process, processes::execute,
     ),

@@ -73,12 +73,14 @@ pub enum Kind {
     RequestTimeout,
     Busy,
     OverBudget,
+    JobConflict,
+    DiskFull,
     BadRequest,
     Internal,
 }
 
 impl Kind {
-    pub const ALL: [Kind; 23] = [
+    pub const ALL: [Kind; 25] = [
         Kind::MalformedJson,
         Kind::InvalidExecuteRequest,
         Kind::InvalidCase,
@@ -100,6 +102,8 @@ impl Kind {
         Kind::RequestTimeout,
         Kind::Busy,
         Kind::OverBudget,
+        Kind::JobConflict,
+        Kind::DiskFull,
         Kind::BadRequest,
         Kind::Internal,
     ];
@@ -127,6 +131,8 @@ impl Kind {
             Kind::RequestTimeout => "request-timeout",
             Kind::Busy => "busy",
             Kind::OverBudget => "over-budget",
+            Kind::JobConflict => "job-conflict",
+            Kind::DiskFull => "disk-full",
             Kind::BadRequest => "bad-request",
             Kind::Internal => "internal",
         }
@@ -156,6 +162,8 @@ impl Kind {
             Kind::PayloadTooLarge => StatusCode::PAYLOAD_TOO_LARGE,
             Kind::QueueFull => StatusCode::SERVICE_UNAVAILABLE,
             Kind::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
+            Kind::JobConflict => StatusCode::CONFLICT,
+            Kind::DiskFull => StatusCode::INSUFFICIENT_STORAGE,
             Kind::Internal => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -183,6 +191,8 @@ impl Kind {
             Kind::RequestTimeout => "The request took too long",
             Kind::Busy => "The server is busy",
             Kind::OverBudget => "The case would exceed this server's budget",
+            Kind::JobConflict => "The job is not in a state that allows this",
+            Kind::DiskFull => "The server's data disk is nearly full",
             Kind::BadRequest => "The request is malformed",
             Kind::Internal => "Internal server error",
         }

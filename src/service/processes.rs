@@ -19,8 +19,8 @@ use crate::service::model::JobStatus;
 use axum::body::Bytes;
 use axum::extract::rejection::{BytesRejection, QueryRejection};
 use axum::extract::{Extension, Path, Query, State};
-use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
-use axum::response::{IntoResponse, Response};
+use axum::http::{HeaderMap, HeaderValue};
+use axum::response::Response;
 use axum::Json;
 use chrono::{DateTime, Utc};
 use serde_json::{json, Map, Value};
@@ -425,18 +425,14 @@ pub async fn execute(
     let (case, at) = case_of(&req)?;
     let text = serde_json::to_vec(case).map_err(Problem::internal)?;
     let case = parse_submitted(&text, st.config.max_particles).map_err(|p| under(at, p))?;
+    super::api::disk_has_room(&st)?;
     super::api::within_disk_budget(&st, &case)
         .await
         .map_err(|p| under(at, p))?;
     let info = st.mgr.submit(case, &who)?;
-    let location = format!("/jobs/{}", info.job_id);
-    let mut resp = (StatusCode::CREATED, Json(info)).into_response();
-    let h = resp.headers_mut();
-    if let Ok(v) = HeaderValue::from_str(&location) {
-        h.insert(header::LOCATION, v);
-    }
+    let mut resp = super::api::created(info);
     if prefers_async(&headers) {
-        h.insert(
+        resp.headers_mut().insert(
             "preference-applied",
             HeaderValue::from_static("respond-async"),
         );

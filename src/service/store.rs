@@ -11,8 +11,10 @@ use std::path::Path;
 use std::sync::Mutex;
 use uuid::Uuid;
 
-/// The message of a job that was running when the server stopped without shutting down.
-pub const INTERRUPTED: &str = "interrupted by server restart";
+/// The message of a job that was running when the server stopped, queued again to resume from
+/// its newest checkpoint (or start again without one).
+pub const RESUMING: &str =
+    "queued again after a server restart; resumes from its latest checkpoint";
 /// The message of a dismissed job once it has stopped and its files are gone.
 pub const DISMISSED: &str = "dismissed; its result files were deleted";
 
@@ -44,6 +46,8 @@ pub struct JobRecord {
     pub metrics: Option<Metrics>,
     /// The id of the token that submitted the job (`None`: submitted without authentication).
     pub owner: Option<String>,
+    /// The job this one continues from (its end state or last checkpoint), if any.
+    pub continues: Option<Uuid>,
 }
 
 impl JobRecord {
@@ -61,6 +65,7 @@ impl JobRecord {
             progress: 0,
             metrics: None,
             owner: None,
+            continues: None,
         }
     }
 }
@@ -183,9 +188,11 @@ const MIGRATIONS: &[&str] = &[
     );
     ALTER TABLE jobs ADD COLUMN owner TEXT;
     CREATE INDEX jobs_owner ON jobs(owner);",
+    // 3: the job a continuation starts from (`POST /jobs/{id}/continue`).
+    "ALTER TABLE jobs ADD COLUMN continues TEXT;",
 ];
 
-const COLUMNS: &str = "id, case_name, case_json, status, message, created, started, finished, updated, progress, metrics, owner";
+const COLUMNS: &str = "id, case_name, case_json, status, message, created, started, finished, updated, progress, metrics, owner, continues";
 
 /// Timestamps are stored as the API shows them (RFC 3339, UTC, milliseconds), so a `datetime`
 /// filter compares exactly the instants a client has seen. Rows written before this rule
@@ -219,6 +226,7 @@ type RawRow = (
     i64,
     Option<String>,
     Option<String>,
+    Option<String>,
 );
 
 fn raw(r: &Row<'_>) -> rusqlite::Result<RawRow> {
@@ -235,6 +243,7 @@ fn raw(r: &Row<'_>) -> rusqlite::Result<RawRow> {
         r.get(9)?,
         r.get(10)?,
         r.get(11)?,
+        r.get(12)?,
     ))
 }
 
@@ -252,6 +261,7 @@ fn record(raw: RawRow) -> Result<JobRecord, StoreError> {
         progress,
         metrics,
         owner,
+        continues,
     ) = raw;
     let corrupt = |m: String| StoreError::Corrupt {
         id: id.clone(),
@@ -270,6 +280,7 @@ fn record(raw: RawRow) -> Result<JobRecord, StoreError> {
         case_json,
         message,
         owner,
+        continues: continues.and_then(|c| Uuid::parse_str(&c).ok()),
     })
 }
 
@@ -317,7 +328,7 @@ impl Store {
 
     pub fn insert(&self, r: &JobRecord) -> Result<(), StoreError> {
         self.conn().execute(
-            &format!("INSERT INTO jobs ({COLUMNS}) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)"),
+            &format!("INSERT INTO jobs ({COLUMNS}) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)"),
             params![
                 r.id.to_string(),
                 r.case_name,
@@ -331,6 +342,7 @@ impl Store {
                 r.progress as i64,
                 r.metrics.as_ref().and_then(|m| serde_json::to_string(m).ok()),
                 r.owner,
+                r.continues.map(|c| c.to_string()),
             ],
         )?;
         Ok(())
@@ -412,17 +424,17 @@ impl Store {
             .collect())
     }
 
-    /// After a start: jobs left `running` by a server that died are marked `failed`
-    /// ([`INTERRUPTED`]); jobs dismissed while running whose stop was never recorded are
+    /// After a start: jobs left `running` by a server that stopped are queued again
+    /// ([`RESUMING`]: the manager resumes each from its newest valid checkpoint); jobs dismissed while running whose stop was never recorded are
     /// finalised (their folders are for the caller to delete); the `accepted` jobs are returned,
     /// oldest first, to queue again.
     pub fn recover(&self, now: DateTime<Utc>) -> Result<Recovered, StoreError> {
         let mut conn = self.conn();
         let tx = conn.transaction()?;
         let interrupted = tx.execute(
-            "UPDATE jobs SET status = 'failed', message = ?1, finished = ?2, updated = ?2
+            "UPDATE jobs SET status = 'accepted', message = ?1, updated = ?2
              WHERE status = 'running'",
-            params![INTERRUPTED, ts(&now)],
+            params![RESUMING, ts(&now)],
         )?;
         let dismissed = {
             let mut stmt =
@@ -458,7 +470,7 @@ impl Store {
 /// What [`Store::recover`] found.
 #[derive(Debug)]
 pub struct Recovered {
-    /// Jobs that were running, now `failed`.
+    /// Jobs that were running, now `accepted` again (and among `queued`).
     pub interrupted: usize,
     /// Jobs dismissed while running whose stop had not been recorded: finalised now.
     pub dismissed: Vec<Uuid>,
@@ -499,10 +511,12 @@ mod tests {
         assert_eq!((list.len(), total), (1, 1));
         let rec = s.recover(Utc::now()).unwrap();
         assert_eq!(rec.interrupted, 1);
-        assert_eq!(rec.queued.len(), 1);
+        // Both come back to the queue, oldest first: the running one resumes.
+        assert_eq!(rec.queued.len(), 2);
+        assert_eq!(rec.queued[1].id, b.id);
         let b = s.get(b.id).unwrap().unwrap();
-        assert_eq!(b.status, JobStatus::Failed);
-        assert_eq!(b.message.as_deref(), Some(INTERRUPTED));
+        assert_eq!(b.status, JobStatus::Accepted);
+        assert_eq!(b.message.as_deref(), Some(RESUMING));
     }
 
     /// Five jobs one second apart: `a` ran 10 s, `b` 2 s, `c` has been running for an hour,
@@ -650,6 +664,12 @@ mod migration_tests {
         let (list, total) = s.list(&JobFilter::default(), 10, 0).unwrap();
         assert_eq!(total, 1);
         assert_eq!(list[0].owner, None);
+        assert_eq!(list[0].continues, None);
+        // Migration 3's column holds a continuation's source.
+        let mut c = JobRecord::new(Uuid::new_v4(), "c".into(), "{}".into(), Utc::now());
+        c.continues = Some(list[0].id);
+        s.insert(&c).unwrap();
+        assert_eq!(s.get(c.id).unwrap().unwrap().continues, Some(list[0].id));
         let v: i64 = s
             .conn()
             .pragma_query_value(None, "user_version", |r| r.get(0))

@@ -10,6 +10,7 @@
 //! discrete system: the converged march and the direct solve agree to the solver tolerance).
 
 use super::boundary::antisymmetric_ghosts::Ghost;
+use super::checkpoint::SchemeState;
 use super::kernel::KernelKind;
 use super::neighbours::{CellGrid, NeighbourList, Periodicity};
 use super::observer::{CancelToken, Observer, RunInfo, Status, StepReport, Termination};
@@ -496,6 +497,40 @@ impl HeatProblem {
     }
 }
 
+/// A marched heat scene's state between steps, for checkpoints: the temperatures (°C) and
+/// their rates (K/s); the operator is rebuilt from the case.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct HeatState {
+    t: Vec<f64>,
+    rate: Vec<f64>,
+}
+
+impl HeatProblem {
+    /// A copy of the marched state.
+    pub fn save_state(&self) -> HeatState {
+        HeatState {
+            t: self.t.clone(),
+            rate: self.rate.clone(),
+        }
+    }
+
+    /// Puts back a state saved by [`HeatProblem::save_state`] for the same case; unchanged
+    /// (and `Err`) when the particle counts differ.
+    pub fn restore_state(&mut self, s: HeatState) -> Result<(), String> {
+        let n = self.t.len();
+        if s.t.len() != n || s.rate.len() != n {
+            return Err(format!(
+                "the checkpoint holds {} temperatures and {} rates, the scene has {n} particles",
+                s.t.len(),
+                s.rate.len()
+            ));
+        }
+        self.t = s.t;
+        self.rate = s.rate;
+        Ok(())
+    }
+}
+
 impl Scheme for HeatProblem {
     fn stable_dt(&mut self) -> (f64, &'static str) {
         (self.dt(), "conduction")
@@ -520,6 +555,20 @@ impl Scheme for HeatProblem {
     fn residuals(&mut self) -> &[f64] {
         self.last_residual = [self.residual()];
         &self.last_residual
+    }
+
+    fn save_state(&self) -> Option<SchemeState> {
+        Some(SchemeState::Heat(HeatProblem::save_state(self)))
+    }
+
+    fn restore_state(&mut self, state: SchemeState) -> Result<(), String> {
+        match state {
+            SchemeState::Heat(s) => HeatProblem::restore_state(self, s),
+            other => Err(format!(
+                "a heat scene cannot continue a {} checkpoint",
+                other.kind()
+            )),
+        }
     }
 
     fn snapshot(&self) -> Snapshot {

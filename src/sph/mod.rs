@@ -2,6 +2,7 @@
 //! the run loop. Nothing here knows of async, HTTP or files.
 
 pub mod boundary;
+pub mod checkpoint;
 pub mod fluid;
 pub mod half_list;
 pub mod heat;

@@ -4,6 +4,7 @@
 //! Observers must be cheap: they run on the solver's thread between steps. An observer that
 //! forwards to a slow consumer must drop progress rather than block (see the service).
 
+use super::checkpoint::{Checkpoint, Moment};
 use super::snapshot::Snapshot;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -92,6 +93,16 @@ pub struct Termination {
     pub residual: f64,
 }
 
+/// Where a resumed run picks up.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Resumed {
+    pub step: u64,
+    /// Simulated time, s.
+    pub time: f64,
+    /// "resumed at step N, t = … s" and which checkpoint (and any skipped as damaged).
+    pub message: String,
+}
+
 /// Receives a run's progress. All hooks default to doing nothing.
 pub trait Observer {
     fn on_start(&mut self, _info: &RunInfo) {}
@@ -104,6 +115,20 @@ pub trait Observer {
     fn on_snapshot(&mut self, _snap: &Snapshot) {}
     fn on_log(&mut self, _message: &str) {}
     fn on_end(&mut self, _end: &Termination) {}
+    /// Whether the observer wants a checkpoint at this step boundary; asked after every step
+    /// ([`Moment::Interval`]), when the run is cancelled and when it ends by a stop rule.
+    /// Building one costs a copy of the state.
+    fn wants_checkpoint(&self, _moment: Moment) -> bool {
+        false
+    }
+    /// A checkpoint of the run at the current step boundary, after some observer wanted one
+    /// (shared, so an observer may keep it and write it on another thread).
+    fn on_checkpoint(&mut self, _checkpoint: &Arc<Checkpoint>) {}
+    /// The run continues from a checkpoint (called before [`Observer::on_start`]).
+    fn on_resume(&mut self, _resumed: &Resumed) {}
+    /// Adds what this observer needs to carry on exactly after a resume, as (name, JSON text)
+    /// (the layer that built the observer restores it from [`Checkpoint::observer`]).
+    fn save_state(&self, _out: &mut Vec<(String, String)>) {}
 }
 
 /// An observer that ignores everything.
@@ -147,6 +172,20 @@ impl Observer for Observers<'_> {
     fn on_end(&mut self, end: &Termination) {
         self.list.iter_mut().for_each(|o| o.on_end(end));
     }
+    fn wants_checkpoint(&self, moment: Moment) -> bool {
+        self.list.iter().any(|o| o.wants_checkpoint(moment))
+    }
+    fn on_resume(&mut self, resumed: &Resumed) {
+        self.list.iter_mut().for_each(|o| o.on_resume(resumed));
+    }
+    fn on_checkpoint(&mut self, checkpoint: &Arc<Checkpoint>) {
+        self.list
+            .iter_mut()
+            .for_each(|o| o.on_checkpoint(checkpoint));
+    }
+    fn save_state(&self, out: &mut Vec<(String, String)>) {
+        self.list.iter().for_each(|o| o.save_state(out));
+    }
 }
 
 /// A cancellation flag shared between the solver (which checks it every step) and whoever may
@@ -159,6 +198,8 @@ pub struct CancelToken(Arc<Inner>);
 #[derive(Debug, Default)]
 struct Inner {
     cancelled: AtomicBool,
+    /// Set by [`CancelToken::stop_and_keep`]: the caller wants the run's results so far.
+    keep: AtomicBool,
     reason: Mutex<Option<String>>,
     /// A token whose cancellation this one also obeys ([`CancelToken::child`]).
     parent: Option<CancelToken>,
@@ -170,6 +211,19 @@ impl CancelToken {
     }
     pub fn cancel(&self) {
         self.0.cancelled.store(true, Ordering::Relaxed);
+    }
+    /// Cancels the run as a request to end it early and keep what it has done (the service's
+    /// `POST /jobs/{id}/stop`): the loop stops at its next step exactly as for [`Self::cancel`];
+    /// the layer above reads [`Self::keep_requested`] to report it `stopped` instead of
+    /// `cancelled`.
+    pub fn stop_and_keep(&self) {
+        self.0.keep.store(true, Ordering::Relaxed);
+        self.cancel();
+    }
+    /// Whether [`Self::stop_and_keep`] was called on this token or an ancestor.
+    pub fn keep_requested(&self) -> bool {
+        self.0.keep.load(Ordering::Relaxed)
+            || self.0.parent.as_ref().is_some_and(|p| p.keep_requested())
     }
     pub fn is_cancelled(&self) -> bool {
         self.0.cancelled.load(Ordering::Relaxed)
@@ -184,7 +238,7 @@ impl CancelToken {
             ..Inner::default()
         }))
     }
-    /// Stops the run as failed, for `reason` (e.g. "output budget exceeded: …"). Also sets the
+    /// Stops the run as failed, for `reason` (e.g. "disk budget exceeded: …"). Also sets the
     /// cancel flag, so every loop that checks [`Self::is_cancelled`] stops at its next step.
     pub fn fail(&self, reason: impl Into<String>) {
         {

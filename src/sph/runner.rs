@@ -2,8 +2,10 @@
 //! knows how to take a step; the runner owns termination, output times, residual history,
 //! observers, cancellation and divergence checks, so every run ends with a [`Termination`].
 
+use super::checkpoint::{Checkpoint, Moment, Resume, RunnerState, SchemeState};
 use super::observer::{CancelToken, Observer, RunInfo, Status, StepReport, Termination};
 use super::snapshot::Snapshot;
+use std::sync::Arc;
 
 /// A time-marching scheme, as the runner drives it.
 pub trait Scheme {
@@ -17,6 +19,18 @@ pub trait Scheme {
     fn residuals(&mut self) -> &[f64];
     /// The current state as a snapshot (step and time are filled in by the runner).
     fn snapshot(&self) -> Snapshot;
+    /// A copy of the complete state for a checkpoint; `None` when the scheme cannot continue
+    /// from one (then no checkpoint is taken).
+    fn save_state(&self) -> Option<SchemeState> {
+        None
+    }
+    /// Puts back a state from [`Scheme::save_state`] of a scheme built from the same case.
+    fn restore_state(&mut self, state: SchemeState) -> Result<(), String> {
+        Err(format!(
+            "this scheme cannot continue from a {} checkpoint",
+            state.kind()
+        ))
+    }
 }
 
 /// When to stop and what to report.
@@ -62,18 +76,72 @@ pub fn run<S: Scheme>(
     obs: &mut dyn Observer,
     cancel: &CancelToken,
 ) -> (Termination, Snapshot) {
+    run_from(scheme, info, ctl, obs, cancel, None)
+}
+
+/// [`run`], continuing from a checkpoint's loop state when `from` is given (the scheme's own
+/// state must have been restored already, [`Scheme::restore_state`]): no initial snapshot is
+/// delivered, and every step, output time and record falls where the uninterrupted run's did.
+///
+/// Checkpoints: after every step, and when the run is cancelled, the runner asks the observers
+/// whether they want one ([`Observer::wants_checkpoint`]); if so it copies the loop's state, the
+/// scheme's and the observers' into a [`Checkpoint`] and hands it to them. A failed run (a
+/// budget) and a run that ended by a stop rule take none.
+pub fn run_from<S: Scheme>(
+    scheme: &mut S,
+    info: &RunInfo,
+    ctl: &Control,
+    obs: &mut dyn Observer,
+    cancel: &CancelToken,
+    from: Option<Resume>,
+) -> (Termination, Snapshot) {
     obs.on_start(info);
-    let mut t = 0.0f64;
-    let mut step = 0u64;
-    let mut snap = scheme.snapshot();
-    snap.step = 0;
-    snap.time = 0.0;
-    obs.on_snapshot(&snap);
-    let mut next_out = ctl.snapshot_interval;
-    let mut first_dt = None;
-    let mut residual = f64::NAN;
-    let mut r0 = None;
-    let mut last_snap_step = 0u64;
+    let mut snap;
+    let start = match from {
+        Some(r) => {
+            if r.first_snapshot {
+                snap = scheme.snapshot();
+                snap.step = r.state.step;
+                snap.time = r.state.time;
+                obs.on_snapshot(&snap);
+            }
+            r.state
+        }
+        None => {
+            snap = scheme.snapshot();
+            snap.step = 0;
+            snap.time = 0.0;
+            obs.on_snapshot(&snap);
+            RunnerState {
+                time: 0.0,
+                step: 0,
+                next_out: ctl.snapshot_interval,
+                first_dt: None,
+                residual: f64::NAN,
+                r0: None,
+                last_snap_step: 0,
+            }
+        }
+    };
+    let mut t = start.time;
+    let mut step = start.step;
+    let mut next_out = start.next_out;
+    let mut first_dt = start.first_dt;
+    let mut residual = start.residual;
+    let mut r0 = start.r0;
+    let mut last_snap_step = start.last_snap_step;
+    let checkpoint = |scheme: &S, obs: &mut dyn Observer, moment, state: RunnerState| {
+        if let Some(scheme_state) = scheme.save_state() {
+            let mut observers = Vec::new();
+            obs.save_state(&mut observers);
+            obs.on_checkpoint(&Arc::new(Checkpoint {
+                moment,
+                runner: state,
+                scheme: scheme_state,
+                observers,
+            }));
+        }
+    };
 
     let end = |status, reason: Option<String>, step, time, residual| Termination {
         status,
@@ -83,9 +151,27 @@ pub fn run<S: Scheme>(
         residual,
     };
 
+    // The loop's own state, for a checkpoint (a macro: it reads the loop's variables).
+    macro_rules! runner_state {
+        () => {
+            RunnerState {
+                time: t,
+                step,
+                next_out,
+                first_dt,
+                residual,
+                r0,
+                last_snap_step,
+            }
+        };
+    }
+
     let term = loop {
         if cancel.is_cancelled() {
             let (status, reason) = cancel.stop_status(step);
+            if status == Status::Cancelled && obs.wants_checkpoint(Moment::Cancelled) {
+                checkpoint(scheme, obs, Moment::Cancelled, runner_state!());
+            }
             break end(status, Some(reason), step, t, residual);
         }
         if step >= ctl.max_steps {
@@ -198,12 +284,28 @@ pub fn run<S: Scheme>(
                 break end(Status::Completed, reason, step, t, residual);
             }
         }
+        if obs.wants_checkpoint(Moment::Interval) {
+            checkpoint(scheme, obs, Moment::Interval, runner_state!());
+        }
     };
     snap = scheme.snapshot();
     snap.step = term.steps;
     snap.time = term.time;
     if last_snap_step != term.steps || term.steps == 0 {
         obs.on_snapshot(&snap);
+    }
+    let ended = matches!(term.status, Status::Completed | Status::Converged);
+    if ended && obs.wants_checkpoint(Moment::End) {
+        let state = RunnerState {
+            time: term.time,
+            step: term.steps,
+            next_out,
+            first_dt,
+            residual,
+            r0,
+            last_snap_step: term.steps,
+        };
+        checkpoint(scheme, obs, Moment::End, state);
     }
     obs.on_end(&term);
     (term, snap)

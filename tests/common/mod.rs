@@ -17,6 +17,8 @@ pub fn config(dir: &Path) -> ServeConfig {
         queue_capacity: 8,
         max_particles: 200_000,
         max_body_bytes: 64 * 1024,
+        // Test machines' disks may be small: keep only 16 MiB free (the 507 test sets more).
+        min_free_bytes: 16 << 20,
         ..ServeConfig::default()
     }
 }
@@ -166,6 +168,7 @@ impl ChildServer {
         cmd.args(["serve", "--addr", "127.0.0.1:0", "--data"])
             .arg(dir)
             .env("RUST_LOG", "warn")
+            .env("TAIT_MIN_FREE_BYTES", (16u64 << 20).to_string())
             .stdout(std::process::Stdio::piped())
             .stderr(std::process::Stdio::piped())
             .stdin(std::process::Stdio::null());
@@ -243,5 +246,39 @@ impl Drop for ChildServer {
     fn drop(&mut self) {
         let _ = self.child.kill();
         let _ = self.child.wait();
+    }
+}
+
+/// Asserts `r` is an RFC 9457 problem with this status and a `type` ending in `kind`; its body.
+pub async fn problem(r: reqwest::Response, status: u16, kind: &str) -> Value {
+    assert_eq!(r.status().as_u16(), status);
+    assert_eq!(
+        r.headers()["content-type"].to_str().unwrap(),
+        "application/problem+json"
+    );
+    let v: Value = r.json().await.unwrap();
+    assert!(
+        v["type"].as_str().unwrap().ends_with(kind),
+        "expected problem type {kind}, got {v}"
+    );
+    assert_eq!(v["status"], status);
+    v
+}
+
+impl ChildServer {
+    /// Submits `case` with `http`; the job id.
+    pub async fn submit(&self, http: &reqwest::Client, case: &Value) -> String {
+        let r = http
+            .post(self.url("/jobs"))
+            .header("content-type", "application/json")
+            .body(case.to_string())
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 201, "POST /jobs");
+        r.json::<Value>().await.unwrap()["jobID"]
+            .as_str()
+            .unwrap()
+            .to_owned()
     }
 }

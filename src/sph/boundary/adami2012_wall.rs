@@ -14,7 +14,7 @@ use crate::sph::physics::tait_eos::TaitEos;
 use rayon::prelude::*;
 
 /// What the fluid tells each wall particle.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct WallState {
     /// Extrapolated pressure, Pa.
     pub p: f64,

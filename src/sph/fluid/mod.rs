@@ -19,7 +19,7 @@ mod run;
 mod sim;
 
 pub use run::{FluidResiduals, RunControl, RESIDUAL_NAMES};
-pub use sim::FluidSim;
+pub use sim::{FluidSim, FluidState};
 
 use crate::sph::boundary::seed_reflect::Aabb;
 use crate::sph::integrate::timestep::TimeStepControl;

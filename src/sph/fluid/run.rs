@@ -2,6 +2,7 @@
 //! cancellation.
 
 use super::sim::FluidSim;
+use crate::sph::checkpoint::SchemeState;
 use crate::sph::integrate::timestep::{self, DtLimit};
 use crate::sph::kernel::Kernel;
 use crate::sph::neighbours::{CellGrid, NeighbourList};
@@ -473,5 +474,88 @@ impl Scheme for FluidSim {
 
     fn snapshot(&self) -> Snapshot {
         FluidSim::snapshot(self, self.steps, self.time)
+    }
+
+    fn save_state(&self) -> Option<SchemeState> {
+        Some(SchemeState::Fluid(Box::new(FluidSim::save_state(self))))
+    }
+
+    fn restore_state(&mut self, state: SchemeState) -> Result<(), String> {
+        match state {
+            SchemeState::Fluid(s) => FluidSim::restore_state(self, *s),
+            other => Err(format!(
+                "a fluid scene cannot continue a {} checkpoint",
+                other.kind()
+            )),
+        }
+    }
+}
+
+/// The residual sampler's state in a checkpoint ([`super::FluidState`]): the fixed probe points,
+/// the field sampled at the last record, and when that was. The probes' neighbour structures are
+/// rebuilt at every sample, so they are not part of it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub(crate) struct ResidualSaved {
+    probe_x: Vec<f64>,
+    probe_y: Vec<f64>,
+    u: Vec<f64>,
+    v: Vec<f64>,
+    every: u64,
+    u_ref: f64,
+    t_last: f64,
+    /// The last residuals, in the order of [`RESIDUAL_NAMES`].
+    last: [f64; 3],
+}
+
+impl ResidualState {
+    pub(crate) fn save(&self) -> ResidualSaved {
+        let p = &self.probes;
+        ResidualSaved {
+            probe_x: p.x.clone(),
+            probe_y: p.y.clone(),
+            u: p.u.clone(),
+            v: p.v.clone(),
+            every: self.every,
+            u_ref: self.u_ref,
+            t_last: self.t_last,
+            last: self.last.as_array(),
+        }
+    }
+
+    /// The sampler a checkpoint describes; `Err` names the inconsistent array.
+    pub(crate) fn restore(s: ResidualSaved) -> Result<Self, String> {
+        let n = s.probe_x.len();
+        if s.probe_y.len() != n || s.u.len() != n || s.v.len() != n {
+            return Err(format!(
+                "residual probes: {n} x positions but {} y, {} u, {} v",
+                s.probe_y.len(),
+                s.u.len(),
+                s.v.len()
+            ));
+        }
+        let [velocity_change, kinetic_energy, density_deviation] = s.last;
+        Ok(Self {
+            probes: Probes {
+                x: s.probe_x,
+                y: s.probe_y,
+                u: s.u,
+                v: s.v,
+                su: Vec::with_capacity(n),
+                sv: Vec::with_capacity(n),
+                grid: CellGrid::new(),
+                nl: NeighbourList::default(),
+                bx: Vec::with_capacity(2 * n),
+                by: Vec::with_capacity(2 * n),
+            },
+            every: s.every.max(1),
+            u_ref: s.u_ref,
+            t_last: s.t_last,
+            last: FluidResiduals {
+                velocity_change,
+                kinetic_energy,
+                density_deviation,
+            },
+            values: s.last,
+        })
     }
 }

@@ -22,12 +22,15 @@ use crate::sph::snapshot::{Field, ParticleKind, Snapshot};
 use crate::with_kernel;
 use rayon::prelude::*;
 
+mod state;
+pub use state::FluidState;
+
 /// Smallest share of an elementwise pass a rayon task takes (below it, splitting costs more
 /// than it saves).
 const PAR_MIN: usize = 2048;
 
 /// Time derivatives of one fluid particle.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub(crate) struct Deriv {
     /// Acceleration, m/s².
     pub a: [f64; 2],

@@ -28,7 +28,7 @@ use super::System;
 pub const EULER_EVERY: u64 = 40;
 
 /// What the scheme remembers between steps: how many it took and the last Δt.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct History {
     steps: u64,
     dt_prev: f64,

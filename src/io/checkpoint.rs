@@ -1,0 +1,270 @@
+//! Checkpoint files: one per checkpoint, in a run's `checkpoints/` folder, written atomically
+//! ([`super::atomic::write_atomic`]: temporary file, fsync, rename, fsync of the folder).
+//!
+//! # Format (version 1)
+//!
+//! | offset | bytes | content |
+//! |-------:|------:|---------|
+//! | 0      | 8     | magic `TAITCKPT` |
+//! | 8      | 4     | format version, u32 little-endian ([`FORMAT_VERSION`]) |
+//! | 12     | 4     | reserved, zero |
+//! | 16     | 8     | payload length *L*, u64 little-endian |
+//! | 24     | 32    | SHA-256 of the payload |
+//! | 56     | *L*   | payload: the [postcard](https://docs.rs/postcard) encoding of the run layer's checkpoint record |
+//!
+//! postcard writes integers as varints, `f64` as its 8 IEEE-754 bytes (little-endian, so NaN and
+//! infinities round-trip bit for bit), sequences as a varint length and their elements. It is not
+//! self-describing: the payload's layout is the Rust type's, so any change to a type inside it
+//! bumps [`FORMAT_VERSION`], and a file of another version is refused by name rather than
+//! misread. A file that is short, has another magic, or whose payload does not hash to the
+//! header's digest (a torn write, a flipped byte) is [`IoError::Invalid`];
+//! [`load_latest`] then falls back to the previous checkpoint.
+//!
+//! Files are named `ckpt-<step, 12 digits>.tait`, so names sort by step; `final.tait` is a
+//! finished run's end state (what a continuation starts from).
+
+use super::{IoError, Result};
+use serde::de::DeserializeOwned;
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+use std::path::{Path, PathBuf};
+
+/// The file's first 8 bytes.
+pub const MAGIC: &[u8; 8] = b"TAITCKPT";
+/// The payload layout this build reads and writes.
+pub const FORMAT_VERSION: u32 = 1;
+/// Header bytes before the payload.
+pub const HEADER_LEN: usize = 56;
+/// A finished run's end state.
+pub const FINAL_NAME: &str = "final.tait";
+
+/// The bytes of a checkpoint file holding `value`.
+pub fn encode<T: Serialize>(value: &T) -> std::result::Result<Vec<u8>, String> {
+    let payload = postcard::to_allocvec(value).map_err(|e| e.to_string())?;
+    let mut out = Vec::with_capacity(HEADER_LEN + payload.len());
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&0u32.to_le_bytes());
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    out.extend_from_slice(&Sha256::digest(&payload));
+    out.extend_from_slice(&payload);
+    Ok(out)
+}
+
+/// Reads a checkpoint file's bytes back; `path` names it in errors.
+pub fn decode<T: DeserializeOwned>(path: &Path, bytes: &[u8]) -> Result<T> {
+    let bad = |m: String| IoError::invalid(path, m);
+    if bytes.len() < HEADER_LEN {
+        return Err(bad(format!(
+            "{} bytes, shorter than the {HEADER_LEN}-byte checkpoint header (truncated?)",
+            bytes.len()
+        )));
+    }
+    if &bytes[..8] != MAGIC {
+        return Err(bad("not a Tait checkpoint (bad magic)".to_owned()));
+    }
+    let word =
+        |at: usize| u32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]);
+    let version = word(8);
+    if version != FORMAT_VERSION {
+        return Err(bad(format!(
+            "checkpoint format version {version}; this build reads version {FORMAT_VERSION}"
+        )));
+    }
+    let mut len = [0u8; 8];
+    len.copy_from_slice(&bytes[16..24]);
+    let len = u64::from_le_bytes(len);
+    let payload = &bytes[HEADER_LEN..];
+    if payload.len() as u64 != len {
+        return Err(bad(format!(
+            "payload is {} bytes, the header says {len} (truncated?)",
+            payload.len()
+        )));
+    }
+    if Sha256::digest(payload).as_slice() != &bytes[24..56] {
+        return Err(bad(
+            "payload does not match its SHA-256 checksum (corrupt)".to_owned()
+        ));
+    }
+    postcard::from_bytes(payload).map_err(|e| bad(format!("payload does not decode: {e}")))
+}
+
+/// The file name of the checkpoint at `step`.
+pub fn file_name(step: u64) -> String {
+    format!("ckpt-{step:012}.tait")
+}
+
+/// The step a periodic checkpoint's file name carries.
+fn step_of(name: &str) -> Option<u64> {
+    name.strip_prefix("ckpt-")?
+        .strip_suffix(".tait")?
+        .parse()
+        .ok()
+}
+
+/// Periodic checkpoints in `dir`, oldest (lowest step) first; none when `dir` does not exist.
+pub fn list(dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
+    let rd = match std::fs::read_dir(dir) {
+        Ok(rd) => rd,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(IoError::read(dir, e)),
+    };
+    let mut out = Vec::new();
+    for entry in rd {
+        let entry = entry.map_err(|e| IoError::read(dir, e))?;
+        let name = entry.file_name();
+        if let Some(step) = name.to_str().and_then(step_of) {
+            out.push((step, entry.path()));
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+/// Writes `bytes` (from [`encode`]) as the checkpoint at `step` and deletes all but the newest
+/// `keep` periodic checkpoints. Returns the new file's path.
+pub fn write(dir: &Path, step: u64, bytes: &[u8], keep: usize) -> Result<PathBuf> {
+    let path = dir.join(file_name(step));
+    super::atomic::write_atomic(&path, bytes)?;
+    prune(dir, keep)?;
+    Ok(path)
+}
+
+/// Deletes all but the newest `keep` periodic checkpoints in `dir`.
+pub fn prune(dir: &Path, keep: usize) -> Result<()> {
+    let all = list(dir)?;
+    let drop = all.len().saturating_sub(keep);
+    for (_, p) in &all[..drop] {
+        match std::fs::remove_file(p) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => {
+                return Err(IoError::Write {
+                    path: p.clone(),
+                    source: e,
+                })
+            }
+        }
+    }
+    Ok(())
+}
+
+/// What a search for a checkpoint found.
+#[derive(Debug)]
+pub struct Found<T> {
+    /// The newest readable one and its path; `None` when none is readable.
+    pub newest: Option<(T, PathBuf)>,
+    /// Newer ones skipped on the way, with the reason (corrupt, truncated, another version).
+    pub skipped: Vec<(PathBuf, IoError)>,
+}
+
+/// The newest readable checkpoint among `candidates` (tried newest first).
+pub fn load_newest<T: DeserializeOwned>(candidates: &[PathBuf]) -> Found<T> {
+    let mut skipped = Vec::new();
+    for p in candidates.iter().rev() {
+        let r = std::fs::read(p)
+            .map_err(|e| IoError::read(p, e))
+            .and_then(|b| decode::<T>(p, &b));
+        match r {
+            Ok(v) => {
+                return Found {
+                    newest: Some((v, p.clone())),
+                    skipped,
+                }
+            }
+            Err(e) => skipped.push((p.clone(), e)),
+        }
+    }
+    Found {
+        newest: None,
+        skipped,
+    }
+}
+
+/// [`load_newest`] over the periodic checkpoints in `dir`.
+pub fn load_latest<T: DeserializeOwned>(dir: &Path) -> Result<Found<T>> {
+    let paths: Vec<PathBuf> = list(dir)?.into_iter().map(|(_, p)| p).collect();
+    Ok(load_newest(&paths))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+    struct Thing {
+        step: u64,
+        xs: Vec<f64>,
+    }
+
+    fn thing(step: u64) -> Thing {
+        Thing {
+            step,
+            xs: vec![0.1, -0.0, f64::INFINITY, f64::NAN, 1e-300, step as f64],
+        }
+    }
+
+    fn same(a: &Thing, b: &Thing) -> bool {
+        a.step == b.step
+            && a.xs.len() == b.xs.len()
+            && a.xs
+                .iter()
+                .zip(&b.xs)
+                .all(|(p, q)| p.to_bits() == q.to_bits())
+    }
+
+    #[test]
+    fn round_trips_bit_for_bit_and_names_every_kind_of_damage() {
+        let p = Path::new("x.tait");
+        let bytes = encode(&thing(7)).unwrap();
+        assert!(same(&decode::<Thing>(p, &bytes).unwrap(), &thing(7)));
+        // Every truncation, including inside the header, is refused.
+        for cut in [0, 7, HEADER_LEN - 1, HEADER_LEN, bytes.len() - 1] {
+            let e = decode::<Thing>(p, &bytes[..cut]).unwrap_err().to_string();
+            assert!(
+                e.contains("truncated") || e.contains("shorter"),
+                "{cut}: {e}"
+            );
+        }
+        // A flipped bit anywhere in the payload breaks the checksum.
+        for at in HEADER_LEN..bytes.len() {
+            let mut b = bytes.clone();
+            b[at] ^= 0x10;
+            let e = decode::<Thing>(p, &b).unwrap_err().to_string();
+            assert!(e.contains("checksum"), "{at}: {e}");
+        }
+        let mut b = bytes.clone();
+        b[8] = 2;
+        assert!(decode::<Thing>(p, &b)
+            .unwrap_err()
+            .to_string()
+            .contains("version 2"));
+        b = bytes.clone();
+        b[0] = b'X';
+        assert!(decode::<Thing>(p, &b)
+            .unwrap_err()
+            .to_string()
+            .contains("magic"));
+    }
+
+    #[test]
+    fn keeps_the_newest_two_and_falls_back_past_a_damaged_one() {
+        let dir = tempfile::tempdir().unwrap();
+        for step in [10u64, 200, 3000] {
+            write(dir.path(), step, &encode(&thing(step)).unwrap(), 2).unwrap();
+        }
+        let steps: Vec<u64> = list(dir.path()).unwrap().iter().map(|s| s.0).collect();
+        assert_eq!(steps, [200, 3000]);
+        let found = load_latest::<Thing>(dir.path()).unwrap();
+        assert_eq!(found.newest.unwrap().0.step, 3000);
+        assert!(found.skipped.is_empty());
+        // Truncate the newest: the previous one is used, and the skip is reported.
+        let newest = dir.path().join(file_name(3000));
+        let b = std::fs::read(&newest).unwrap();
+        std::fs::write(&newest, &b[..b.len() / 2]).unwrap();
+        let found = load_latest::<Thing>(dir.path()).unwrap();
+        assert!(same(&found.newest.unwrap().0, &thing(200)));
+        assert_eq!(found.skipped.len(), 1);
+        assert_eq!(found.skipped[0].0, newest);
+    }
+}
