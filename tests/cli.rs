@@ -142,7 +142,7 @@ fn sigint_then_resume_gives_the_uninterrupted_result() {
         String::from_utf8_lossy(&out.stderr)
     );
 
-    let mut child = run()
+    let child = run()
         .arg(&case)
         .arg("--out")
         .arg(&stopped)

@@ -79,6 +79,16 @@ async fn a_stopped_job_keeps_its_results_and_continues_to_the_uninterrupted_resu
     let p = problem(r, 422, "invalid-case").await;
     assert_eq!(p["errors"][0]["path"], "physics.fluid.viscosity", "{p}");
 
+    // Nor end before the state it starts from.
+    let r = s
+        .post(
+            &format!("/jobs/{id}/continue"),
+            cavity(t_stop / 2.0).to_string(),
+        )
+        .await;
+    let p = problem(r, 422, "invalid-case").await;
+    assert_eq!(p["errors"][0]["path"], "run.t_end", "{p}");
+
     let mut next = cavity(6.0);
     next["name"] = "stop_cavity_continued".into();
     let r = s

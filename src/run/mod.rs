@@ -229,8 +229,8 @@ const NUMBER_BYTES: u64 = 14;
 /// With checkpoints on (`output.checkpoint_interval`), three checkpoint files on top: the two
 /// periodic ones kept while the run goes and the one being written (or, at the end, the end
 /// state before the periodic ones are pruned). Measured with `tait run` on the 20² cavity
-/// (676 particles): 146 216 bytes, 216 per particle; on the marched heat plate, 7 111 bytes,
-/// 10.5 per particle (see docs/benchmarks.md, "Checkpoints").
+/// (676 particles): 146 216 bytes, 216 per particle (258 on the 100² Re = 1000 cavity); on the
+/// marched heat plate, 7 111 bytes, 10.5 per particle (see docs/benchmarks.md, "Checkpoints").
 pub(crate) fn output_bytes(
     scheme: Scheme,
     output: &crate::cases::model::OutputSpec,
@@ -267,15 +267,16 @@ pub(crate) fn output_bytes(
         .saturating_add(4096)
 }
 
-/// Estimated size of one checkpoint file of `particles` particles, bytes: per particle 220
+/// Estimated size of one checkpoint file of `particles` particles, bytes: per particle 260
 /// for a fluid (positions, velocities, density, the integrator's previous level, the wall
-/// state: 216 measured) and 16 for the marched heat plate (10.5 measured), plus 2 KiB of
+/// state: 216 measured on the 20² cavity, 258 on the 100² Re = 1000 cavity with
+/// `tait bench checkpoint`) and 16 for the marched heat plate (10.5 measured), plus 2 KiB of
 /// header, runner and observer state. The direct heat solve takes none.
 pub(crate) fn checkpoint_bytes(scheme: Scheme, particles: u64) -> u64 {
     let per = match scheme {
         Scheme::HeatDirect => return 0,
         Scheme::HeatMarch => 16,
-        Scheme::Fluid => 220,
+        Scheme::Fluid => 260,
     };
     particles.saturating_mul(per).saturating_add(2048)
 }

@@ -306,6 +306,20 @@ impl JobManager {
                 .with_instance(instance)
                 .with_errors(vec![super::problem::FieldProblem { path, message }]));
         }
+        let reached = source.metrics.as_ref().map_or(0.0, |m| m.simulated_time);
+        if let Some(te) = case.run.t_end.filter(|&te| te <= reached) {
+            let message = format!(
+                "must be later than {reached} s, the time job {id} ended at (got {te}); a continuation runs on from there"
+            );
+            return Err(
+                Problem::new(P::InvalidCase, format!("run.t_end: {message}"))
+                    .with_instance(instance)
+                    .with_errors(vec![super::problem::FieldProblem {
+                        path: "run.t_end".to_owned(),
+                        message,
+                    }]),
+            );
+        }
         self.submit_job(case, who, Some(id))
     }
 
@@ -881,6 +895,12 @@ async fn pump(mut taps: Taps, job: Arc<LiveJob>) {
                 hub.publish(Kind::Log, &json!({ "message": message }));
             }
             super::observe::Event::Resumed(message) => {
+                // In the server log too: a skipped (damaged) checkpoint is named here.
+                if message.contains("skipped") {
+                    tracing::warn!("job {}: {message}", job.id);
+                } else {
+                    tracing::info!("job {}: {message}", job.id);
+                }
                 let info = {
                     let mut r = lock(&job.record);
                     r.message = Some(message.clone());

@@ -174,6 +174,21 @@ pub fn run_from<S: Scheme>(
             }
             break end(status, Some(reason), step, t, residual);
         }
+        if let Some(te) = ctl.t_end {
+            // Only a continuation starts here (from a state at or past its end time): no step,
+            // never a negative one.
+            if t >= te * (1.0 - TIME_EPS) {
+                break end(
+                    Status::Completed,
+                    Some(format!(
+                        "already at t = {t} s, the end time {te} s or later"
+                    )),
+                    step,
+                    t,
+                    residual,
+                );
+            }
+        }
         if step >= ctl.max_steps {
             break end(
                 Status::Completed,
