@@ -310,10 +310,20 @@ async fn a_job_killed_three_times_resumes_to_the_uninterrupted_result() {
     assert!(ck.join("final.tait").is_file());
 }
 
+/// What [`follow`] saw.
+struct Followed {
+    /// The `end` that was not a shutdown's.
+    end: Value,
+    /// `reset`s that opened a reconnection.
+    resets: usize,
+    /// The step of the first residual row sent on the last connection.
+    last_history_from: Option<f64>,
+}
+
 /// Follows job `id`'s stream across server restarts (the address is read from `base` at each
 /// connection), reconnecting with `?since=` the last `seq` seen, until an `end` that is not a
-/// shutdown's. Returns the `end` and how many `reset`s came after a reconnection.
-async fn follow(base: Arc<Mutex<String>>, id: String) -> (Value, usize) {
+/// shutdown's.
+async fn follow(base: Arc<Mutex<String>>, id: String) -> Followed {
     let deadline = Instant::now() + Duration::from_secs(600);
     let mut last: Option<u64> = None;
     let mut resets = 0;
@@ -332,6 +342,7 @@ async fn follow(base: Arc<Mutex<String>>, id: String) -> (Value, usize) {
         };
         let reconnect = last.is_some();
         let mut first = true;
+        let mut history_from = None;
         while let Some(Ok(m)) = ws.next().await {
             let v: Value = match m {
                 Message::Text(t) => serde_json::from_str(t.as_str()).unwrap(),
@@ -350,10 +361,19 @@ async fn follow(base: Arc<Mutex<String>>, id: String) -> (Value, usize) {
                 resets += 1;
             }
             first = false;
+            // The first rows this connection gets: the history, or (connected before the job
+            // resumed) the rows the resume puts back.
+            if v["type"] == "residuals" && history_from.is_none() {
+                history_from = v["data"]["rows"][0][0].as_f64();
+            }
             if v["type"] == "end" {
                 let d = &v["data"];
                 if d["requeued"] != true && d["shutdown"] != true {
-                    return (d.clone(), resets);
+                    return Followed {
+                        end: d.clone(),
+                        resets,
+                        last_history_from: history_from,
+                    };
                 }
             }
         }
@@ -393,13 +413,16 @@ async fn sigterm_twice_resumes_exactly_and_a_stream_client_sees_the_end() {
         })
         .await;
     }
-    let (end, resets) = tokio::time::timeout(Duration::from_secs(600), follower)
+    let seen = tokio::time::timeout(Duration::from_secs(600), follower)
         .await
         .expect("the follower ends")
         .unwrap();
+    let end = &seen.end;
     assert_eq!(end["status"], "successful", "{end}");
     assert_eq!(end["summary"]["status"], "completed");
-    // Each restart's numbering is new: the follower's `since=` got `reset`, then the state.
-    assert_eq!(resets, 2);
+    // Each restart's numbering is new: the follower's `since=` got `reset`, then the state —
+    // with the residual history from the run's first row (step 20), not from the resume.
+    assert_eq!(seen.resets, 2);
+    assert_eq!(seen.last_history_from, Some(20.0));
     assert!(c.file(&s, &id, "final.json").await == want_final);
 }

@@ -606,6 +606,7 @@ pub fn run_case(
             step: at.step,
             time: at.time,
             message,
+            continuation: source.is_some(),
         });
     } else {
         for s in &skipped {

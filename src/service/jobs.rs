@@ -651,7 +651,7 @@ impl JobManager {
             (_, _, None) => ExecOutcome::Error("the job's case is gone".to_owned()),
             (Ok(start), Ok(()), Some(case)) => {
                 let (observer, taps) = StreamObserver::new();
-                let pump = tokio::spawn(pump(taps, job.clone()));
+                let pump = tokio::spawn(pump(taps, job.clone(), dir.clone()));
                 let mut exec = self.executor.execute(ExecRequest {
                     job: job.id,
                     case,
@@ -838,7 +838,7 @@ fn final_metrics(prev: Option<Metrics>, s: &Summary) -> Metrics {
 }
 
 /// Moves the observer's events onto the job's hub (seq, replay, broadcast) and its metrics.
-async fn pump(mut taps: Taps, job: Arc<LiveJob>) {
+async fn pump(mut taps: Taps, job: Arc<LiveJob>, dir: PathBuf) {
     let hub = job.hub.clone();
     let mut last: Option<Arc<Snapshot>> = None;
     let publish_latest = |last: &mut Option<Arc<Snapshot>>, taps: &Taps| {
@@ -894,7 +894,31 @@ async fn pump(mut taps: Taps, job: Arc<LiveJob>) {
             super::observe::Event::Log(message) => {
                 hub.publish(Kind::Log, &json!({ "message": message }));
             }
-            super::observe::Event::Resumed(message) => {
+            super::observe::Event::Resumed {
+                step,
+                message,
+                own_history,
+            } => {
+                // The stream's residual history goes back to step 0: the rows the earlier
+                // sessions wrote, up to the checkpoint (read before or after the run cuts the
+                // file back to it: the filter keeps the same rows).
+                if own_history {
+                    let csv = dir.join("residuals.csv");
+                    let rows = tokio::task::spawn_blocking(move || super::ws::residual_rows(&csv))
+                        .await
+                        .ok()
+                        .flatten();
+                    if let Some((header, rows)) = rows {
+                        let rows: Vec<Vec<f64>> = rows
+                            .into_iter()
+                            .filter(|r| r.first().is_some_and(|&s| s <= step as f64))
+                            .collect();
+                        hub.set_columns(header);
+                        if !rows.is_empty() {
+                            hub.publish_rows(rows);
+                        }
+                    }
+                }
                 // In the server log too: a skipped (damaged) checkpoint is named here.
                 if message.contains("skipped") {
                     tracing::warn!("job {}: {message}", job.id);

@@ -37,8 +37,14 @@ pub enum Event {
     /// A new snapshot is in the watch.
     Snapshot,
     Log(String),
-    /// The run resumed from a checkpoint (or continued another's): the message for the job.
-    Resumed(String),
+    /// The run resumed from a checkpoint at `step` (or continued another's): the message for
+    /// the job, and whether the results folder's residual history up to `step` is this run's
+    /// (a resume; a continuation starts a new folder).
+    Resumed {
+        step: u64,
+        message: String,
+        own_history: bool,
+    },
 }
 
 /// The receiving ends, for the pump.
@@ -241,7 +247,12 @@ impl Observer for StreamObserver {
 
     fn on_resume(&mut self, r: &Resumed) {
         self.resumed = true;
-        if self.send(Event::Resumed(r.message.clone())).is_err() {
+        let e = Event::Resumed {
+            step: r.step,
+            message: r.message.clone(),
+            own_history: !r.continuation,
+        };
+        if self.send(e).is_err() {
             self.drop_one();
         }
     }

@@ -183,16 +183,8 @@ fn ended_hub(rec: &super::store::JobRecord, dir: &std::path::Path) -> Arc<Hub> {
     let info = status_info(rec);
     hub.publish_status(serde_json::to_value(&info).unwrap_or(Value::Null));
     if !matches!(rec.status, JobStatus::Dismissed) {
-        if let Ok((header, rows)) = crate::io::csv::read_csv(&dir.join("residuals.csv")) {
+        if let Some((header, rows)) = residual_rows(&dir.join("residuals.csv")) {
             hub.set_columns(header);
-            let rows: Vec<Vec<f64>> = rows
-                .iter()
-                .map(|r| {
-                    r.iter()
-                        .map(|c| c.trim().parse().unwrap_or(f64::NAN))
-                        .collect()
-                })
-                .collect();
             if !rows.is_empty() {
                 hub.publish_rows(rows);
             }
@@ -215,6 +207,21 @@ fn ended_hub(rec: &super::store::JobRecord, dir: &std::path::Path) -> Arc<Hub> {
         hub.publish_end(json!({ "status": rec.status, "message": rec.message, "requeued": false, "summary": summary }));
     }
     hub
+}
+
+/// The header and rows of a results folder's `residuals.csv` (`step, time, dt, residuals…`), as
+/// the stream's history holds them; a cell that does not parse is NaN.
+pub(crate) fn residual_rows(path: &std::path::Path) -> Option<(Vec<String>, Vec<Vec<f64>>)> {
+    let (header, rows) = crate::io::csv::read_csv(path).ok()?;
+    let rows = rows
+        .iter()
+        .map(|r| {
+            r.iter()
+                .map(|c| c.trim().parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    Some((header, rows))
 }
 
 /// Renders the latest snapshot for one client, JSON or binary.

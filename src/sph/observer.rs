@@ -101,6 +101,8 @@ pub struct Resumed {
     pub time: f64,
     /// "resumed at step N, t = … s" and which checkpoint (and any skipped as damaged).
     pub message: String,
+    /// A continuation of another run (into a new folder), not a resume of this one.
+    pub continuation: bool,
 }
 
 /// Receives a run's progress. All hooks default to doing nothing.
