@@ -177,6 +177,7 @@ async fn checked(st: &AppState, case: Case) -> Result<crate::run::CheckReport, P
         (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Invalid case, too many particles, or over a budget (particles, memory, output bytes; `/cases/check` reports them)", body = Problem, content_type = "application/problem+json"),
         (status = 503, description = "Queue full (see Retry-After)", body = Problem, content_type = "application/problem+json"),
+        (status = 507, description = "The data disk is nearly full (`TAIT_MIN_FREE_BYTES`; see Retry-After)", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn create_job(
     State(st): State<AppState>,

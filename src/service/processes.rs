@@ -407,6 +407,7 @@ fn prefers_async(headers: &HeaderMap) -> bool {
         (status = 413, description = "Body too large", body = Problem, content_type = "application/problem+json"),
         (status = 422, description = "Invalid case, too many particles, or over a budget (paths under `inputs.case`)", body = Problem, content_type = "application/problem+json"),
         (status = 503, description = "Queue full (see Retry-After)", body = Problem, content_type = "application/problem+json"),
+        (status = 507, description = "The data disk is nearly full (`TAIT_MIN_FREE_BYTES`; see Retry-After)", body = Problem, content_type = "application/problem+json"),
     ))]
 pub async fn execute(
     State(st): State<AppState>,
