@@ -901,7 +901,9 @@ async fn pump(mut taps: Taps, job: Arc<LiveJob>, dir: PathBuf) {
             } => {
                 // The stream's residual history goes back to step 0: the rows the earlier
                 // sessions wrote, up to the checkpoint (read before or after the run cuts the
-                // file back to it: the filter keeps the same rows).
+                // file back to it: the filter keeps the same rows; those rows were fsynced
+                // before the checkpoint, and a row torn by a concurrent cut — fewer cells than
+                // the header — is dropped).
                 if own_history {
                     let csv = dir.join("residuals.csv");
                     let rows = tokio::task::spawn_blocking(move || super::ws::residual_rows(&csv))
@@ -911,7 +913,10 @@ async fn pump(mut taps: Taps, job: Arc<LiveJob>, dir: PathBuf) {
                     if let Some((header, rows)) = rows {
                         let rows: Vec<Vec<f64>> = rows
                             .into_iter()
-                            .filter(|r| r.first().is_some_and(|&s| s <= step as f64))
+                            .filter(|r| {
+                                r.len() == header.len()
+                                    && r.first().is_some_and(|&s| s <= step as f64)
+                            })
                             .collect();
                         hub.set_columns(header);
                         if !rows.is_empty() {
