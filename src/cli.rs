@@ -2,13 +2,13 @@
 
 use crate::cases::{parse_case, shipped, Case};
 use crate::run::{self, RunOptions};
-use crate::sph::observer::{CancelToken, Observer, RunInfo, StepReport, Termination};
+use crate::sph::observer::CancelToken;
 use clap::{Parser, Subcommand};
-use indicatif::{ProgressBar, ProgressStyle};
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::time::{Duration, Instant};
+
+mod progress;
+use progress::{Progress, SuiteBar};
 
 #[derive(Parser)]
 #[command(
@@ -19,6 +19,9 @@ use std::time::{Duration, Instant};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// No progress display (bars, ETA lines) on stderr; results and errors are still printed.
+    #[arg(long, short, global = true)]
+    quiet: bool,
 }
 
 #[derive(Subcommand)]
@@ -73,6 +76,9 @@ enum Command {
         /// Where the runs' results go.
         #[arg(long, default_value = "runs/validate")]
         out: PathBuf,
+        /// Print the runs and their estimated cost, and run nothing.
+        #[arg(long)]
+        plan: bool,
     },
     /// Run the numerical-stability stress suite (CFL sweep, long run, perturbed starts, high
     /// Reynolds, the seed's parameters) and print the report table; writes stress.json and
@@ -88,6 +94,9 @@ enum Command {
         /// Where the runs' results and the report go.
         #[arg(long, default_value = "runs/stress")]
         out: PathBuf,
+        /// Print the runs and their estimated cost, and run nothing.
+        #[arg(long)]
+        plan: bool,
     },
     /// Print the JSON Schema of case files.
     Schema,
@@ -258,6 +267,7 @@ enum BenchCommand {
 /// Entry point of the `tait` binary.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    let quiet = cli.quiet;
     match cli.command {
         Command::Run {
             case,
@@ -265,15 +275,53 @@ pub fn main() -> ExitCode {
             resume,
             continue_from,
             threads,
-        } => cmd_run(case.as_deref(), out, resume, continue_from, threads),
+        } => cmd_run(case.as_deref(), out, resume, continue_from, threads, quiet),
         Command::Check { case } => cmd_check(&case),
         Command::Cases { name } => cmd_cases(name.as_deref()),
         // Solver work runs on a rayon worker, not the main thread (`run::on_worker`).
-        Command::Validate { full, only, out } => {
-            run::on_worker(|| cmd_validate(full, only.as_deref(), &out))
+        Command::Validate {
+            full,
+            only,
+            plan: true,
+            ..
+        } => match run::validate::planned(full, only.as_deref()) {
+            Ok(rows) => print_plan(
+                &rows
+                    .iter()
+                    .map(|(_, e, c)| run::suite::PlannedRow::of_case(e.label, c, 1))
+                    .collect::<Vec<_>>(),
+            ),
+            Err(e) => fail(e),
+        },
+        Command::Validate {
+            full, only, out, ..
+        } => {
+            let what = if full { "validate --full" } else { "validate" };
+            let mut bar = SuiteBar::new(what, quiet);
+            run::on_worker(|| cmd_validate(full, only.as_deref(), &out, &mut bar))
         }
-        Command::Bench { what } => run::on_worker(|| cmd_bench(what)),
-        Command::Stress { quick, only, out } => run::on_worker(|| cmd_stress(quick, only, out)),
+        Command::Bench { what } => run::on_worker(|| cmd_bench(what, quiet)),
+        Command::Stress {
+            quick,
+            only,
+            out,
+            plan: true,
+        } => match run::stress::planned(&run::stress::StressOptions { quick, only, out }) {
+            Ok(rows) => print_plan(
+                &rows
+                    .iter()
+                    .map(|(label, c)| run::suite::PlannedRow::of_case(label.as_str(), c, 1))
+                    .collect::<Vec<_>>(),
+            ),
+            Err(e) => fail(e),
+        },
+        Command::Stress {
+            quick, only, out, ..
+        } => {
+            let what = if quick { "stress --quick" } else { "stress" };
+            let mut bar = SuiteBar::new(what, quiet);
+            run::on_worker(|| cmd_stress(quick, only, out, &mut bar))
+        }
         #[cfg(feature = "service")]
         Command::Serve { config } => cmd_serve(*config),
         Command::Token { what } => cmd_token(what),
@@ -386,8 +434,9 @@ fn cmd_score(arg: &str, files: &[PathBuf]) -> ExitCode {
     }
 }
 
-fn cmd_bench(what: BenchCommand) -> ExitCode {
-    match what {
+fn cmd_bench(what: BenchCommand, quiet: bool) -> ExitCode {
+    let bench_bar = |what: &str| SuiteBar::new(what, quiet);
+    let code = match what {
         BenchCommand::Throughput {
             case,
             nx,
@@ -421,21 +470,55 @@ fn cmd_bench(what: BenchCommand) -> ExitCode {
                     Err(e) => fail(e),
                 };
             }
+            // One row per child: each size, then the dam break; each child runs every thread
+            // count `repeat` times after a warm-up.
+            let mut bar = SuiteBar::new("bench throughput", quiet);
+            let Ok(base) = load(&case) else {
+                return fail(format!("no case {case}"));
+            };
+            let runs = threads.len() * (repeat + 1);
+            let mut plan: Vec<run::suite::PlannedRow> = nx
+                .iter()
+                .map(|&n| {
+                    let mut c = base.clone();
+                    c.resolution.nx = Some(n);
+                    c.resolution.dx = None;
+                    let mut row =
+                        run::suite::PlannedRow::of_case(format!("{case} nx = {n}"), &c, runs);
+                    // The timed runs are fixed particle-steps, not the case's t_end.
+                    row.particle_steps = particle_steps * runs as f64;
+                    row
+                })
+                .collect();
+            if dam_break != "none" {
+                if let Ok(d) = load(&dam_break) {
+                    plan.push(run::suite::PlannedRow::of_case(
+                        format!("{dam_break} to its end"),
+                        &d,
+                        threads.len() * dam_repeat,
+                    ));
+                }
+            }
+            run::suite::SuiteProgress::planned(&mut bar, &plan);
             let mut raw = Vec::new();
-            for &n in &nx {
+            for (k, &n) in nx.iter().enumerate() {
+                run::suite::SuiteProgress::row_started(&mut bar, k);
                 match throughput_child(&case, &spec(Some(n), repeat, false)) {
                     Ok(r) => raw.push(r),
                     Err(e) => return fail(e),
                 }
+                run::suite::SuiteProgress::row_finished(&mut bar, k);
             }
             let dam = if dam_break == "none" {
                 None
             } else {
+                run::suite::SuiteProgress::row_started(&mut bar, nx.len());
                 match throughput_child(&dam_break, &spec(None, dam_repeat, true)) {
                     Ok(r) => Some(r),
                     Err(e) => return fail(e),
                 }
             };
+            bar.finish();
             let rep = run::throughput::report(&raw, dam.as_ref());
             print!("{}", run::throughput::markdown(&rep));
             let mut all = raw.clone();
@@ -455,7 +538,7 @@ fn cmd_bench(what: BenchCommand) -> ExitCode {
             cases,
             steps,
             repeat,
-        } => match run::bench::plan(&cases, steps, repeat) {
+        } => match run::bench::plan(&cases, steps, repeat, &mut bench_bar("bench plan")) {
             Ok(rows) => {
                 println!("| case | particles | steps | planned s | all-terms s | all-terms / planned | max state difference | planned scheme |");
                 println!("|---|---|---|---|---|---|---|---|");
@@ -482,7 +565,14 @@ fn cmd_bench(what: BenchCommand) -> ExitCode {
             interval,
             repeat,
             out,
-        } => match run::bench::checkpoint(&case, t_end, interval, repeat, &out) {
+        } => match run::bench::checkpoint(
+            &case,
+            t_end,
+            interval,
+            repeat,
+            &out,
+            &mut bench_bar("bench checkpoint"),
+        ) {
             Ok(r) => {
                 println!("| case | particles | steps | checkpoint | per particle | write | read | resume | run without / with (every {} s) | written | cost of one | overhead at 60 s |", r.interval);
                 println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
@@ -513,8 +603,10 @@ fn cmd_bench(what: BenchCommand) -> ExitCode {
             println!("|---|---|---|---|---|---|---|---|");
             let runs = Path::new("runs/bench_accuracy");
             let sweeps = run::bench::default_sweeps();
-            let r = run::bench::accuracy(&sweeps, only.as_deref(), &out, runs, |r| {
-                println!(
+            let mut bar = bench_bar("bench accuracy");
+            let out_line = bar.printer();
+            let r = run::bench::accuracy(&sweeps, only.as_deref(), &out, runs, &mut bar, |r| {
+                out_line.line(&format!(
                     "| {} | {} | {} + {} | {} | {:.3} | {:.3e} | {} = {:.3e} | {} |",
                     r.case,
                     r.n,
@@ -526,8 +618,9 @@ fn cmd_bench(what: BenchCommand) -> ExitCode {
                     r.error_name,
                     r.error,
                     r.status
-                );
+                ));
             });
+            drop(bar);
             match r {
                 Ok(_) => {
                     println!("wrote {}/accuracy.{{csv,json,svg}}", out.display());
@@ -537,7 +630,7 @@ fn cmd_bench(what: BenchCommand) -> ExitCode {
             }
         }
         BenchCommand::SteadyHeat { nx, repeat, out } => {
-            match run::bench::steady_heat(&nx, repeat, &out) {
+            match run::bench::steady_heat(&nx, repeat, &out, &mut bench_bar("bench steady-heat")) {
                 Err(e) => fail(e),
                 Ok(rows) => {
                     println!("| nx | inner particles | CG iterations | CG median s | march steps | march median s | speed-up | max |T_CG − T_march| °C | RMS error CG / march °C |");
@@ -561,7 +654,8 @@ fn cmd_bench(what: BenchCommand) -> ExitCode {
                 }
             }
         }
-    }
+    };
+    code
 }
 
 /// Runs one `bench throughput` measurement in a child process of this binary (so its peak
@@ -636,6 +730,7 @@ fn cmd_run(
     resume: Option<PathBuf>,
     continue_from: Option<PathBuf>,
     threads: Option<usize>,
+    quiet: bool,
 ) -> ExitCode {
     let (out, start) = match (out, &resume, continue_from) {
         (_, Some(dir), _) => (dir.clone(), run::Start::Resume),
@@ -670,7 +765,7 @@ fn cmd_run(
             return fail(format!("--threads: {e}"));
         }
     }
-    let mut progress = Progress::new();
+    let mut progress = Progress::new(quiet);
     let opts = RunOptions {
         start,
         ..RunOptions::new(&out)
@@ -800,14 +895,30 @@ fn cmd_cases(name: Option<&str>) -> ExitCode {
     }
 }
 
-fn cmd_validate(full: bool, only: Option<&str>, out: &Path) -> ExitCode {
+/// A suite's plan: every run with its estimated cost (`--plan`).
+fn print_plan(rows: &[run::suite::PlannedRow]) -> ExitCode {
+    println!("| run | particle-steps | estimate on 2 cores |\n|---|---|---|");
+    for r in rows {
+        println!(
+            "| {} | {:.2e} | {} |",
+            r.label,
+            r.particle_steps,
+            run::suite::duration(r.seconds)
+        );
+    }
+    println!("\n{}", run::suite::plan_line(rows));
+    ExitCode::SUCCESS
+}
+
+fn cmd_validate(full: bool, only: Option<&str>, out: &Path, bar: &mut SuiteBar) -> ExitCode {
     println!(
         "| case | particles | steps | wall s | status | error | value | tolerance | pass |\n|---|---|---|---|---|---|---|---|---|"
     );
-    let rows = run::validate::run_suite(full, only, out, |r| {
+    let out_line = bar.printer();
+    let rows = run::validate::run_suite(full, only, out, bar, |r| {
         let s = &r.summary;
         for (name, v, tol, pass) in &r.checks {
-            println!(
+            out_line.line(&format!(
                 "| {} | {} + {} | {} | {:.2} | {} | {} | {:.4e} | {:.4e} | {} |",
                 r.label,
                 s.particles.fluid,
@@ -819,9 +930,10 @@ fn cmd_validate(full: bool, only: Option<&str>, out: &Path) -> ExitCode {
                 v,
                 tol,
                 if *pass { "yes" } else { "NO" }
-            );
+            ));
         }
     });
+    bar.finish();
     match rows {
         Err(e) => fail(e),
         Ok(rows) => {
@@ -849,10 +961,14 @@ fn cmd_validate(full: bool, only: Option<&str>, out: &Path) -> ExitCode {
     }
 }
 
-fn cmd_stress(quick: bool, only: Option<String>, out: PathBuf) -> ExitCode {
+fn cmd_stress(quick: bool, only: Option<String>, out: PathBuf, bar: &mut SuiteBar) -> ExitCode {
     println!("{}", run::stress::TABLE_HEADER);
     let opts = run::stress::StressOptions { quick, only, out };
-    match run::stress::run_stress(&opts, |r| println!("{}", run::stress::row_markdown(r))) {
+    let out_line = bar.printer();
+    let report =
+        run::stress::run_stress(&opts, bar, |r| out_line.line(&run::stress::row_markdown(r)));
+    bar.finish();
+    match report {
         Err(e) => fail(e),
         Ok(report) => {
             let md = run::stress::markdown(&report);
@@ -868,92 +984,6 @@ fn cmd_stress(quick: bool, only: Option<String>, out: PathBuf) -> ExitCode {
                 ExitCode::from(1)
             }
         }
-    }
-}
-
-/// Terminal progress bar (indicatif) or plain log lines every few seconds when not a terminal.
-struct Progress {
-    bar: Option<ProgressBar>,
-    last_log: Instant,
-    names: Vec<String>,
-}
-
-impl Progress {
-    fn new() -> Self {
-        Self {
-            bar: None,
-            last_log: Instant::now(),
-            names: Vec::new(),
-        }
-    }
-
-    fn finish(&mut self) {
-        if let Some(b) = self.bar.take() {
-            b.finish_and_clear();
-        }
-    }
-}
-
-impl Observer for Progress {
-    fn on_start(&mut self, info: &RunInfo) {
-        self.names = info.residual_names.clone();
-        eprintln!(
-            "{}: {} ({} + {} particles)",
-            info.case, info.method, info.fluid_particles, info.boundary_particles
-        );
-        if std::io::stderr().is_terminal() {
-            let bar = ProgressBar::new(1000);
-            bar.set_style(
-                ProgressStyle::with_template("{bar:30} {percent:>3}% | {msg} | ETA {eta}")
-                    .unwrap_or_else(|_| ProgressStyle::default_bar()),
-            );
-            bar.enable_steady_tick(Duration::from_millis(250));
-            self.bar = Some(bar);
-        }
-    }
-
-    fn on_step(&mut self, r: &StepReport) {
-        // The message is formatted only when it is shown (10 Hz on a terminal, every 2 s in a
-        // log), so a step costs no allocation here.
-        let every = if self.bar.is_some() {
-            Duration::from_millis(100)
-        } else {
-            Duration::from_secs(2)
-        };
-        if self.last_log.elapsed() < every {
-            return;
-        }
-        self.last_log = Instant::now();
-        let res = r.residuals.first().copied().unwrap_or(f64::NAN);
-        let msg = format!(
-            "step {} t={:.4e}s dt={:.2e}s ({}) residual {:.3e}",
-            r.step, r.time, r.dt, r.dt_limit, res
-        );
-        if let Some(b) = &self.bar {
-            b.set_position((r.progress * 1000.0) as u64);
-            b.set_message(msg);
-        } else {
-            eprintln!("{:5.1}% {msg}", r.progress * 100.0);
-        }
-    }
-
-    fn on_log(&mut self, message: &str) {
-        match &self.bar {
-            Some(b) => b.println(message),
-            None => eprintln!("{message}"),
-        }
-    }
-
-    fn on_end(&mut self, end: &Termination) {
-        self.finish();
-        eprintln!(
-            "{}{}",
-            end.status,
-            end.reason
-                .as_deref()
-                .map(|r| format!(": {r}"))
-                .unwrap_or_default()
-        );
     }
 }
 

@@ -62,6 +62,22 @@ async fn heat_plate_job_runs_to_successful_with_downloadable_results() {
     assert_eq!(r.headers()["content-type"], "application/json");
     let summary: Value = r.json().await.unwrap();
     assert_eq!(summary["status"], "converged");
+    // The status info carries the summary's provenance, whose digest is the SHA-256 of the
+    // case.json served beside it.
+    assert!(summary["provenance"].is_object());
+    assert_eq!(done["provenance"], summary["provenance"]);
+    let case = s.get(&format!("/jobs/{id}/results/case.json")).await;
+    let digest = tait::run::provenance::sha256_hex(&case.bytes().await.unwrap());
+    assert_eq!(done["provenance"]["case_sha256"], digest.as_str());
+    // Also in the list.
+    let list = s.get_json("/jobs").await;
+    let row = list["jobs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|j| j["jobID"] == id.as_str())
+        .unwrap();
+    assert_eq!(row["provenance"], summary["provenance"]);
 
     // Range support.
     let size = files.iter().find(|f| f["name"] == "final.json").unwrap()["size"]

@@ -73,13 +73,18 @@ fn output_budget_stops_a_run_that_would_fill_the_disk() {
     assert!(total > limit / 2, "stopped early: {total} bytes");
     // The folder is a valid result: the .pvd lists exactly the snapshot files there, each
     // complete, and summary.json agrees with final.json.
-    let pvd = fs::read_to_string(dir.path().join("heat_plate.pvd")).unwrap();
-    assert!(pvd.ends_with("  </Collection>\n</VTKFile>\n"));
-    let listed: Vec<&str> = pvd
-        .lines()
-        .filter_map(|l| l.split("file=\"").nth(1))
-        .map(|f| f.trim_end_matches("\"/>"))
-        .collect();
+    // (Two series: the fluid's and the boundary's, one file of each per snapshot.)
+    let mut listed: Vec<String> = Vec::new();
+    for series in ["heat_plate.pvd", "heat_plate_boundary.pvd"] {
+        let pvd = fs::read_to_string(dir.path().join(series)).unwrap();
+        assert!(pvd.ends_with("  </Collection>\n</VTKFile>\n"));
+        listed.extend(
+            pvd.lines()
+                .filter_map(|l| l.split("file=\"").nth(1))
+                .map(|f| f.trim_end_matches("\"/>").to_owned()),
+        );
+    }
+    listed.sort();
     let mut on_disk: Vec<String> = fs::read_dir(dir.path().join("snapshots"))
         .unwrap()
         .map(|e| format!("snapshots/{}", e.unwrap().file_name().to_string_lossy()))

@@ -38,22 +38,28 @@ fn run_writes_the_results_contract_and_readable_vtk() {
     assert_eq!(summary["status"], "converged");
     assert_eq!(summary["particles"]["fluid"], 400);
     let fin = tait::io::json::read_final_json(&dir.path().join("final.json")).unwrap();
-    // The last .vtu in the .pvd holds the same particles as final.json.
-    let pvd = std::fs::read_to_string(dir.path().join("heat_plate.pvd")).unwrap();
-    let last = pvd
-        .split("file=\"")
-        .last()
-        .and_then(|s| s.split('"').next())
-        .unwrap()
-        .to_owned();
-    let vtk = vtkio::Vtk::import(dir.path().join(&last)).expect("vtkio reads the snapshot");
-    let vtkio::model::DataSet::UnstructuredGrid { pieces, .. } = vtk.data else {
-        panic!("not an UnstructuredGrid")
+    // The last .vtu of the fluid series and of the boundary series hold the particles of
+    // final.json between them: the fluid's 400 and the rest.
+    let points = |series: &str| {
+        let pvd = std::fs::read_to_string(dir.path().join(series)).unwrap();
+        let last = pvd
+            .split("file=\"")
+            .last()
+            .and_then(|s| s.split('"').next())
+            .unwrap()
+            .to_owned();
+        let vtk = vtkio::Vtk::import(dir.path().join(&last)).expect("vtkio reads the snapshot");
+        let vtkio::model::DataSet::UnstructuredGrid { pieces, .. } = vtk.data else {
+            panic!("not an UnstructuredGrid")
+        };
+        let vtkio::model::Piece::Inline(piece) = &pieces[0] else {
+            panic!("not inline")
+        };
+        piece.points.len() / 3
     };
-    let vtkio::model::Piece::Inline(piece) = &pieces[0] else {
-        panic!("not inline")
-    };
-    assert_eq!(piece.points.len(), 3 * fin.len());
+    let fluid = points("heat_plate.pvd");
+    assert_eq!(fluid, 400);
+    assert_eq!(fluid + points("heat_plate_boundary.pvd"), fin.len());
     for c in ["summary.json", "final.json", "residuals.csv", "case.json"] {
         assert!(dir.path().join(c).exists(), "{c} missing");
     }

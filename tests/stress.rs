@@ -270,3 +270,39 @@ fn tait_stress_prints_the_table_and_writes_stress_json_and_md() {
     let md = std::fs::read_to_string(dir.path().join("stress.md")).expect("md");
     assert!(md.contains("## CFL sweep") && md.contains("NaN in any output: none"));
 }
+
+/// `tait stress --quick` is quick (issue #17): every row is bounded and the whole plan fits the
+/// time docs/stability.md states. A row's cost is `tait check`'s estimate — its particles times
+/// the steps its `t_end` and `max_steps` allow, an upper bound (a diverging row stops sooner).
+/// The suite once sat for 12 minutes in one row (the seed's B at its acoustic Δt to t = 2000 s:
+/// 10⁷ steps); no row may come near that again.
+#[test]
+fn quick_suite_rows_are_bounded_and_the_plan_fits_its_stated_time() {
+    use tait::run::stress::{planned, StressOptions};
+    let rows = planned(&StressOptions {
+        quick: true,
+        only: None,
+        out: "unused".into(),
+    })
+    .expect("plan");
+    assert!(rows.len() >= 40, "{} rows", rows.len());
+    // The largest quick row by design: the seed cavity (560 particles) at the seed's B for its
+    // 2·10⁴-step budget, 1.12·10⁷ particle-steps.
+    const ROW_MAX: f64 = 1.2e7;
+    // The whole suite: ~1.2·10⁸ particle-steps planned today; at the ≥ 0.8·10⁶ particle-steps/s
+    // these small 2D scenes run on 2 cores (docs/stability.md) that is under the 2.5 minutes
+    // the docs state.
+    const TOTAL_MAX: f64 = 1.5e8;
+    let mut total = 0.0;
+    for (label, case) in &rows {
+        let r = tait::run::check(case).expect("check");
+        assert!(
+            r.estimated_particle_steps <= ROW_MAX,
+            "{label}: {:.2e} particle-steps ({} steps)",
+            r.estimated_particle_steps,
+            r.estimated_steps
+        );
+        total += r.estimated_particle_steps;
+    }
+    assert!(total <= TOTAL_MAX, "{total:.2e} particle-steps in all");
+}

@@ -1,6 +1,7 @@
 //! Measurements kept in the repository (`tait bench …`): medians of repeated runs, side by side
 //! in one process, so ratios are meaningful on a noisy machine.
 
+use super::suite::{PlannedRow, RowObserver, SuiteProgress};
 use super::{run_case, RunOptions, Summary};
 use crate::cases::model::SteadySolver;
 use crate::cases::{parse_case, shipped::shipped};
@@ -29,9 +30,15 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// The heat plate solved directly (CG) and by marching to the same tolerance, at each `nx`,
 /// `repeat` times each (interleaved), reporting medians.
-pub fn steady_heat(sizes: &[u32], repeat: usize, out: &Path) -> Result<Vec<SteadyHeatRow>, String> {
+pub fn steady_heat(
+    sizes: &[u32],
+    repeat: usize,
+    out: &Path,
+    progress: &mut dyn SuiteProgress,
+) -> Result<Vec<SteadyHeatRow>, String> {
     let json = shipped("heat_plate").ok_or("heat_plate is not shipped")?;
-    let mut rows = Vec::new();
+    let repeat = repeat.max(1);
+    let mut cases = Vec::new();
     for &nx in sizes {
         let mut base = parse_case(json).map_err(|e| e.to_string())?;
         base.resolution.nx = Some(nx);
@@ -39,24 +46,36 @@ pub fn steady_heat(sizes: &[u32], repeat: usize, out: &Path) -> Result<Vec<Stead
         base.output.residual_every = 1000;
         let mut march = base.clone();
         march.run.steady_solver = SteadySolver::March;
+        cases.push((nx, base, march));
+    }
+    // The march dominates a row's cost.
+    let plan: Vec<PlannedRow> = cases
+        .iter()
+        .map(|(nx, _, march)| PlannedRow::of_case(format!("heat plate {nx}²"), march, repeat))
+        .collect();
+    progress.planned(&plan);
+    let mut rows = Vec::new();
+    for (k, (nx, base, march)) in cases.into_iter().enumerate() {
+        progress.row_started(k);
         let (mut td, mut tm) = (Vec::new(), Vec::new());
         let mut last: Option<(Summary, Summary)> = None;
-        for _ in 0..repeat.max(1) {
-            let go = |c: &crate::cases::Case, sub: &str| {
+        for r in 0..repeat {
+            let mut go = |c: &crate::cases::Case, sub: &str, part: usize| {
                 run_case(
                     c,
                     &RunOptions::new(out.join(format!("{}_{nx}_{sub}", c.name))),
-                    &mut NoObserver,
+                    &mut RowObserver::part(progress, k, part, 2 * repeat),
                     &CancelToken::new(),
                 )
                 .map_err(|e| e.to_string())
             };
-            let d = go(&base, "direct")?;
-            let m = go(&march, "march")?;
+            let d = go(&base, "direct", 2 * r)?;
+            let m = go(&march, "march", 2 * r + 1)?;
             td.push(d.wall_seconds);
             tm.push(m.wall_seconds);
             last = Some((d, m));
         }
+        progress.row_finished(k);
         let Some((d, m)) = last else { continue };
         let read = |sub: &str| {
             crate::io::json::read_final_json(
@@ -151,9 +170,10 @@ pub fn accuracy(
     only: Option<&str>,
     out: &Path,
     runs: &Path,
+    progress: &mut dyn SuiteProgress,
     mut on_row: impl FnMut(&AccuracyRow),
 ) -> Result<Vec<AccuracyRow>, String> {
-    let mut rows = Vec::new();
+    let mut planned = Vec::new();
     for sw in sweeps {
         if only.is_some_and(|o| !sw.case.contains(o)) {
             continue;
@@ -164,46 +184,58 @@ pub fn accuracy(
             c.resolution.nx = Some(n);
             c.resolution.dx = None;
             c.output.vtk = false;
-            let s = match run_case(
-                &c,
-                &RunOptions::new(runs.join(format!("{}_{n}", c.name))),
-                &mut NoObserver,
-                &CancelToken::new(),
-            ) {
-                Ok(s) => s,
-                Err(e) => {
-                    let row = AccuracyRow {
-                        case: sw.case.to_owned(),
-                        n,
-                        fluid_particles: 0,
-                        boundary_particles: 0,
-                        steps: 0,
-                        wall_seconds: f64::NAN,
-                        particle_steps_per_second: f64::NAN,
-                        error_name: sw.error.to_owned(),
-                        error: f64::NAN,
-                        status: format!("failed: {e}"),
-                    };
-                    on_row(&row);
-                    rows.push(row);
-                    continue;
-                }
-            };
-            let row = AccuracyRow {
-                case: sw.case.to_owned(),
-                n,
-                fluid_particles: s.particles.fluid,
-                boundary_particles: s.particles.boundary,
-                steps: s.steps,
-                wall_seconds: s.wall_seconds,
-                particle_steps_per_second: s.particle_steps_per_second,
-                error_name: sw.error.to_owned(),
-                error: s.errors.get(sw.error).copied().unwrap_or(f64::NAN),
-                status: s.status.clone(),
-            };
-            on_row(&row);
-            rows.push(row);
+            planned.push((sw, n, c));
         }
+    }
+    let plan: Vec<PlannedRow> = planned
+        .iter()
+        .map(|(sw, n, c)| PlannedRow::of_case(format!("{} n = {n}", sw.case), c, 1))
+        .collect();
+    progress.planned(&plan);
+    let mut rows = Vec::new();
+    for (k, (sw, n, c)) in planned.into_iter().enumerate() {
+        progress.row_started(k);
+        let result = run_case(
+            &c,
+            &RunOptions::new(runs.join(format!("{}_{n}", c.name))),
+            &mut RowObserver::new(progress, k),
+            &CancelToken::new(),
+        );
+        progress.row_finished(k);
+        let s = match result {
+            Ok(s) => s,
+            Err(e) => {
+                let row = AccuracyRow {
+                    case: sw.case.to_owned(),
+                    n,
+                    fluid_particles: 0,
+                    boundary_particles: 0,
+                    steps: 0,
+                    wall_seconds: f64::NAN,
+                    particle_steps_per_second: f64::NAN,
+                    error_name: sw.error.to_owned(),
+                    error: f64::NAN,
+                    status: format!("failed: {e}"),
+                };
+                on_row(&row);
+                rows.push(row);
+                continue;
+            }
+        };
+        let row = AccuracyRow {
+            case: sw.case.to_owned(),
+            n,
+            fluid_particles: s.particles.fluid,
+            boundary_particles: s.particles.boundary,
+            steps: s.steps,
+            wall_seconds: s.wall_seconds,
+            particle_steps_per_second: s.particle_steps_per_second,
+            error_name: sw.error.to_owned(),
+            error: s.errors.get(sw.error).copied().unwrap_or(f64::NAN),
+            status: s.status.clone(),
+        };
+        on_row(&row);
+        rows.push(row);
     }
     let io = |e: crate::io::IoError| e.to_string();
     crate::io::csv::write_csv_labeled(
@@ -282,12 +314,31 @@ pub struct PlanRow {
 
 /// Times `steps` steps of each fluid case on the planned path and on the all-terms path,
 /// alternating (`repeat` runs each, medians), and checks both end in the same state.
-pub fn plan(cases: &[String], steps: u64, repeat: usize) -> Result<Vec<PlanRow>, String> {
+pub fn plan(
+    cases: &[String],
+    steps: u64,
+    repeat: usize,
+    progress: &mut dyn SuiteProgress,
+) -> Result<Vec<PlanRow>, String> {
     use crate::sph::fluid::RunControl;
     use std::time::Instant;
+    let repeat = repeat.max(1);
+    let loaded = cases
+        .iter()
+        .map(|name| {
+            let mut c = load(name)?;
+            c.run.max_steps = steps;
+            Ok((name, c))
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    let costs: Vec<PlannedRow> = loaded
+        .iter()
+        .map(|(name, c)| PlannedRow::of_case(name.as_str(), c, 2 * repeat))
+        .collect();
+    progress.planned(&costs);
     let mut rows = Vec::new();
-    for name in cases {
-        let case = load(name)?;
+    for (k, (name, case)) in loaded.into_iter().enumerate() {
+        progress.row_started(k);
         let ctl = RunControl {
             case: case.name.clone(),
             t_end: f64::INFINITY,
@@ -299,7 +350,7 @@ pub fn plan(cases: &[String], steps: u64, repeat: usize) -> Result<Vec<PlanRow>,
         let mut finals = [None, None];
         let mut planned = String::new();
         let mut particles = 0;
-        for _ in 0..repeat.max(1) {
+        for r in 0..repeat {
             for (slot, all) in [false, true].into_iter().enumerate() {
                 let mut sim = super::fluid::build_sim(&case).map_err(|e| e.to_string())?;
                 if all {
@@ -309,7 +360,8 @@ pub fn plan(cases: &[String], steps: u64, repeat: usize) -> Result<Vec<PlanRow>,
                     particles = sim.fluid_count() + sim.boundary_count();
                 }
                 let started = Instant::now();
-                let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+                let mut obs = RowObserver::part(progress, k, 2 * r + slot, 2 * repeat);
+                let term = sim.run(&ctl, &mut obs, &CancelToken::new());
                 let secs = started.elapsed().as_secs_f64();
                 if term.steps != steps {
                     return Err(format!(
@@ -323,6 +375,7 @@ pub fn plan(cases: &[String], steps: u64, repeat: usize) -> Result<Vec<PlanRow>,
                 finals[slot] = Some(sim.snapshot(sim.steps(), sim.time()));
             }
         }
+        progress.row_finished(k);
         let (Some(a), Some(b)) = (&finals[0], &finals[1]) else {
             return Err("no run".into());
         };
@@ -390,6 +443,7 @@ pub fn checkpoint(
     interval: f64,
     repeat: usize,
     work: &Path,
+    progress: &mut dyn SuiteProgress,
 ) -> Result<CheckpointRow, String> {
     use std::time::Instant;
     let mut case = load_or_file(name)?;
@@ -398,31 +452,51 @@ pub fn checkpoint(
     case.output.vtk = false;
     case.output.snapshot_interval = None;
     case.output.snapshot_every = 0;
-    let run = |c: &crate::cases::Case, dir: &Path, start: super::Start| {
+    let repeat = repeat.max(1);
+    // Rows: each repetition (a run without and one with checkpoints), then the reads, writes
+    // and resumes.
+    let mut costs: Vec<PlannedRow> = (0..repeat)
+        .map(|r| PlannedRow::of_case(format!("{} run pair {}", case.name, r + 1), &case, 2))
+        .collect();
+    costs.push(PlannedRow {
+        label: format!("{}: read, write, resume", case.name),
+        particle_steps: 1.0,
+        seconds: 0.0,
+    });
+    progress.planned(&costs);
+    let run = |c: &crate::cases::Case,
+               dir: &Path,
+               start: super::Start,
+               obs: &mut dyn crate::sph::observer::Observer| {
         let _ = std::fs::remove_dir_all(dir);
         let opts = RunOptions {
             start,
             ..RunOptions::new(dir)
         };
-        run_case(c, &opts, &mut NoObserver, &CancelToken::new()).map_err(|e| e.to_string())
+        run_case(c, &opts, obs, &CancelToken::new()).map_err(|e| e.to_string())
     };
     let (mut off, mut on, mut written) = (Vec::new(), Vec::new(), Vec::new());
     let (dir_off, dir_on) = (work.join("off"), work.join("on"));
     let mut steps = 0;
     let mut particles = 0;
-    for _ in 0..repeat.max(1) {
+    for r in 0..repeat {
+        progress.row_started(r);
         let mut c = case.clone();
         c.output.checkpoint_interval = None;
-        let s: Summary = run(&c, &dir_off, super::Start::Fresh)?;
+        let mut obs = RowObserver::part(progress, r, 0, 2);
+        let s: Summary = run(&c, &dir_off, super::Start::Fresh, &mut obs)?;
         off.push(s.wall_seconds);
         steps = s.steps;
         particles = s.particles.fluid + s.particles.boundary;
         c.output.checkpoint_interval = Some(interval);
         c.output.keep_checkpoints = true;
-        let s = run(&c, &dir_on, super::Start::Fresh)?;
+        let mut obs = RowObserver::part(progress, r, 1, 2);
+        let s = run(&c, &dir_on, super::Start::Fresh, &mut obs)?;
         on.push(s.wall_seconds);
         written.push(s.checkpoints_written.unwrap_or(0) as f64);
+        progress.row_finished(r);
     }
+    progress.row_started(repeat);
     // The last run's newest periodic checkpoint: size, read, write, resume.
     let newest = crate::io::checkpoint::list(&dir_on.join(super::checkpoint::DIR))
         .map_err(|e| e.to_string())?
@@ -456,9 +530,11 @@ pub fn checkpoint(
                 checkpoint: newest.clone(),
                 source: "bench".into(),
             },
+            &mut NoObserver,
         )?;
         resumes.push(t0.elapsed().as_secs_f64());
     }
+    progress.row_finished(repeat);
     let (off_s, on_s, n) = (median(off), median(on), median(written));
     let cost = if n > 0.0 { (on_s - off_s) / n } else { 0.0 };
     Ok(CheckpointRow {

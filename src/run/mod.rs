@@ -5,7 +5,9 @@
 //! * `summary.json` — [`Summary`];
 //! * `final.json` — the final particle state (`x`, `y`, `kind`, fields);
 //! * `residuals.csv` — the residual history (step, time, dt, residuals…);
-//! * `<case>.pvd` + `snapshots/<case>_NNNNN.vtu` — the VTK time series (ParaView, pyvista, meshio);
+//! * `<case>.pvd` + `snapshots/<case>_NNNNN.vtu` — the VTK time series of the fluid (ParaView,
+//!   pyvista, meshio), `<case>_boundary.pvd` + `snapshots/<case>_boundary_NNNNN.vtu` that of the
+//!   walls and ghosts;
 //! * `case.json` — the case as run (its SHA-256 is in the summary's [`Provenance`]).
 //!
 //! Used by the CLI and the service alike.
@@ -16,6 +18,7 @@ pub mod fluid;
 pub mod heat;
 pub mod provenance;
 pub mod stress;
+pub mod suite;
 pub mod throughput;
 pub mod validate;
 
@@ -28,7 +31,7 @@ use crate::sph::checkpoint::{Checkpoint, Moment};
 use crate::sph::observer::{
     CancelToken, Observer, Observers, Resumed, RunInfo, StepReport, Termination,
 };
-use crate::sph::snapshot::Snapshot;
+use crate::sph::snapshot::{ParticleKind, Snapshot};
 pub use checkpoint::Start;
 pub use provenance::Provenance;
 use serde::{Deserialize, Serialize};
@@ -241,7 +244,9 @@ pub(crate) fn output_bytes(
     let vtk = output.vtk;
     let (fields, velocity, cols) = scheme.output_shape();
     let b64 = |bytes_per: u64| 4 * (8 + particles.saturating_mul(bytes_per)).div_ceil(3) + 120;
-    let vtu = 2048
+    // Two files per snapshot (the fluid and the boundary series), so two headers and two
+    // base64 paddings; the arrays add up to the particles' once.
+    let vtu = 2 * 2048
         + fields * b64(8)
         + b64(4)
         + if velocity { b64(24) } else { 0 }
@@ -249,7 +254,7 @@ pub(crate) fn output_bytes(
         + 2 * b64(8)
         + b64(1);
     let snaps = if vtk {
-        snapshots.saturating_mul(vtu + 100)
+        snapshots.saturating_mul(vtu + 200)
     } else {
         0
     };
@@ -702,6 +707,9 @@ pub fn run_case(
     Ok(summary)
 }
 
+/// The boundary series' infix: `{case}_boundary.pvd`, `snapshots/{case}_boundary_NNNNN.vtu`.
+pub const BOUNDARY_SERIES: &str = "boundary";
+
 /// `summary.json`'s status of a run ended early by [`CancelToken::stop_and_keep`]: its files
 /// and its checkpoint are a result, kept (the service reports the job `successful`).
 pub const STOPPED: &str = "stopped";
@@ -747,6 +755,10 @@ struct FilesState {
     csv_len: u64,
     /// The `.pvd`'s closing-tag offset and entry count.
     pvd: Option<(u64, usize)>,
+    /// The same for the boundary series' `{case}_boundary.pvd` (absent: no boundary particles,
+    /// or a checkpoint from before the series were split).
+    #[serde(default)]
+    boundary_pvd: Option<(u64, usize)>,
     /// Wall time of the run up to the checkpoint, s.
     wall_seconds: f64,
 }
@@ -761,7 +773,9 @@ struct CheckpointPlan {
     provenance: String,
 }
 
-/// Writes snapshots (VTK + `.pvd`), the residual history and checkpoints as the run goes,
+/// Writes snapshots (VTK: the fluid series `{case}.pvd` and, when the case has walls or ghosts, the
+/// boundary series `{case}_boundary.pvd`, so ParaView's default view is the fluid and its colour
+/// map spans the physical range), the residual history and checkpoints as the run goes,
 /// counting the bytes, and enforces the run's [`Budget`] (checkpoints count towards the disk
 /// budget). The first write error of a result file is kept and reported at the end (the solver
 /// is never interrupted by a full disk); a failed checkpoint is counted in the summary's events
@@ -771,6 +785,8 @@ struct FileObserver {
     name: String,
     vtk: bool,
     pvd: Option<PvdAppender>,
+    /// The boundary series, when the case has boundary particles.
+    boundary_pvd: Option<PvdAppender>,
     residuals: Option<CsvAppender>,
     /// A handle on `residuals.csv` for the checkpoint writer's fsync.
     residuals_sync: Option<std::fs::File>,
@@ -803,6 +819,7 @@ impl FileObserver {
             name: name.to_owned(),
             vtk,
             pvd: None,
+            boundary_pvd: None,
             residuals: None,
             residuals_sync: None,
             names: Vec::new(),
@@ -828,11 +845,15 @@ impl FileObserver {
         let snaps = self.dir.join("snapshots");
         if let Ok(rd) = std::fs::read_dir(&snaps) {
             let prefix = format!("{}_", self.name);
+            let boundary = format!("{}_{BOUNDARY_SERIES}_", self.name);
             for e in rd.flatten() {
                 let name = e.file_name();
                 let Some(k) = name
                     .to_str()
-                    .and_then(|n| n.strip_prefix(&prefix))
+                    .and_then(|n| {
+                        n.strip_prefix(&boundary)
+                            .or_else(|| n.strip_prefix(&prefix))
+                    })
                     .and_then(|n| n.strip_suffix(".vtu"))
                     .and_then(|n| n.parse::<usize>().ok())
                 else {
@@ -968,6 +989,21 @@ impl Observer for FileObserver {
             if let (Some(p), None) = (&self.pvd, &resume) {
                 self.written += p.file_len();
             }
+            let path = self
+                .dir
+                .join(format!("{}_{BOUNDARY_SERIES}.pvd", self.name));
+            let r = match &resume {
+                Some(st) => st
+                    .boundary_pvd
+                    .map(|(tail, entries)| PvdAppender::reopen(&path, tail, entries)),
+                None => (info.boundary_particles > 0).then(|| PvdAppender::create(&path)),
+            };
+            if let Some(r) = r {
+                self.boundary_pvd = self.keep(r);
+                if let (Some(p), None) = (&self.boundary_pvd, &resume) {
+                    self.written += p.file_len();
+                }
+            }
         }
         self.check(0, 0);
     }
@@ -1010,18 +1046,38 @@ impl Observer for FileObserver {
         }
         let file = format!("snapshots/{}_{:05}.vtu", self.name, self.count);
         let path = self.dir.join(&file);
-        let r = write_vtu(&path, snap);
+        let boundary_file = format!(
+            "snapshots/{}_{BOUNDARY_SERIES}_{:05}.vtu",
+            self.name, self.count
+        );
+        let boundary_path = self.dir.join(&boundary_file);
+        // Without a boundary series (no boundary particles) the snapshot is the fluid.
+        let r = if self.boundary_pvd.is_some() {
+            write_vtu(&path, &snap.of_kind(ParticleKind::Fluid))
+                .and_then(|()| write_vtu(&boundary_path, &snap.of_kind(ParticleKind::Boundary)))
+        } else {
+            write_vtu(&path, snap)
+        };
         if self.keep(r).is_some() {
             self.count += 1;
             self.last_snapshot = file_len(&path);
+            if self.boundary_pvd.is_some() {
+                self.last_snapshot += file_len(&boundary_path);
+            }
             self.written += self.last_snapshot;
             self.last_entry = Some((timestep, snap.step));
-            if let Some(mut pvd) = self.pvd.take() {
-                let r = pvd.append(timestep, &file);
-                if let Some(n) = self.keep(r) {
-                    self.written += n;
+            for (series, file) in [
+                (&mut self.pvd, &file),
+                (&mut self.boundary_pvd, &boundary_file),
+            ] {
+                if let Some(pvd) = series {
+                    match pvd.append(timestep, file) {
+                        Ok(n) => self.written += n,
+                        Err(e) => {
+                            self.error.get_or_insert(e);
+                        }
+                    }
                 }
-                self.pvd = Some(pvd);
             }
         }
         self.check(snap.step, 0);
@@ -1047,6 +1103,7 @@ impl Observer for FileObserver {
             last_entry: self.last_entry,
             csv_len: self.residuals.as_ref().map_or(0, |c| c.bytes_written()),
             pvd: self.pvd.as_ref().map(|p| (p.tail_at(), p.len())),
+            boundary_pvd: self.boundary_pvd.as_ref().map(|p| (p.tail_at(), p.len())),
             wall_seconds: self.wall_seconds(),
         };
         if let Ok(json) = serde_json::to_string(&st) {

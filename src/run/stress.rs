@@ -8,13 +8,14 @@
 //! writes NaN (or `null`, JSON's NaN) into its output; [`StressReport::nan_free`] says whether
 //! that held.
 
+use super::suite::{PlannedRow, RowObserver, SuiteProgress};
 use super::{run_case, RunError, RunOptions, Summary};
 use crate::cases::fluid::InitialJitter;
 use crate::cases::model::Physics;
 use crate::cases::{parse_case, shipped::shipped, Case};
 use crate::io::{json, IoError};
 use crate::sph::kernel::KernelKind;
-use crate::sph::observer::{CancelToken, Observer, RunInfo, StepReport};
+use crate::sph::observer::{CancelToken, NoObserver, Observer, Observers, RunInfo, StepReport};
 use crate::sph::snapshot::{ParticleKind, Snapshot};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -665,18 +666,24 @@ fn seed_plans(quick: bool) -> Result<Vec<Plan>, StressError> {
         base: "lid_driven_cavity_seed",
         edits: format!("B = 85000 Pa, c₀ = √(γB/ρ₀) = 24.4 m/s, {steps} steps"),
     });
-    // The seed's B alone: the time step still follows c₀ = 10U, 2400× below the sound speed
-    // the stiffness implies.
+    // The seed's B with the seed's c₀ = 10U given beside it: the time step follows c₀ = 10U,
+    // 2400× above the acoustic limit of the stiffness. (B given alone now implies its own c₀,
+    // the row above; this pair has to be written out.) The divergence detector must name it;
+    // the step budget bounds the row should it not.
     let mut c = load("lid_driven_cavity_seed")?;
     if let Some(f) = fluid(&mut c) {
         f.eos_stiffness = Some(SEED_B);
+        f.sound_speed = Some(10.0 * f.reference_velocity);
     }
+    c.run.max_steps = steps;
     quiet(&mut c, 10);
     v.push(Plan {
         scenario: "seed",
         case: c,
         base: "lid_driven_cavity_seed",
-        edits: "B = 85000 Pa, Δt from c₀ = 10U (inconsistent), t = 2000 s".to_owned(),
+        edits: format!(
+            "B = 85000 Pa with c₀ = 10U given (inconsistent), t = 2000 s or {steps} steps"
+        ),
     });
     Ok(v)
 }
@@ -756,6 +763,7 @@ pub fn run_one(
         },
         dir.to_owned(),
         score,
+        &mut NoObserver,
     )
     .map(|mut r| {
         r.scenario = scenario.to_owned();
@@ -764,12 +772,24 @@ pub fn run_one(
     })
 }
 
-fn run_plan(plan: Plan, index: usize, out: &Path, score: bool) -> Result<StressRow, StressError> {
+fn run_plan(
+    plan: Plan,
+    index: usize,
+    out: &Path,
+    score: bool,
+    extra: &mut dyn Observer,
+) -> Result<StressRow, StressError> {
     let dir = out.join(format!("{index:03}_{}", plan.case.name));
-    run_in(plan, dir, score)
+    run_in(plan, dir, score, extra)
 }
 
-fn run_in(plan: Plan, dir: PathBuf, score: bool) -> Result<StressRow, StressError> {
+/// Runs `plan` into `dir`, with `extra` (progress) beside the sampler.
+fn run_in(
+    plan: Plan,
+    dir: PathBuf,
+    score: bool,
+    extra: &mut dyn Observer,
+) -> Result<StressRow, StressError> {
     let mut sampler = Sampler {
         rho0: match &plan.case.physics {
             Physics::Fluid(f) => f.density,
@@ -781,7 +801,7 @@ fn run_in(plan: Plan, dir: PathBuf, score: bool) -> Result<StressRow, StressErro
     let summary: Summary = run_case(
         &plan.case,
         &RunOptions::new(dir.clone()),
-        &mut sampler,
+        Observers::new().push(&mut sampler).push(extra),
         &CancelToken::new(),
     )
     .map_err(|source| StressError::Run {
@@ -818,27 +838,36 @@ fn stable(status: &str) -> bool {
     matches!(status, "completed" | "converged")
 }
 
-/// Runs the suite, calling `on_row` after each run, and writes `stress.json` and `stress.md`
-/// into `opts.out`.
-pub fn run_stress(
-    opts: &StressOptions,
-    mut on_row: impl FnMut(&StressRow),
-) -> Result<StressReport, StressError> {
+/// A unit of the plan: a CFL sweep over one case (ends early at a divergence), a long run, a
+/// jittered comparison (the unjittered run first), or a single run.
+enum Group {
+    Cfl {
+        name: &'static str,
+        plans: Vec<Plan>,
+    },
+    Long(Plan),
+    Jitter(Vec<Plan>),
+    Single(Plan),
+}
+
+impl Group {
+    fn plans(&self) -> Vec<&Plan> {
+        match self {
+            Group::Cfl { plans, .. } | Group::Jitter(plans) => plans.iter().collect(),
+            Group::Long(p) | Group::Single(p) => vec![p],
+        }
+    }
+}
+
+/// Every run the options select, in report order, before any runs.
+fn plan_stress(opts: &StressOptions) -> Result<Vec<Group>, StressError> {
     // A group name selects that group only; anything else matches case names and edits.
     let want = |group: &str, case: &str, edits: &str| match opts.only.as_deref() {
         None => true,
         Some(f) if GROUPS.contains(&f) => group == f,
         Some(f) => case.contains(f) || edits.contains(f),
     };
-    let out = &opts.out;
-    let mut rows: Vec<StressRow> = Vec::new();
-    let mut cfl = Vec::new();
-    let mut jitter = Vec::new();
-    let mut push = |row: StressRow, rows: &mut Vec<StressRow>| {
-        on_row(&row);
-        rows.push(row);
-    };
-
+    let mut groups = Vec::new();
     let factors: &[f64] = if opts.quick {
         &CFL_FACTORS_QUICK
     } else {
@@ -848,113 +877,206 @@ pub fn run_stress(
         if !want("cfl", name, &what) {
             continue;
         }
-        let mut res = CflResult {
-            case: name.to_owned(),
-            largest_stable: None,
-            first_diverged: None,
-            reason: None,
-        };
-        for &f in factors {
-            let mut c = case.clone();
-            c.run.dt_factor = Some(f);
-            quiet(&mut c, 10);
-            let plan = Plan {
-                scenario: "cfl",
-                case: c,
-                base: name,
-                edits: format!("{what}, dt_factor {f}"),
-            };
-            let row = run_plan(plan, rows.len(), out, false)?;
-            let ok = stable(&row.status);
-            if ok {
-                res.largest_stable = Some(f);
-            } else if res.first_diverged.is_none() {
-                res.first_diverged = Some(f);
-                res.reason.clone_from(&row.reason);
-            }
-            push(row, &mut rows);
-            // A divergence below the default factor does not end the sweep: the default is always
-            // tried (a shorter step is not always the luckier one, docs/stability.md).
-            if !ok && f >= 1.0 {
-                break;
-            }
-        }
-        cfl.push(res);
-    }
-
-    for long in long_runs(opts.quick)? {
-        if !want("long", long.base, &long.edits) {
-            continue;
-        }
-        let mut row = run_plan(long, rows.len(), out, false)?;
-        if let Some(k) = row.kinetic_energy {
-            row.note = format!(
-                "KE last 10 % {:.4e} J/m vs previous 10 % {:.4e}: drift {:+.2e}, fluctuation {:.2e}",
-                k.mean_last, k.mean_previous, k.drift, k.fluctuation
-            );
-        }
-        push(row, &mut rows);
-    }
-
-    for plans in jitter_plans(opts.quick)? {
-        if !plans.iter().any(|p| want("jitter", p.base, &p.edits)) {
-            continue;
-        }
-        let mut base: Option<StressRow> = None;
-        for plan in plans {
-            let seed = match &plan.case.physics {
-                Physics::Fluid(f) => f.initial_jitter.map(|j| j.seed),
-                Physics::Heat(_) => None,
-            };
-            let mut row = run_plan(plan, rows.len(), out, true)?;
-            if let (Some(b), Some(seed)) = (&base, seed) {
-                let ok = stable(&row.status) && stable(&b.status);
-                let mut notes = Vec::new();
-                for (name, bb) in &b.bands {
-                    let jb = row.bands.get(name);
-                    let jittered = jb.map_or(f64::NAN, |j| j.mean);
-                    let difference = (jittered - bb.mean).abs();
-                    let tolerance = 0.5 * bb.width().max(jb.map_or(0.0, Band::width));
-                    let same = ok && difference <= tolerance;
-                    notes.push(format!(
-                        "{name} end-window mean {:.2} % vs {:.2} % unjittered, |Δ| {:.2} % (½ range {:.2} %){}",
-                        100.0 * jittered,
-                        100.0 * bb.mean,
-                        100.0 * difference,
-                        100.0 * tolerance,
-                        if same { "" } else { " **differs**" }
-                    ));
-                    jitter.push(JitterResult {
-                        case: row.case.clone(),
-                        seed,
-                        error: name.clone(),
-                        unjittered: bb.mean,
-                        jittered,
-                        unjittered_final: bb.last,
-                        jittered_final: jb.map_or(f64::NAN, |j| j.last),
-                        difference,
-                        tolerance,
-                        same_answer: same,
-                    });
+        let plans = factors
+            .iter()
+            .map(|&f| {
+                let mut c = case.clone();
+                c.run.dt_factor = Some(f);
+                quiet(&mut c, 10);
+                Plan {
+                    scenario: "cfl",
+                    case: c,
+                    base: name,
+                    edits: format!("{what}, dt_factor {f}"),
                 }
-                row.note = notes.join("; ");
-            }
-            if seed.is_none() {
-                base = Some(row.clone());
-            }
-            push(row, &mut rows);
+            })
+            .collect();
+        groups.push(Group::Cfl { name, plans });
+    }
+    for long in long_runs(opts.quick)? {
+        if want("long", long.base, &long.edits) {
+            groups.push(Group::Long(long));
         }
     }
-
+    for plans in jitter_plans(opts.quick)? {
+        if plans.iter().any(|p| want("jitter", p.base, &p.edits)) {
+            groups.push(Group::Jitter(plans));
+        }
+    }
     for plan in high_re(opts.quick)?
         .into_iter()
         .chain(seed_plans(opts.quick)?)
     {
-        if !want(plan.scenario, plan.base, &plan.edits) {
-            continue;
+        if want(plan.scenario, plan.base, &plan.edits) {
+            groups.push(Group::Single(plan));
         }
-        let row = run_plan(plan, rows.len(), out, false)?;
-        push(row, &mut rows);
+    }
+    Ok(groups)
+}
+
+/// The planned runs of `opts` (for checking what `--quick` costs without running it).
+pub fn planned(opts: &StressOptions) -> Result<Vec<(String, Case)>, StressError> {
+    Ok(plan_stress(opts)?
+        .iter()
+        .flat_map(|g| g.plans())
+        .map(|p| {
+            (
+                format!("{} {} ({})", p.scenario, p.base, p.edits),
+                p.case.clone(),
+            )
+        })
+        .collect())
+}
+
+/// Compares a jittered run with its unjittered base over the end window; records each error's
+/// comparison in `out` and returns the row's note.
+fn compare_jitter(
+    b: &StressRow,
+    row: &StressRow,
+    seed: u64,
+    out: &mut Vec<JitterResult>,
+) -> String {
+    let ok = stable(&row.status) && stable(&b.status);
+    let mut notes = Vec::new();
+    for (name, bb) in &b.bands {
+        let jb = row.bands.get(name);
+        let jittered = jb.map_or(f64::NAN, |j| j.mean);
+        let difference = (jittered - bb.mean).abs();
+        let tolerance = 0.5 * bb.width().max(jb.map_or(0.0, Band::width));
+        let same = ok && difference <= tolerance;
+        notes.push(format!(
+            "{name} end-window mean {:.2} % vs {:.2} % unjittered, |Δ| {:.2} % (½ range {:.2} %){}",
+            100.0 * jittered,
+            100.0 * bb.mean,
+            100.0 * difference,
+            100.0 * tolerance,
+            if same { "" } else { " **differs**" }
+        ));
+        out.push(JitterResult {
+            case: row.case.clone(),
+            seed,
+            error: name.clone(),
+            unjittered: bb.mean,
+            jittered,
+            unjittered_final: bb.last,
+            jittered_final: jb.map_or(f64::NAN, |j| j.last),
+            difference,
+            tolerance,
+            same_answer: same,
+        });
+    }
+    notes.join("; ")
+}
+
+/// Runs the suite, calling `on_row` after each run, and writes `stress.json` and `stress.md`
+/// into `opts.out`. Every run is planned (and costed, for `progress`) before the first starts.
+pub fn run_stress(
+    opts: &StressOptions,
+    progress: &mut dyn SuiteProgress,
+    mut on_row: impl FnMut(&StressRow),
+) -> Result<StressReport, StressError> {
+    let plan = plan_stress(opts)?;
+    let costs: Vec<PlannedRow> = plan
+        .iter()
+        .flat_map(|g| g.plans())
+        .map(|p| PlannedRow::of_case(format!("{} ({})", p.base, p.edits), &p.case, 1))
+        .collect();
+    progress.planned(&costs);
+    let out = &opts.out;
+    let mut rows: Vec<StressRow> = Vec::new();
+    let mut cfl = Vec::new();
+    let mut jitter = Vec::new();
+    // Row k of the plan, run with its progress reported.
+    let next = std::cell::Cell::new(0usize);
+    let run = |plan: Plan,
+               rows: &mut Vec<StressRow>,
+               progress: &mut dyn SuiteProgress,
+               score: bool|
+     -> Result<StressRow, StressError> {
+        let k = next.get();
+        next.set(k + 1);
+        progress.row_started(k);
+        let row = run_plan(
+            plan,
+            rows.len(),
+            out,
+            score,
+            &mut RowObserver::new(progress, k),
+        );
+        progress.row_finished(k);
+        row
+    };
+    let mut push = |row: StressRow, rows: &mut Vec<StressRow>| {
+        on_row(&row);
+        rows.push(row);
+    };
+
+    for group in plan {
+        match group {
+            Group::Cfl { name, plans } => {
+                let mut res = CflResult {
+                    case: name.to_owned(),
+                    largest_stable: None,
+                    first_diverged: None,
+                    reason: None,
+                };
+                let mut plans = plans.into_iter();
+                for plan in plans.by_ref() {
+                    let f = plan.case.run.dt_factor.unwrap_or(1.0);
+                    let row = run(plan, &mut rows, progress, false)?;
+                    let ok = stable(&row.status);
+                    if ok {
+                        res.largest_stable = Some(f);
+                    } else if res.first_diverged.is_none() {
+                        res.first_diverged = Some(f);
+                        res.reason.clone_from(&row.reason);
+                    }
+                    push(row, &mut rows);
+                    // A divergence below the default factor does not end the sweep: the default
+                    // is always tried (a shorter step is not always the luckier one,
+                    // docs/stability.md).
+                    if !ok && f >= 1.0 {
+                        break;
+                    }
+                }
+                for _ in plans {
+                    progress.row_skipped(next.get());
+                    next.set(next.get() + 1);
+                }
+                cfl.push(res);
+            }
+            Group::Long(plan) => {
+                let mut row = run(plan, &mut rows, progress, false)?;
+                if let Some(k) = row.kinetic_energy {
+                    row.note = format!(
+                        "KE last 10 % {:.4e} J/m vs previous 10 % {:.4e}: drift {:+.2e}, fluctuation {:.2e}",
+                        k.mean_last, k.mean_previous, k.drift, k.fluctuation
+                    );
+                }
+                push(row, &mut rows);
+            }
+            Group::Jitter(plans) => {
+                let mut base: Option<StressRow> = None;
+                for plan in plans {
+                    let seed = match &plan.case.physics {
+                        Physics::Fluid(f) => f.initial_jitter.map(|j| j.seed),
+                        Physics::Heat(_) => None,
+                    };
+                    let mut row = run(plan, &mut rows, progress, true)?;
+                    if let (Some(b), Some(seed)) = (&base, seed) {
+                        row.note = compare_jitter(b, &row, seed, &mut jitter);
+                    }
+                    if seed.is_none() {
+                        base = Some(row.clone());
+                    }
+                    push(row, &mut rows);
+                }
+            }
+            Group::Single(plan) => {
+                let row = run(plan, &mut rows, progress, false)?;
+                push(row, &mut rows);
+            }
+        }
     }
 
     let nan_free = rows.iter().all(|r| r.non_finite_output.is_empty());

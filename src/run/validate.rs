@@ -2,9 +2,10 @@
 //! solutions, each error compared with a stated tolerance. Coarse by default (minutes), full
 //! resolution with `--full`.
 
+use super::suite::{PlannedRow, RowObserver, SuiteProgress};
 use super::{run_case, RunOptions, Summary};
 use crate::cases::{parse_case, shipped::shipped, Case};
-use crate::sph::observer::{CancelToken, NoObserver};
+use crate::sph::observer::CancelToken;
 use std::path::Path;
 
 /// One validation run.
@@ -186,36 +187,32 @@ impl Row {
 }
 
 /// Runs the suite (entries whose label or case contains `filter`), writing each run's results
-/// under `out/`.
+/// under `out/`; `progress` gets the plan (every row's estimated cost) before the first run.
 pub fn run_suite(
     full: bool,
     filter: Option<&str>,
     out: &Path,
+    progress: &mut dyn SuiteProgress,
     mut on_row: impl FnMut(&Row),
 ) -> Result<Vec<Row>, String> {
+    let planned = planned(full, filter)?;
+    let plan: Vec<PlannedRow> = planned
+        .iter()
+        .map(|(_, e, case)| PlannedRow::of_case(e.label, case, 1))
+        .collect();
+    progress.planned(&plan);
     let mut rows = Vec::new();
-    for (i, e) in entries().into_iter().enumerate() {
-        if let Some(f) = filter {
-            if !e.label.contains(f) && !e.case.contains(f) {
-                continue;
-            }
-        }
-        let json = shipped(e.case).ok_or_else(|| format!("no shipped case {}", e.case))?;
-        let mut case = parse_case(json).map_err(|err| format!("{}: {err}", e.case))?;
-        if full {
-            (e.full)(&mut case);
-        } else {
-            (e.coarse)(&mut case);
-        }
-        case.output.vtk = false;
+    for (k, (i, e, case)) in planned.into_iter().enumerate() {
         let dir = out.join(format!("{i:02}_{}", case.name));
+        progress.row_started(k);
         let summary = run_case(
             &case,
             &RunOptions::new(dir),
-            &mut NoObserver,
+            &mut RowObserver::new(progress, k),
             &CancelToken::new(),
         )
         .map_err(|err| format!("{}: {err}", e.label))?;
+        progress.row_finished(k);
         let limits = if full {
             e.full_limits.unwrap_or(e.limits)
         } else {
@@ -237,4 +234,27 @@ pub fn run_suite(
         rows.push(row);
     }
     Ok(rows)
+}
+
+/// The runs of the suite (entries whose label or case contains `filter`), each with its entry
+/// number and its case as run, before any runs.
+pub fn planned(full: bool, filter: Option<&str>) -> Result<Vec<(usize, Entry, Case)>, String> {
+    let mut planned = Vec::new();
+    for (i, e) in entries().into_iter().enumerate() {
+        if let Some(f) = filter {
+            if !e.label.contains(f) && !e.case.contains(f) {
+                continue;
+            }
+        }
+        let json = shipped(e.case).ok_or_else(|| format!("no shipped case {}", e.case))?;
+        let mut case = parse_case(json).map_err(|err| format!("{}: {err}", e.case))?;
+        if full {
+            (e.full)(&mut case);
+        } else {
+            (e.coarse)(&mut case);
+        }
+        case.output.vtk = false;
+        planned.push((i, e, case));
+    }
+    Ok(planned)
 }

@@ -131,6 +131,7 @@ pub fn status_info(r: &JobRecord) -> StatusInfo {
         updated: super::model::rfc3339(r.updated),
         progress: r.progress,
         metrics: r.metrics.clone(),
+        provenance: r.provenance.clone(),
         links,
     }
 }
@@ -755,6 +756,7 @@ impl JobManager {
                 Ordering::Relaxed,
             );
             r.metrics = Some(final_metrics(r.metrics.take(), s));
+            r.provenance.clone_from(&s.provenance);
         }
         let cancelled = summary.as_ref().is_some_and(|s| s.status == "cancelled");
         let mut requeued = false;

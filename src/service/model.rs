@@ -146,6 +146,12 @@ pub struct StatusInfo {
     /// Percent done, 0–100.
     pub progress: u8,
     pub metrics: Option<Metrics>,
+    /// What computed the result, as in `summary.json`: Tait version and git commit, SHA-256 of
+    /// the case as run, threads, CPU, OS, start and end (RFC 3339 UTC), resumes, what it
+    /// continued from. Present once the run has a summary (a finished, failed or stopped run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
+    pub provenance: Option<crate::run::Provenance>,
     pub links: Vec<Link>,
 }
 

@@ -36,7 +36,7 @@ pub const OUTPUTS: [(&str, &str, &str, &str); 5] = [
         "Residual history: step, time (s), dt (s) and the case's dimensionless residuals"),
     ("case", "case.json", "application/json", "The case as run (normalised)"),
     ("vtk", "{case}.pvd", "application/xml",
-        "VTK XML time series for ParaView: {case}.pvd and snapshots/{case}_NNNNN.vtu (only when the case's output.vtk is true)"),
+        "VTK XML time series for ParaView (only when the case's output.vtk is true): the fluid in {case}.pvd and snapshots/{case}_NNNNN.vtu, walls and ghosts in {case}_boundary.pvd and snapshots/{case}_boundary_NNNNN.vtu"),
 ];
 
 fn no_such_process(id: &str) -> Problem {

@@ -48,6 +48,8 @@ pub struct JobRecord {
     pub owner: Option<String>,
     /// The job this one continues from (its end state or last checkpoint), if any.
     pub continues: Option<Uuid>,
+    /// What computed the result (`summary.json`'s `provenance`), once the run has a summary.
+    pub provenance: Option<crate::run::Provenance>,
 }
 
 impl JobRecord {
@@ -66,6 +68,7 @@ impl JobRecord {
             metrics: None,
             owner: None,
             continues: None,
+            provenance: None,
         }
     }
 }
@@ -190,9 +193,11 @@ const MIGRATIONS: &[&str] = &[
     CREATE INDEX jobs_owner ON jobs(owner);",
     // 3: the job a continuation starts from (`POST /jobs/{id}/continue`).
     "ALTER TABLE jobs ADD COLUMN continues TEXT;",
+    // 4: the provenance of a finished run (summary.json's), shown in its status info.
+    "ALTER TABLE jobs ADD COLUMN provenance TEXT;",
 ];
 
-const COLUMNS: &str = "id, case_name, case_json, status, message, created, started, finished, updated, progress, metrics, owner, continues";
+const COLUMNS: &str = "id, case_name, case_json, status, message, created, started, finished, updated, progress, metrics, owner, continues, provenance";
 
 /// Timestamps are stored as the API shows them (RFC 3339, UTC, milliseconds), so a `datetime`
 /// filter compares exactly the instants a client has seen. Rows written before this rule
@@ -227,6 +232,7 @@ type RawRow = (
     Option<String>,
     Option<String>,
     Option<String>,
+    Option<String>,
 );
 
 fn raw(r: &Row<'_>) -> rusqlite::Result<RawRow> {
@@ -244,6 +250,7 @@ fn raw(r: &Row<'_>) -> rusqlite::Result<RawRow> {
         r.get(10)?,
         r.get(11)?,
         r.get(12)?,
+        r.get(13)?,
     ))
 }
 
@@ -262,6 +269,7 @@ fn record(raw: RawRow) -> Result<JobRecord, StoreError> {
         metrics,
         owner,
         continues,
+        provenance,
     ) = raw;
     let corrupt = |m: String| StoreError::Corrupt {
         id: id.clone(),
@@ -281,6 +289,7 @@ fn record(raw: RawRow) -> Result<JobRecord, StoreError> {
         message,
         owner,
         continues: continues.and_then(|c| Uuid::parse_str(&c).ok()),
+        provenance: provenance.and_then(|p| serde_json::from_str(&p).ok()),
     })
 }
 
@@ -328,7 +337,7 @@ impl Store {
 
     pub fn insert(&self, r: &JobRecord) -> Result<(), StoreError> {
         self.conn().execute(
-            &format!("INSERT INTO jobs ({COLUMNS}) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)"),
+            &format!("INSERT INTO jobs ({COLUMNS}) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14)"),
             params![
                 r.id.to_string(),
                 r.case_name,
@@ -343,6 +352,7 @@ impl Store {
                 r.metrics.as_ref().and_then(|m| serde_json::to_string(m).ok()),
                 r.owner,
                 r.continues.map(|c| c.to_string()),
+                r.provenance.as_ref().and_then(|p| serde_json::to_string(p).ok()),
             ],
         )?;
         Ok(())
@@ -352,7 +362,7 @@ impl Store {
     pub fn update(&self, r: &JobRecord) -> Result<(), StoreError> {
         self.conn().execute(
             "UPDATE jobs SET status = ?2, message = ?3, started = ?4, finished = ?5, updated = ?6,
-             progress = ?7, metrics = ?8 WHERE id = ?1",
+             progress = ?7, metrics = ?8, provenance = ?9 WHERE id = ?1",
             params![
                 r.id.to_string(),
                 r.status.as_str(),
@@ -364,6 +374,9 @@ impl Store {
                 r.metrics
                     .as_ref()
                     .and_then(|m| serde_json::to_string(m).ok()),
+                r.provenance
+                    .as_ref()
+                    .and_then(|p| serde_json::to_string(p).ok()),
             ],
         )?;
         Ok(())

@@ -93,4 +93,32 @@ impl Snapshot {
     pub fn field(&self, name: &str) -> Option<&Field> {
         self.fields.iter().find(|f| f.name == name)
     }
+
+    /// The particles of one kind, in their order, with every field (the per-kind VTK series:
+    /// a colour map over the fluid file spans the physical range, never the ghosts').
+    pub fn of_kind(&self, kind: ParticleKind) -> Snapshot {
+        let keep: Vec<usize> = (0..self.len()).filter(|&i| self.kind[i] == kind).collect();
+        let pick = |v: &[f64]| keep.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+        Snapshot {
+            step: self.step,
+            time: self.time,
+            x: pick(&self.x),
+            y: pick(&self.y),
+            kind: vec![kind; keep.len()],
+            fields: self
+                .fields
+                .iter()
+                .map(|f| Field {
+                    name: f.name.clone(),
+                    unit: f.unit.clone(),
+                    values: pick(&f.values),
+                })
+                .collect(),
+        }
+    }
+
+    /// Particles of `kind`.
+    pub fn count(&self, kind: ParticleKind) -> usize {
+        self.kind.iter().filter(|&&k| k == kind).count()
+    }
 }
