@@ -54,6 +54,12 @@ enum Command {
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
+        /// Also append the run's events (start, progress, residual rows, snapshots, log,
+        /// resume, end) to this file as JSON lines, for another process to follow (the
+        /// service's view of a run on a cluster node); snapshots go to `live/snapshot.json`
+        /// beside it.
+        #[arg(long, value_name = "FILE")]
+        events: Option<PathBuf>,
     },
     /// Validate a case and print what it will cost, without running it.
     Check {
@@ -275,7 +281,16 @@ pub fn main() -> ExitCode {
             resume,
             continue_from,
             threads,
-        } => cmd_run(case.as_deref(), out, resume, continue_from, threads, quiet),
+            events,
+        } => cmd_run(
+            case.as_deref(),
+            out,
+            resume,
+            continue_from,
+            threads,
+            events,
+            quiet,
+        ),
         Command::Check { case } => cmd_check(&case),
         Command::Cases { name } => cmd_cases(name.as_deref()),
         // Solver work runs on a rayon worker, not the main thread (`run::on_worker`).
@@ -730,6 +745,7 @@ fn cmd_run(
     resume: Option<PathBuf>,
     continue_from: Option<PathBuf>,
     threads: Option<usize>,
+    events: Option<PathBuf>,
     quiet: bool,
 ) -> ExitCode {
     let (out, start) = match (out, &resume, continue_from) {
@@ -766,6 +782,11 @@ fn cmd_run(
         }
     }
     let mut progress = Progress::new(quiet);
+    let mut log = match events.as_deref().map(run::events::EventLog::open) {
+        None => None,
+        Some(Ok(l)) => Some(l),
+        Some(Err(e)) => return fail(format!("--events: {e}")),
+    };
     let opts = RunOptions {
         start,
         ..RunOptions::new(&out)
@@ -773,8 +794,18 @@ fn cmd_run(
     let cancel = CancelToken::new();
     let interrupted = interrupt::watch(&cancel);
     // On a worker of the pool just configured: see `run::on_worker`.
-    let result = run::on_worker(|| run::run_case(&case, &opts, &mut progress, &cancel));
+    let result = run::on_worker(|| {
+        let mut all = crate::sph::observer::Observers::new();
+        all.push(&mut progress);
+        if let Some(l) = log.as_mut() {
+            all.push(l);
+        }
+        run::run_case(&case, &opts, &mut all, &cancel)
+    });
     progress.finish();
+    if let Some(e) = log.as_ref().and_then(|l| l.error()) {
+        eprintln!("warning: --events: the event log stopped: {e}");
+    }
     match result {
         Err(e) => fail(e),
         Ok(s)

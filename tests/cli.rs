@@ -204,3 +204,40 @@ fn sigint_then_resume_gives_the_uninterrupted_result() {
         "the resumed final.json differs from the uninterrupted run's"
     );
 }
+
+/// `tait run --events FILE` (how a run on a cluster node reports to the server, issue #16):
+/// the file holds the run from `start` to `end`, with the summary's status and steps; `--quiet`
+/// leaves stderr without progress.
+#[test]
+fn run_with_events_writes_a_followable_log_and_quiet_prints_no_progress() {
+    use tait::run::events::{Event, EventFollower};
+    let dir = tempfile::tempdir().unwrap();
+    let events = dir.path().join("events.jsonl");
+    let out = tait()
+        .args(["--quiet", "run", "heat_plate", "--out"])
+        .arg(dir.path().join("run"))
+        .arg("--events")
+        .arg(&events)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        out.stderr.is_empty(),
+        "quiet: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let got = EventFollower::new(&events).poll(u64::MAX).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("run/summary.json")).unwrap())
+            .unwrap();
+    assert!(matches!(got.first(), Some(Event::Start { .. })), "{got:?}");
+    let Some(Event::End(end)) = got.last() else {
+        panic!("no end: {got:?}")
+    };
+    assert_eq!(end.status.as_str(), summary["status"]);
+    assert_eq!(end.steps, summary["steps"].as_u64().unwrap());
+}

@@ -14,6 +14,7 @@
 
 pub mod bench;
 pub mod checkpoint;
+pub mod events;
 pub mod fluid;
 pub mod heat;
 pub mod provenance;

@@ -98,13 +98,18 @@ impl Snapshot {
     /// a colour map over the fluid file spans the physical range, never the ghosts').
     pub fn of_kind(&self, kind: ParticleKind) -> Snapshot {
         let keep: Vec<usize> = (0..self.len()).filter(|&i| self.kind[i] == kind).collect();
-        let pick = |v: &[f64]| keep.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+        self.select(&keep)
+    }
+
+    /// The particles at `idx` (each < `len()`), in that order, with every field.
+    pub fn select(&self, idx: &[usize]) -> Snapshot {
+        let pick = |v: &[f64]| idx.iter().map(|&i| v[i]).collect::<Vec<f64>>();
         Snapshot {
             step: self.step,
             time: self.time,
             x: pick(&self.x),
             y: pick(&self.y),
-            kind: vec![kind; keep.len()],
+            kind: idx.iter().map(|&i| self.kind[i]).collect(),
             fields: self
                 .fields
                 .iter()
