@@ -71,9 +71,10 @@ void main() {
 
 export class ParticleView {
   /** @param {HTMLCanvasElement} canvas */
-  constructor(canvas, { onViewChange } = {}) {
+  constructor(canvas, { onViewChange, onDraw } = {}) {
     this.canvas = canvas;
     this.onViewChange = onViewChange || (() => {});
+    this.onDraw = onDraw || (() => {});
     this.count = 0;
     this.lo = 0;
     this.hi = 1;
@@ -104,6 +105,13 @@ export class ParticleView {
     this.bindInput();
     this.resizeObserver = new ResizeObserver(() => this.requestDraw());
     this.resizeObserver.observe(canvas);
+  }
+
+  /** Stop observing the canvas (the page is going away). */
+  destroy() {
+    this.resizeObserver.disconnect();
+    if (this.frame) cancelAnimationFrame(this.frame);
+    this.frame = 0;
   }
 
   initGl() {
@@ -311,6 +319,7 @@ export class ParticleView {
     this.drawnPoints = this.count === 0 ? 0 : this.count - (this.hideWalls ? walls : 0);
     if (this.gl) this.drawGl(pw, ph, scale * dpr, sizePx);
     else this.draw2d(pw, ph, scale * dpr, sizePx);
+    this.onDraw(this.drawnPoints);
     return this.drawnPoints;
   }
 
