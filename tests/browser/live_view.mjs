@@ -177,15 +177,27 @@ async function main() {
   if (schemaRes.ok) pass('schema at /app/case.schema.json');
   else skip('client-side case check', `GET /app/case.schema.json (api/case.schema.json), HTTP ${schemaRes.status}`);
 
-  const userDataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'tait-browser-'));
-  const context = await chromium.launchPersistentContext(userDataDir, {
-    executablePath: CHROMIUM,
-    headless: true,
-    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-      '--disable-background-networking', '--disable-component-update', '--disable-sync'],
-    viewport: { width: 1280, height: 800 },
-    acceptDownloads: true,
-  });
+  // A fresh profile per launch. Chromium occasionally dies while starting on a
+  // loaded machine: try three times before giving up.
+  let userDataDir;
+  let context;
+  for (let attempt = 1; !context; attempt++) {
+    userDataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'tait-browser-'));
+    try {
+      context = await chromium.launchPersistentContext(userDataDir, {
+        executablePath: CHROMIUM,
+        headless: true,
+        args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
+          '--disable-background-networking', '--disable-component-update', '--disable-sync'],
+        viewport: { width: 1280, height: 800 },
+        acceptDownloads: true,
+      });
+    } catch (err) {
+      fs.rmSync(userDataDir, { recursive: true, force: true });
+      if (attempt >= 3) fail('launch chromium', `${CHROMIUM}: ${String(err.message).split('\n')[0]}`);
+      console.log(`  chromium did not start (attempt ${attempt}), retrying`);
+    }
+  }
   try {
     page = context.pages()[0] || (await context.newPage());
     const pageErrors = [];
