@@ -87,8 +87,15 @@ export class ParticleView {
     this.frame = 0;
     this.gl = null;
     this.mode = '2d';
+    // localStorage "tait-renderer" = "2d" forces the fallback (testing, broken drivers).
+    let force2d = false;
     try {
-      this.gl = canvas.getContext('webgl', { antialias: false, preserveDrawingBuffer: true });
+      force2d = localStorage.getItem('tait-renderer') === '2d';
+    } catch {
+      /* no storage */
+    }
+    try {
+      this.gl = force2d ? null : canvas.getContext('webgl', { antialias: false, preserveDrawingBuffer: true });
     } catch {
       this.gl = null;
     }

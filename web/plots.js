@@ -115,29 +115,45 @@ export function drawResidualPlot(canvas, columns, rows, series) {
   ctx.rect(box.x, box.y, box.w, box.h);
   ctx.clip();
   ctx.lineWidth = 1.6;
+  // A long history is thinned to about two rows per pixel column, keeping the
+  // largest value of each group (a residual spike stays visible) and the last row.
+  const stride = Math.max(1, Math.floor(rows.length / (2 * box.w)));
   idx.forEach((k, s) => {
     if (k < 0) return;
-    ctx.strokeStyle = SERIES_COLOURS[s % SERIES_COLOURS.length];
+    const colour = SERIES_COLOURS[s % SERIES_COLOURS.length];
+    ctx.strokeStyle = colour;
+    ctx.fillStyle = colour;
     ctx.setLineDash(DASHES[s % DASHES.length]);
     ctx.beginPath();
-    let pen = false;
-    rows.forEach((row, r) => {
-      const v = row[k];
-      if (!(v > 0 && Number.isFinite(v))) {
-        pen = false;
-        return;
+    const lonely = []; // points with no drawn neighbour: shown as dots
+    let run = 0;
+    let last = null;
+    for (let r = 0; r < rows.length; r += stride) {
+      let v = -Infinity;
+      let at = r;
+      for (let q = r; q < Math.min(r + stride, rows.length); q++) {
+        const w = rows[q][k];
+        if (w > 0 && Number.isFinite(w) && w > v) { v = w; at = q; }
       }
-      const px = X(xi >= 0 ? row[xi] : r), py = Y(Math.log10(v));
-      if (pen) ctx.lineTo(px, py);
+      if (v === -Infinity) {
+        if (run === 1) lonely.push(last);
+        run = 0;
+        continue;
+      }
+      const px = X(xi >= 0 ? rows[at][xi] : at), py = Y(Math.log10(v));
+      if (run) ctx.lineTo(px, py);
       else ctx.moveTo(px, py);
-      pen = true;
-    });
-    if (rows.length === 1) {
-      // A single row: a dot, so the series is visible.
-      const v = rows[0][k];
-      if (v > 0) ctx.arc(X(xi >= 0 ? rows[0][xi] : 0), Y(Math.log10(v)), 2.5, 0, 2 * Math.PI);
+      run++;
+      last = [px, py];
     }
+    if (run === 1) lonely.push(last);
     ctx.stroke();
+    ctx.setLineDash([]);
+    for (const [px, py] of lonely) {
+      ctx.beginPath();
+      ctx.arc(px, py, 2.5, 0, 2 * Math.PI);
+      ctx.fill();
+    }
   });
   ctx.restore();
 }

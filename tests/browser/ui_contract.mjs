@@ -357,6 +357,19 @@ try {
     !focusables.some((f) => f.includes('no outline') && !f.startsWith('body')),
     'Tab reaches the viewer controls with a visible focus ring', focusables.join(' '));
 
+  // 9. The 2D-canvas fallback draws the same points.
+  await page.evaluate(() => localStorage.setItem('tait-renderer', '2d'));
+  await page.reload();
+  const ws5 = await waitFor(() => connections[4], 'job page with the 2D renderer');
+  ws5.send(JSON.stringify({ type: 'status', job: JOB, seq: 8001, data: statusInfo('running') }));
+  const t2d = Date.now();
+  ws5.send(big.frame);
+  j = await waitFor(async () => { const s = await js(); return s.drawnPoints === big.n ? s : null; }, '2D fallback draws');
+  const renderer = await page.evaluate(() => window.taitDebug.renderer);
+  ok(renderer === '2d' && j?.drawnPoints === big.n, '2D fallback draws all 100 000 points', `${renderer}, ${Date.now() - t2d} ms from frame to drawn`);
+  await page.screenshot({ path: path.join(SHOTS, 'contract_2d.png') });
+  await page.evaluate(() => localStorage.removeItem('tait-renderer'));
+
   ok(pageErrors.length === 0, 'no script errors', pageErrors.join(' | '));
 } catch (err) {
   ok(false, 'test ran to the end', err.stack);
