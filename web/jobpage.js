@@ -85,7 +85,7 @@ export function renderJobPage(main, state, id) {
               id: 'canvas', tabindex: 0, role: 'img',
               'aria-label': 'Particle view. Arrow keys pan, + and − zoom, 0 fits.',
             }),
-            $('div', { id: 'colorbar', class: 'colorbar', 'aria-label': 'Colour scale' },
+            $('div', { id: 'colorbar', class: 'colorbar', role: 'group', 'aria-label': 'Colour scale' },
               $('div', { class: 'bar' }),
               $('span', { id: 'colorbar-hi', class: 'hi mono' }, ''),
               $('span', { id: 'colorbar-label', class: 'title' }, ''),
@@ -248,6 +248,11 @@ export function renderJobPage(main, state, id) {
     if (info.metrics) renderMetrics(info.progress, info.metrics);
     else if (typeof info.progress === 'number') renderMetrics(info.progress, null);
     renderStatus();
+    if (info.status === 'dismissed' && finished) {
+      // Dismissed after it finished: its files are gone now.
+      loadResults();
+      el['replay-panel'].hidden = true;
+    }
     if (TERMINAL.has(info.status)) finish();
   }
 
@@ -519,19 +524,30 @@ export function renderJobPage(main, state, id) {
   let stream = null;
   el['retry-button'].addEventListener('click', () => stream?.retryNow());
 
-  // Look the job up over REST first: an unknown id must not loop reconnecting.
-  getJson(`/jobs/${encodeURIComponent(id)}`).then((info) => {
-    if (!alive) return;
-    setStatusInfo(info);
-    stream = new JobStream(id, { onMessage, onSnapshot, onState });
-    job.stream = { lastSeq: () => stream.lastSeq };
-  }).catch((err) => {
-    if (!alive) return;
-    el.status.textContent = err.status === 404 ? 'no such job' : `unavailable: ${err.message}`;
-    document.title = `Job not found — Tait`;
-    job.status = null;
-    job.error = err.message;
-  });
+  // Look the job up over REST first: an unknown id (404) must not loop
+  // reconnecting, and a 401 brings up the token field. Other failures (the
+  // server is down) are retried.
+  let lookupTimer = 0;
+  function lookUp() {
+    getJson(`/jobs/${encodeURIComponent(id)}`).then((info) => {
+      if (!alive) return;
+      setStatusInfo(info);
+      stream = new JobStream(id, { onMessage, onSnapshot, onState });
+    }).catch((err) => {
+      if (!alive) return;
+      job.error = err.message;
+      if (err.status === 404) {
+        el.status.textContent = 'no such job';
+        document.title = 'Job not found — Tait';
+      } else if (err.status === 401) {
+        el.status.textContent = 'an API token is needed';
+      } else {
+        el.status.textContent = `server unavailable (${err.message}); retrying`;
+        lookupTimer = setTimeout(lookUp, 3000);
+      }
+    });
+  }
+  lookUp();
 
   // ---- actions -------------------------------------------------------------
   el['stop-button'].addEventListener('click', async () => {
@@ -566,6 +582,7 @@ export function renderJobPage(main, state, id) {
 
   return () => {
     alive = false;
+    clearTimeout(lookupTimer);
     stream?.close();
     view.destroy();
     clearTimeout(replayTimer);

@@ -279,8 +279,10 @@ async function main() {
       skip('restart robustness', null, 'TAIT_RESTART_CMD is not set: no restart mid-run');
     }
 
-    cav = await waitJob((j) => j.ended && j.status === 'successful' && !j.stale && j.summary,
-      'cavity: successful with a summary', Math.max(300000, CAVITY_T_END * 60000));
+    cav = await waitJob((j) => j.ended && !j.stale && (j.summary || j.status !== 'successful'),
+      'cavity: the end', Math.max(300000, CAVITY_T_END * 60000));
+    check(cav.status === 'successful', 'cavity: successful', `the job ended ${cav.status}: ${cav.message}` +
+      (RESTART_CMD ? ' (after the restart: the server should resume it from its checkpoint)' : ''));
     await page.locator('#downloads a[data-name="summary.json"]').waitFor({ timeout: 15000 });
     await page.waitForTimeout(500);
     await page.screenshot({ path: path.join(SHOTS, 'cavity_done.png'), fullPage: true });
