@@ -114,6 +114,43 @@ const SCORE = {
   },
 };
 
+/**
+ * Runs in the page: every visible element with its own text whose colour has a
+ * contrast below 4.5:1 against the first opaque background behind it.
+ */
+function contrastAudit() {
+  const parse = (c) => {
+    const m = c.match(/rgba?\(([^)]+)\)/);
+    if (!m) return null;
+    const [r, g, b, a = 1] = m[1].split(/[ ,/]+/).filter(Boolean).map(Number);
+    return { r, g, b, a };
+  };
+  const lum = ({ r, g, b }) => {
+    const f = (v) => { v /= 255; return v <= 0.03928 ? v / 12.92 : ((v + 0.055) / 1.055) ** 2.4; };
+    return 0.2126 * f(r) + 0.7152 * f(g) + 0.0722 * f(b);
+  };
+  const background = (el) => {
+    for (let e = el; e; e = e.parentElement) {
+      const c = parse(getComputedStyle(e).backgroundColor);
+      if (c && c.a > 0.9) return c;
+    }
+    return { r: 255, g: 255, b: 255, a: 1 };
+  };
+  const bad = [];
+  for (const el of document.querySelectorAll('body *')) {
+    if (!el.checkVisibility || !el.checkVisibility()) continue;
+    if (['SCRIPT', 'STYLE', 'CANVAS', 'OPTION'].includes(el.tagName)) continue;
+    const ownText = [...el.childNodes].some((n) => n.nodeType === 3 && n.textContent.trim());
+    if (!ownText) continue;
+    const fg = parse(getComputedStyle(el).color);
+    const bg = background(el);
+    const l1 = lum(fg), l2 = lum(bg);
+    const ratio = (Math.max(l1, l2) + 0.05) / (Math.min(l1, l2) + 0.05);
+    if (ratio < 4.5) bad.push(`${el.tagName.toLowerCase()}${el.id ? '#' + el.id : ''} "${el.textContent.trim().slice(0, 30)}" ${ratio.toFixed(2)}:1`);
+  }
+  return bad;
+}
+
 // ---- the test ------------------------------------------------------------------
 const userDataDir = fs.mkdtempSync(path.join(os.tmpdir(), 'tait-ui-'));
 const context = await chromium.launchPersistentContext(userDataDir, {
@@ -356,6 +393,19 @@ try {
   ok(['stop-button', 'dismiss-button', 'field-select', 'hide-walls', 'zoom-in', 'canvas'].every((id) => focusables.includes(id)) &&
     !focusables.some((f) => f.includes('no outline') && !f.startsWith('body')),
     'Tab reaches the viewer controls with a visible focus ring', focusables.join(' '));
+
+  // Contrast of every visible text against its background (WCAG AA: 4.5:1).
+  const lowContrast = await page.evaluate(contrastAudit);
+  ok(lowContrast.length === 0, 'text contrast ≥ 4.5:1 on the job page', lowContrast.slice(0, 5).join(' | '));
+  await page.click('#nav-submit');
+  await page.waitForSelector('#case-editor');
+  await page.click('#nav-jobs');
+  await waitFor(() => page.$(`#jobs-body tr[data-job="${JOB}"]`), 'job list again');
+  const lowList = await page.evaluate(contrastAudit);
+  ok(lowList.length === 0, 'text contrast ≥ 4.5:1 on the job list', lowList.slice(0, 5).join(' | '));
+  await page.goto(`${ORIGIN}/#/jobs/${JOB}`);
+  await waitFor(() => connections[4], 'job page for the 2D renderer check');
+  connections.splice(4, 1);
 
   // 9. The 2D-canvas fallback draws the same points.
   await page.evaluate(() => localStorage.setItem('tait-renderer', '2d'));
