@@ -227,6 +227,8 @@ export function renderJobPage(main, state, id) {
       statusEl.textContent = job.status ? s : 'connecting…';
       statusEl.classList.remove('stale');
     }
+    // The figures below are as old as the status: say so while disconnected.
+    el['progress-heading'].textContent = job.stale && job.statusAt ? `Progress (as of ${fmtClock(job.statusAt)})` : 'Progress';
     statusEl.dataset.status = s;
     statusEl.dataset.stale = String(job.stale);
     el['status-message'].textContent = job.message ? `— ${job.message}` : '';

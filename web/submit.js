@@ -88,16 +88,29 @@ export function renderSubmit(main, state) {
     state.submit.estimate = null;
   }
 
-  /** Put the editor's cursor on the line where `path`'s last key appears. */
+  /**
+   * Select `path`'s last key in the editor: each key of the path is looked for
+   * after the previous one, which finds the right "temperature" in
+   * physics.heat.edges.top.temperature (a heuristic, not a JSON parser).
+   */
   function focusPath(path) {
-    const key = path.split('.').pop().replace(/\[\d+\]$/, '');
-    if (!key) return;
-    const at = editor.value.indexOf(`"${key}"`);
+    const keys = path.split('.').map((k) => k.replace(/\[\d+\]/g, '')).filter(Boolean);
+    if (!keys.length) return;
+    let at = -1;
+    let from = 0;
+    for (const key of keys) {
+      const found = editor.value.indexOf(`"${key}"`, from);
+      if (found < 0) break;
+      at = found;
+      from = found + key.length + 2;
+    }
     editor.focus();
     if (at >= 0) {
+      const key = editor.value.slice(at + 1, editor.value.indexOf('"', at + 1));
       editor.setSelectionRange(at, at + key.length + 2);
       const line = editor.value.slice(0, at).split('\n').length;
-      editor.scrollTop = Math.max(0, (line - 5) * 18);
+      const lineHeight = parseFloat(getComputedStyle(editor).lineHeight) || 18;
+      editor.scrollTop = Math.max(0, (line - 4) * lineHeight);
     }
   }
 

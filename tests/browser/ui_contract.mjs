@@ -367,6 +367,12 @@ try {
   for (const want of ['client:resolution.nx', 'client:kernel.typo', 'client:physics.heat.edges.top.temperature', 'server:physics.heat.material.conductivity']) {
     ok(errs.includes(want), `error shown at ${want}`, errs.join(', '));
   }
+  await page.click('#case-errors li[data-path="physics.heat.edges.top.temperature"] button.path');
+  const sel = await page.evaluate(() => {
+    const e = document.getElementById('case-editor');
+    return { start: e.selectionStart, top: e.value.indexOf('"top"'), text: e.value.slice(e.selectionStart, e.selectionEnd), focused: document.activeElement === e };
+  });
+  ok(sel.focused && sel.text === '"temperature"' && sel.start > sel.top, 'clicking an error path selects that field in the editor', JSON.stringify(sel));
   await page.setViewportSize({ width: 400, height: 800 });
   await page.waitForTimeout(300);
   const overflow = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
