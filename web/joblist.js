@@ -45,13 +45,13 @@ export function renderJobList(main, state) {
     try {
       const list = await getJson(`/jobs?${q}`, { signal: controller.signal });
       if (stopped) return;
-      body.replaceChildren(...list.jobs.map(row));
-      if (!list.jobs.length) body.append(h('tr', {}, h('td', { colspan: 6 }, 'No jobs.')));
+      updateRows(body, list.jobs);
       state.jobs.count = list.jobs.length;
       state.jobs.updated = new Date().toISOString();
       state.jobs.error = null;
-      info.textContent = `${list.numberMatched ?? list.jobs.length} job(s)` +
+      const text = `${list.numberMatched ?? list.jobs.length} job(s)` +
         (list.numberMatched > list.jobs.length ? `, showing the newest ${list.jobs.length}` : '');
+      if (info.textContent !== text) info.textContent = text; // no repeated announcements
     } catch (err) {
       if (err.name === 'AbortError' || stopped) return;
       state.jobs.error = err.message;
@@ -73,18 +73,47 @@ export function renderJobList(main, state) {
   };
 }
 
-function row(job) {
+/**
+ * Bring the table in line with `jobs`, keeping the rows (and their links) of
+ * jobs already shown: a poll must not take the keyboard focus away.
+ */
+function updateRows(body, jobs) {
+  const existing = new Map([...body.querySelectorAll('tr[data-job]')].map((tr) => [tr.dataset.job, tr]));
+  const rows = jobs.map((job) => {
+    const tr = existing.get(job.jobID) || createRow(job);
+    updateRow(tr, job);
+    return tr;
+  });
+  // Reorder / insert / remove without touching rows already in place.
+  rows.forEach((tr, i) => {
+    if (body.children[i] !== tr) body.insertBefore(tr, body.children[i] || null);
+  });
+  while (body.children.length > rows.length) body.lastElementChild.remove();
+  if (!rows.length) body.append(h('tr', {}, h('td', { colspan: 6 }, 'No jobs.')));
+}
+
+function createRow(job) {
   const href = `#/jobs/${encodeURIComponent(job.jobID)}`;
-  const progress = typeof job.progress === 'number' ? job.progress : 0;
-  const eta = job.status === 'running' ? fmtDuration(job.metrics?.eta_seconds) : '—';
   return h('tr', { 'data-job': job.jobID },
-    h('td', {}, h('a', { href }, job.case || '(unnamed)')),
-    h('td', {}, h('span', { class: `status-badge status-${job.status}` }, job.status),
-      job.message ? h('div', { class: 'muted', style: 'font-size:.85rem' }, job.message) : null),
-    h('td', {},
-      h('progress', { max: 100, value: progress, 'aria-label': `progress of ${job.case}` }),
-      ` ${progress} %`),
-    h('td', {}, eta),
+    h('td', {}, h('a', { href, class: 'case-link' }, job.case || '(unnamed)')),
+    h('td', {}, h('span', { class: 'status-badge' }), h('div', { class: 'muted status-message', style: 'font-size:.85rem' })),
+    h('td', {}, h('progress', { max: 100, value: 0, 'aria-label': `progress of ${job.case}` }), h('span', { class: 'progress-text' })),
+    h('td', { class: 'eta' }),
     h('td', { class: 'hide-narrow' }, fmtDate(job.created)),
-    h('td', { class: 'hide-narrow mono' }, h('a', { href }, job.jobID.slice(0, 8))));
+    h('td', { class: 'hide-narrow mono' }, h('a', { href, 'aria-label': `job ${job.jobID}` }, job.jobID.slice(0, 8))));
+}
+
+function updateRow(tr, job) {
+  const set = (sel, text) => {
+    const node = tr.querySelector(sel);
+    if (node.textContent !== text) node.textContent = text;
+  };
+  const badge = tr.querySelector('.status-badge');
+  badge.className = `status-badge status-${job.status}`;
+  set('.status-badge', job.status);
+  set('.status-message', job.message || '');
+  const progress = typeof job.progress === 'number' ? job.progress : 0;
+  tr.querySelector('progress').value = progress;
+  set('.progress-text', ` ${progress} %`);
+  set('.eta', job.status === 'running' ? fmtDuration(job.metrics?.eta_seconds) : '—');
 }

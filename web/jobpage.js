@@ -116,6 +116,9 @@ export function renderJobPage(main, state, id) {
           $('p', { id: 'score-info', class: 'muted' }),
           $('ul', { id: 'score-errors' }),
           $('div', { id: 'score-profiles', class: 'profiles' })),
+        $('details', { id: 'log-panel', class: 'panel' },
+          $('summary', {}, 'Server log ', $('span', { id: 'log-count', class: 'muted' }, '(0)')),
+          $('ul', { id: 'log-list', class: 'mono log-list' })),
         $('section', { id: 'summary-panel', class: 'panel', hidden: true, 'aria-labelledby': 'summary-heading' },
           $('h2', { id: 'summary-heading' }, 'Summary'),
           $('dl', { id: 'summary', class: 'facts' }),
@@ -464,6 +467,9 @@ export function renderJobPage(main, state, id) {
       case 'log':
         job.log.push(d);
         if (job.log.length > 50) job.log.shift();
+        el['log-list'].append(h('li', { 'data-level': d.level || 'info' }, `${fmtClock(new Date())} ${d.level ? `[${d.level}] ` : ''}${d.message}`));
+        while (el['log-list'].children.length > 50) el['log-list'].firstChild.remove();
+        el['log-count'].textContent = `(${job.log.length})`;
         if (d.level === 'warn') notice(`server: ${d.message}`, 'log');
         break;
       case 'lagged':

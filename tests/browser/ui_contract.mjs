@@ -244,6 +244,10 @@ try {
   const eta = await page.textContent(`#jobs-body tr[data-job="${JOB}"] td:nth-child(4)`);
   ok(eta.trim() === '1 min 15 s', 'job list ETA from metrics.eta_seconds', eta);
 
+  await page.focus(`#jobs-body tr[data-job="${JOB}"] a.case-link`);
+  await page.waitForTimeout(2600); // one poll
+  ok(await page.evaluate(() => document.activeElement?.classList.contains('case-link')), 'a poll of the job list keeps the keyboard focus');
+
   // 2. Job page: stream URL, snapshot with kind, 100 000 points.
   await page.click(`#jobs-body tr[data-job="${JOB}"] a`);
   const ws1 = await waitFor(() => connections[0], 'first WebSocket');
@@ -284,6 +288,7 @@ try {
   // 3. score, lagged.
   ws1.send(JSON.stringify({ ...SCORE, seq: ++seq }));
   ws1.send(JSON.stringify({ type: 'lagged', job: JOB, seq: ++seq, data: { missed: 7, source: 'client', reason: 'slow reader' } }));
+  ws1.send(JSON.stringify({ type: 'log', job: JOB, seq: ++seq, data: { message: 'resumed at step 400' } }));
   await waitFor(() => page.isVisible('#score-panel'), 'score panel');
   const scoreText = await page.$$eval('#score-errors li', (lis) => lis.map((l) => l.textContent));
   ok(scoreText.join('|') === 'ghia_u_rel_l2: 1.235e-2|ghia_v_rel_l2: 9.877e-4', 'score errors, 4 significant digits', scoreText.join('|'));
@@ -291,6 +296,8 @@ try {
   ok(fig.referencePoints === '17' && fig.referenceLabel === 'Ghia et al. 1982', 'profile with Ghia reference markers', JSON.stringify(fig));
   await waitFor(() => page.$('#notices li[data-kind="lagged"]'), 'lagged notice');
   ok((await page.textContent('#notices li[data-kind="lagged"]')).includes('lagged: missed 7 (client)'), 'lagged notice text');
+  await page.click('#log-panel summary');
+  ok((await page.textContent('#log-list')).includes('resumed at step 400'), 'log messages listed under Server log');
   await page.screenshot({ path: path.join(SHOTS, 'contract_live.png'), fullPage: true });
 
   // 4. Connection lost: stale status, banner, since= on reconnect, reset notice.
