@@ -188,10 +188,10 @@ export function drawProfilePlot(canvas, profile) {
   ctx.fillStyle = '#222';
   ctx.textAlign = 'center';
   ctx.textBaseline = 'top';
-  for (const t of niceTicks(h0, h1, 4)) ctx.fillText(tickLabel(t), X(t), box.y + box.h + 4);
+  for (const t of niceTicks(h0, h1, 6)) ctx.fillText(tickLabel(t), X(t), box.y + box.h + 4);
   ctx.textAlign = 'right';
   ctx.textBaseline = 'middle';
-  for (const t of niceTicks(k0, k1, 4)) ctx.fillText(tickLabel(t), box.x - 4, Y(t));
+  for (const t of niceTicks(k0, k1, 6)) ctx.fillText(tickLabel(t), box.x - 4, Y(t));
   const axisText = `${profile.axis} (${profile.axis_unit || ''})`;
   const quantityText = `${profile.quantity} (${profile.unit || ''})`;
   ctx.textAlign = 'center';

@@ -8,6 +8,10 @@
 //   GET /app/<file>              -> web/<file>   (flat folder, no subfolders)
 //   anything else (HTTP and WebSocket upgrades) -> the Tait server at --target
 //
+// --emulate adds what the prebuilt server lacks (see emulate.mjs): a `kind`
+// array in binary snapshots, a `score` message before a cavity's `end`, and
+// GET /jobs/{id}/snapshots[/{i}] from the frames it forwarded.
+//
 // No dependencies beyond Node's standard library.
 
 import http from 'node:http';
@@ -15,6 +19,7 @@ import net from 'node:net';
 import fs from 'node:fs';
 import path from 'node:path';
 import { fileURLToPath } from 'node:url';
+import { serveEmulated, streamRewriter, upgradeHeaders } from './emulate.mjs';
 
 const here = path.dirname(fileURLToPath(import.meta.url));
 const repo = path.resolve(here, '..', '..');
@@ -28,6 +33,7 @@ function arg(name, fallback) {
 const port = Number(arg('--port', process.env.PORT || '18081'));
 const [targetHost, targetPortText] = arg('--target', process.env.TAIT_TARGET || '127.0.0.1:18080').split(':');
 const targetPort = Number(targetPortText);
+const emulate = process.argv.includes('--emulate');
 
 const TYPES = {
   '.html': 'text/html; charset=utf-8',
@@ -97,7 +103,9 @@ function proxy(req, res) {
 }
 
 const server = http.createServer((req, res) => {
-  if (!serveStatic(req, res)) proxy(req, res);
+  if (serveStatic(req, res)) return;
+  if (emulate && serveEmulated(req, res)) return;
+  proxy(req, res);
 });
 
 // WebSocket (and any other upgrade): replay the request head to the target and
@@ -105,21 +113,28 @@ const server = http.createServer((req, res) => {
 server.on('upgrade', (req, socket, head) => {
   const upstream = net.connect(targetPort, targetHost, () => {
     let headText = `${req.method} ${req.url} HTTP/${req.httpVersion}\r\n`;
-    for (let i = 0; i < req.rawHeaders.length; i += 2) {
-      headText += `${req.rawHeaders[i]}: ${req.rawHeaders[i + 1]}\r\n`;
+    const headers = emulate ? upgradeHeaders(req.rawHeaders) : req.rawHeaders;
+    for (let i = 0; i < headers.length; i += 2) {
+      headText += `${headers[i]}: ${headers[i + 1]}\r\n`;
     }
     upstream.write(headText + '\r\n');
     if (head && head.length) upstream.write(head);
-    upstream.pipe(socket);
+    if (emulate) {
+      const push = streamRewriter(req, socket, { host: targetHost, port: targetPort });
+      upstream.on('data', push);
+      upstream.on('end', () => push.end()); // after the rewritten frames still queued
+    } else {
+      upstream.pipe(socket);
+    }
     socket.pipe(upstream);
   });
   const close = () => { socket.destroy(); upstream.destroy(); };
   upstream.on('error', close);
   socket.on('error', close);
-  upstream.on('close', () => socket.destroy());
+  upstream.on('close', () => { if (!emulate) socket.destroy(); });
   socket.on('close', () => upstream.destroy());
 });
 
 server.listen(port, '127.0.0.1', () => {
-  console.log(`tait dev server: http://127.0.0.1:${port}/  (web/ at /app/, proxying to ${targetHost}:${targetPort})`);
+  console.log(`tait dev server: http://127.0.0.1:${port}/  (web/ at /app/, proxying to ${targetHost}:${targetPort}${emulate ? ', emulating kind/score/snapshots' : ''})`);
 });

@@ -157,6 +157,30 @@ async function comparePrintedErrors(selector, errors, step) {
   return { printed, names };
 }
 
+/**
+ * The replay slider of a finished job with a non-empty snapshot list: visible,
+ * and (with two or more snapshots) the keyboard moves it and the chosen frame
+ * is fetched, decoded and drawn.
+ */
+async function replayCheck(job, step) {
+  check(await page.isVisible('#replay-slider'), `${step}: replay slider`, 'not visible although the job has snapshots');
+  if (job.replay.count < 2) {
+    pass(`${step}: replay slider`, `shown for its ${job.replay.count} snapshot (nothing to move to)`);
+    return;
+  }
+  for (const [key, index] of [['Home', 0], ['End', job.replay.count - 1]]) {
+    const loadedBefore = job.replay.loaded || 0;
+    await page.focus('#replay-slider');
+    await page.keyboard.press(key);
+    job = await waitJob((j) => (j.replay.loaded || 0) > loadedBefore && j.replay.index === index && !j.replay.loading,
+      `${step}: replay slider ${key}`, 15000);
+    check(job.snapshot.source === 'replay' && job.snapshot.step === job.replay.list[index].step, `${step}: replay slider`,
+      `${key} shows step ${job.snapshot.step}, the list's entry ${index} is step ${job.replay.list[index].step}`);
+    check(job.drawnPoints > 0, `${step}: replay slider`, 'nothing drawn');
+  }
+  pass(`${step}: replay slider`, `${job.replay.count} snapshots; Home and End load steps ${job.replay.list[0].step} and ${job.snapshot.step}`);
+}
+
 // ---- the test ------------------------------------------------------------------
 async function main() {
   // 0. Where is the page?
@@ -231,8 +255,16 @@ async function main() {
     pass('heat_plate: summary errors printed', Object.entries(heatSummary.errors || {}).map(([k, v]) => `${k}=${fmtError(v)}`).join(', '));
 
     heat = await jobState();
-    if (heat.snapshot?.hasKind) pass('snapshot kind array', 'present');
-    else skip('walls told apart (hide walls)', 'the `kind` array in binary snapshots');
+    if (heat.snapshot?.hasKind) {
+      const before = heat.drawnPoints;
+      await page.check('#hide-walls');
+      const hidden = await waitJob((j) => j.drawnPoints < before, 'hide walls', 10000);
+      await page.uncheck('#hide-walls');
+      await waitJob((j) => j.drawnPoints === before, 'show walls again', 10000);
+      pass('snapshot kind array', `hide walls: ${before} → ${hidden.drawnPoints} points; colour range ${JSON.stringify(hidden.snapshot.range)} from fluid only`);
+    } else {
+      skip('walls told apart (hide walls)', 'the `kind` array in binary snapshots');
+    }
 
     // Replay of the finished job.
     heat = await waitJob((j) => j.replay.available !== null, 'heat_plate: snapshot list', 15000);
@@ -242,16 +274,7 @@ async function main() {
       else pass('replay slider', 'the snapshot list is empty: slider hidden');
       check(!(await page.isVisible('#replay-slider')), 'replay slider', 'the slider is visible without snapshots');
     } else {
-      check(await page.isVisible('#replay-slider'), 'replay slider', 'not visible although the job has snapshots');
-      const loadedBefore = heat.replay.loaded || 0;
-      await page.focus('#replay-slider');
-      await page.keyboard.press('Home');
-      heat = await waitJob((j) => (j.replay.loaded || 0) > loadedBefore && j.replay.index === 0 && !j.replay.loading,
-        'replay slider: first snapshot', 15000);
-      check(heat.snapshot.source === 'replay' && heat.snapshot.step === heat.replay.list[0].step, 'replay slider',
-        `shows step ${heat.snapshot.step}, the list's first is ${heat.replay.list[0].step}`);
-      check(heat.drawnPoints > 0, 'replay slider', 'nothing drawn');
-      pass('replay slider', `${heat.replay.count} snapshots, first (step ${heat.snapshot.step}) drawn`);
+      await replayCheck(heat, 'heat_plate');
     }
 
     // 2. cavity ----------------------------------------------------------------
@@ -288,6 +311,9 @@ async function main() {
     await page.screenshot({ path: path.join(SHOTS, 'cavity_done.png'), fullPage: true });
     pass('cavity: finished', `${path.join(SHOTS, 'cavity_done.png')}`);
 
+    cav = await waitJob((j) => j.replay.available !== null, 'cavity: snapshot list', 15000);
+    if (cav.replay.available) await replayCheck(cav, 'cavity');
+    else if (/404/.test(cav.replay.error || '')) skip('cavity: replay slider', 'GET /jobs/{id}/snapshots (404)');
     const cavSummary = JSON.parse(await download('summary.json', 'cavity: download summary.json'));
     check(typeof cavSummary.status === 'string', 'cavity: summary.json', 'has no status');
     await comparePrintedErrors('#summary-errors', cavSummary.errors, 'cavity: summary errors printed');
