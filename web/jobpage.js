@@ -446,7 +446,7 @@ export function renderJobPage(main, state, id) {
 
   // ---- the stream ------------------------------------------------------------
   function onMessage(msg) {
-    job.seq = stream.lastSeq;
+    job.seq = stream?.lastSeq ?? msg.seq ?? job.seq; // (no stream yet: an injected message)
     const d = msg.data || {};
     switch (msg.type) {
       case 'status':
@@ -501,7 +501,7 @@ export function renderJobPage(main, state, id) {
   }
 
   function onSnapshot(snap) {
-    job.seq = stream.lastSeq;
+    job.seq = stream?.lastSeq ?? snap.seq ?? job.seq;
     job.snapshotCount++;
     latestLive = snap;
     if (!replayActive) showSnapshot(snap, 'stream');
