@@ -1,7 +1,7 @@
 // Job list (#/): GET /jobs?limit=…&status=…, newest first, polled every 2 s.
 
 import { getJson } from './api.js';
-import { h, fmtDate, fmtDuration } from './util.js';
+import { h, fmtDate, fmtDuration, fmtClock } from './util.js';
 
 const STATUSES = ['all', 'accepted', 'running', 'successful', 'failed', 'dismissed'];
 const LIMIT = 100;
@@ -13,6 +13,7 @@ export function renderJobList(main, state) {
     STATUSES.map((s) => h('option', { value: s, selected: s === state.jobs.filter }, s)));
   const info = h('p', { id: 'jobs-info', class: 'muted', 'aria-live': 'polite' }, 'Loading…');
   const body = h('tbody', { id: 'jobs-body' });
+  let table;
   main.append(
     h('h1', {}, 'Jobs'),
     h('section', { class: 'panel' },
@@ -21,7 +22,7 @@ export function renderJobList(main, state) {
         h('a', { href: '#/submit', class: 'button', id: 'new-job-link' }, 'Submit a case')),
       info,
       h('div', { class: 'table-wrap' },
-        h('table', { id: 'jobs-table' },
+        table = h('table', { id: 'jobs-table' },
           h('caption', { class: 'muted', style: 'text-align:left' }, 'Newest first; refreshed every 2 s'),
           h('thead', {}, h('tr', {},
             h('th', { scope: 'col' }, 'Case'),
@@ -49,13 +50,17 @@ export function renderJobList(main, state) {
       state.jobs.count = list.jobs.length;
       state.jobs.updated = new Date().toISOString();
       state.jobs.error = null;
+      table.classList.remove('stale');
       const text = `${list.numberMatched ?? list.jobs.length} job(s)` +
         (list.numberMatched > list.jobs.length ? `, showing the newest ${list.jobs.length}` : '');
       if (info.textContent !== text) info.textContent = text; // no repeated announcements
     } catch (err) {
       if (err.name === 'AbortError' || stopped) return;
       state.jobs.error = err.message;
-      info.textContent = `Could not load the jobs: ${err.message} (retrying)`;
+      // Never let old rows pass for current ones.
+      const asOf = state.jobs.updated ? `the statuses below are as of ${fmtClock(new Date(state.jobs.updated))}` : 'nothing loaded yet';
+      info.textContent = `Could not refresh the jobs: ${err.message}; ${asOf} (retrying)`;
+      table.classList.add('stale');
     }
     if (!stopped) timer = setTimeout(refresh, POLL_MS);
   }

@@ -236,7 +236,7 @@ export function renderJobPage(main, state, id) {
     statusEl.dataset.stale = String(job.stale);
     el['status-message'].textContent = job.message ? `— ${job.message}` : '';
     const name = job.caseName || `job ${id.slice(0, 8)}`;
-    document.title = `${name} · ${job.stale ? `${s} (reconnecting)` : s} — Tait`;
+    document.title = job.status ? `${name} · ${job.stale ? `${s} (reconnecting)` : s} — Tait` : `${name} — Tait`;
     el['stop-button'].disabled = job.status !== 'running' || job.stale;
     el['dismiss-button'].disabled = !job.status || job.status === 'dismissed';
   }

@@ -165,6 +165,7 @@ page.on('pageerror', (e) => pageErrors.push(e.message));
 
 const seen = { deletes: 0, authOk: 0, unauth: 0, wsUrls: [], checks: 0 };
 let jobStatus = 'running';
+let failJobs = false;
 const resetJob = () => { jobStatus = 'running'; };
 
 // REST + static files.
@@ -185,6 +186,7 @@ await page.route(`${ORIGIN}/**`, async (route) => {
     return json(401, { type: 'urn:tait:problem:unauthorized', title: 'Unauthorized', status: 401 }, 'application/problem+json');
   }
   seen.authOk++;
+  if (p === '/jobs' && failJobs) return json(500, { type: 'urn:tait:problem:internal', title: 'Internal error', status: 500 }, 'application/problem+json');
   if (p === '/jobs') return json(200, { jobs: [statusInfo(jobStatus)], numberMatched: 1, links: [] });
   if (p === `/jobs/${JOB}` && req.method() === 'DELETE') { seen.deletes++; jobStatus = 'dismissed'; return json(200, statusInfo('dismissed')); }
   if (p === `/jobs/${JOB}`) return json(200, statusInfo(jobStatus));
@@ -247,6 +249,12 @@ try {
   await page.focus(`#jobs-body tr[data-job="${JOB}"] a.case-link`);
   await page.waitForTimeout(2600); // one poll
   ok(await page.evaluate(() => document.activeElement?.classList.contains('case-link')), 'a poll of the job list keeps the keyboard focus');
+
+  failJobs = true;
+  await waitFor(() => page.$('#jobs-table.stale'), 'job list marked stale when a poll fails', 6000);
+  ok(/as of \d\d:\d\d:\d\d/.test(await page.textContent('#jobs-info')), 'a failed poll says the rows are "as of" their time', await page.textContent('#jobs-info'));
+  failJobs = false;
+  await waitFor(async () => !(await page.$('#jobs-table.stale')), 'job list current again', 6000);
 
   // 2. Job page: stream URL, snapshot with kind, 100 000 points.
   await page.click(`#jobs-body tr[data-job="${JOB}"] a`);
