@@ -214,7 +214,7 @@ async fn live_stream_has_binary_snapshots_subscriptions_resumption_and_reset() {
                     .iter()
                     .map(|a| a["name"].as_str().unwrap())
                     .collect();
-                assert_eq!(names, ["x", "y", "T"]);
+                assert_eq!(names, ["x", "y", "T", "kind"]);
                 assert!(
                     arrays[0].iter().all(|x| (-0.5..=1.5).contains(x)),
                     "x of plate and ghost particles"

@@ -621,10 +621,23 @@ pub async fn openapi_json() -> Json<Value> {
     Json(super::openapi::document())
 }
 
-/// Landing page (OGC API – Processes /req/core/landingpage-success).
+/// Landing page (OGC API – Processes /req/core/landingpage-success): JSON links to the API, or,
+/// for a browser (`Accept` preferring `text/html`), the web app's page (no API token needed).
 #[utoipa::path(get, path = "/", tag = "service",
-    responses((status = 200, description = "Links to the API", body = Object)))]
-pub async fn landing() -> Json<Value> {
+    responses((status = 200, description = "Links to the API (JSON); the web app's `index.html` when `Accept` prefers `text/html`", body = Object)))]
+pub async fn landing(headers: HeaderMap) -> Response {
+    if super::web::prefers_html(&headers) {
+        return super::web::index(&headers);
+    }
+    let mut resp = landing_json().into_response();
+    resp.headers_mut().insert(
+        header::VARY,
+        HeaderValue::from_static("accept, authorization"),
+    );
+    resp
+}
+
+fn landing_json() -> Json<Value> {
     Json(json!({
         "title": "Tait",
         "description": "Runs Smoothed Particle Hydrodynamics simulations",

@@ -6,7 +6,8 @@
 //! digits of its digest.
 //!
 //! While no token exists the server is open (loopback only, unless `--insecure`). Once one exists,
-//! every route but `/healthz` needs one, sent as `Authorization: Bearer TOKEN` or, where a browser
+//! every route but `/healthz`, the web app's files (`/app/…`) and its page at `/` (a request
+//! preferring `text/html`) needs one, sent as `Authorization: Bearer TOKEN` or, where a browser
 //! cannot set headers (WebSocket, download links), as the `access_token` query parameter (RFC 6750
 //! §2.3). A token sees and dismisses only the jobs it submitted; an admin token sees all. Per-token
 //! limits cap its running and queued jobs.
@@ -278,7 +279,11 @@ fn unauthorized(detail: &str, error: &str) -> Problem {
 /// Middleware: finds the caller and stores a [`Principal`] in the request's extensions, or
 /// answers 401.
 pub async fn authenticate(State(st): State<AppState>, mut req: Request, next: Next) -> Response {
-    if req.uri().path() == "/healthz" {
+    let path = req.uri().path();
+    let open = path == "/healthz"
+        || path.starts_with("/app/")
+        || (path == "/" && super::web::prefers_html(req.headers()));
+    if open {
         req.extensions_mut().insert(Principal::anonymous());
         return next.run(req).await;
     }

@@ -27,6 +27,7 @@ pub mod openapi;
 pub mod problem;
 pub mod processes;
 pub mod store;
+pub mod web;
 pub mod ws;
 
 pub use config::{ConfigError, ServeConfig};
@@ -108,6 +109,7 @@ pub fn router(state: AppState) -> Router {
         .route("/jobs/{id}/results", get(api::list_results))
         .route("/jobs/{id}/results/{*file}", get(api::get_result))
         .route("/jobs/{id}/stream", get(ws::stream))
+        .route("/app/{file}", get(web::app_file))
         .fallback(api::not_found)
         .method_not_allowed_fallback(api::method_not_allowed)
         .layer(DefaultBodyLimit::max(limit))

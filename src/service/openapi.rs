@@ -25,6 +25,7 @@ use utoipa::OpenApi;
         api::create_job, api::list_jobs, api::get_job, api::dismiss_job, api::stop_job,
         api::continue_job,
         api::list_results, api::get_result,
+        super::web::app_file,
         processes::list_processes, processes::describe_process, processes::execute,
     ),
     components(schemas(

@@ -12,6 +12,7 @@ use super::model::JobStatus;
 use super::observe::{decimate, SNAPSHOT_CAP};
 use super::problem::{Kind as P, Problem};
 use super::AppState;
+use crate::sph::snapshot::{ParticleKind, Snapshot};
 use axum::extract::rejection::QueryRejection;
 use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{Extension, Path, Query, State};
@@ -224,25 +225,40 @@ pub(crate) fn residual_rows(path: &std::path::Path) -> Option<(Vec<String>, Vec<
     Some((header, rows))
 }
 
+/// The stream's code of a particle kind: 0 fluid, 1 boundary (walls, ghosts).
+pub fn kind_code(k: ParticleKind) -> f32 {
+    match k {
+        ParticleKind::Fluid => 0.0,
+        ParticleKind::Boundary => 1.0,
+    }
+}
+
 /// Renders the latest snapshot for one client, JSON or binary.
 fn snapshot_message(job: Uuid, seq: u64, frame: &SnapFrame, opts: &Opts) -> Message {
     let s = decimate(&frame.snap, opts.max_points, opts.fields.as_deref());
-    let f32s = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
-    if !opts.binary {
-        let mut fields = serde_json::Map::new();
-        let mut units = serde_json::Map::new();
-        units.insert("x".into(), "m".into());
-        units.insert("y".into(), "m".into());
-        for f in &s.fields {
-            fields.insert(f.name.clone(), json!(f32s(&f.values)));
-            units.insert(f.name.clone(), json!(f.unit));
-        }
-        let data = json!({
-            "step": s.step, "time": s.time, "count": s.len(), "total": frame.total,
-            "x": f32s(&s.x), "y": f32s(&s.y), "fields": fields, "units": units,
-        });
-        return Message::Text(render(job, Kind::Snapshot, seq, &data).into());
+    if opts.binary {
+        return Message::Binary(encode_binary(job, seq, &s, frame.total).into());
     }
+    let f32s = |v: &[f64]| v.iter().map(|&x| x as f32).collect::<Vec<f32>>();
+    let mut fields = serde_json::Map::new();
+    let mut units = serde_json::Map::new();
+    units.insert("x".into(), "m".into());
+    units.insert("y".into(), "m".into());
+    for f in &s.fields {
+        fields.insert(f.name.clone(), json!(f32s(&f.values)));
+        units.insert(f.name.clone(), json!(f.unit));
+    }
+    let kind: Vec<u8> = s.kind.iter().map(|&k| kind_code(k) as u8).collect();
+    let data = json!({
+        "step": s.step, "time": s.time, "count": s.len(), "total": frame.total,
+        "x": f32s(&s.x), "y": f32s(&s.y), "fields": fields, "units": units, "kind": kind,
+    });
+    Message::Text(render(job, Kind::Snapshot, seq, &data).into())
+}
+
+/// One binary snapshot frame (layout: `api/ws-protocol.md`) of `s`, `total` particles before
+/// decimation: the stream's frames and `GET /jobs/{id}/snapshots/{index}` share it.
+pub fn encode_binary(job: Uuid, seq: u64, s: &Snapshot, total: usize) -> Vec<u8> {
     let mut arrays = vec![
         json!({"name": "x", "unit": "m"}),
         json!({"name": "y", "unit": "m"}),
@@ -252,8 +268,9 @@ fn snapshot_message(job: Uuid, seq: u64, frame: &SnapFrame, opts: &Opts) -> Mess
             .iter()
             .map(|f| json!({"name": f.name, "unit": f.unit})),
     );
+    arrays.push(json!({"name": "kind", "unit": "1"}));
     let data = json!({
-        "step": s.step, "time": s.time, "count": s.len(), "total": frame.total,
+        "step": s.step, "time": s.time, "count": s.len(), "total": total,
         "encoding": "f32le", "arrays": arrays,
     });
     let mut header = render(job, Kind::Snapshot, seq, &data).into_bytes();
@@ -262,7 +279,7 @@ fn snapshot_message(job: Uuid, seq: u64, frame: &SnapFrame, opts: &Opts) -> Mess
         header.push(b' ');
     }
     let n = s.len();
-    let mut buf = Vec::with_capacity(4 + header.len() + 4 * n * (2 + s.fields.len()));
+    let mut buf = Vec::with_capacity(4 + header.len() + 4 * n * (3 + s.fields.len()));
     buf.extend_from_slice(&(header.len() as u32).to_le_bytes());
     buf.extend_from_slice(&header);
     for v in [&s.x, &s.y]
@@ -273,7 +290,10 @@ fn snapshot_message(job: Uuid, seq: u64, frame: &SnapFrame, opts: &Opts) -> Mess
             buf.extend_from_slice(&(x as f32).to_le_bytes());
         }
     }
-    Message::Binary(buf.into())
+    for &k in &s.kind {
+        buf.extend_from_slice(&kind_code(k).to_le_bytes());
+    }
+    buf
 }
 
 async fn send(
