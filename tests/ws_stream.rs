@@ -387,3 +387,165 @@ async fn stalled_clients_do_not_slow_the_solver_by_more_than_5_percent() {
     );
     assert!(grow < 256 * 1024, "memory grew by {grow} KiB");
 }
+
+/// Follows a job's binary stream from the start to `end`: the last snapshot's `kind` counts
+/// (fluid, boundary), the last `score` before `end`, the `end` message.
+async fn follow_scores(s: &TestServer, id: &str) -> ((usize, usize), Option<Value>, Value) {
+    let mut ws = connect(
+        s,
+        &format!("/jobs/{id}/stream?format=binary&max_points=100000"),
+    )
+    .await;
+    let mut kinds = None;
+    let mut score = None;
+    let mut end = None;
+    while let Some(m) = next(&mut ws, Duration::from_secs(60)).await {
+        match m.v["type"].as_str().unwrap() {
+            "snapshot" => {
+                let d = &m.v["data"];
+                let names: Vec<&str> = d["arrays"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|a| a["name"].as_str().unwrap())
+                    .collect();
+                assert_eq!(names.last(), Some(&"kind"), "kind comes after the fields");
+                assert_eq!(
+                    d["count"], d["total"],
+                    "the snapshot is under max_points: no decimation"
+                );
+                let k = m.arrays.unwrap().pop().unwrap();
+                assert!(k.iter().all(|&c| c == 0.0 || c == 1.0), "kind is 0 or 1");
+                let fluid = k.iter().filter(|&&c| c == 0.0).count();
+                kinds = Some((fluid, k.len() - fluid));
+            }
+            "score" => {
+                assert!(end.is_none(), "no score after end");
+                score = Some(m.v["data"].clone());
+            }
+            "end" => end = Some(m.v["data"].clone()),
+            _ => {}
+        }
+    }
+    (kinds.expect("a snapshot"), score, end.expect("end"))
+}
+
+/// The last score's errors are bit-equal to `summary.json`'s: the same scoring function on the
+/// same final state (the observer scores the full f64 snapshot the runner hands it before
+/// `on_end`, the summary scores the state the run returns), and both go through serde_json's
+/// round-trip float formatting.
+fn assert_score_equals_summary(score: &Value, summary: &Value) {
+    let errors = summary["errors"].as_object().expect("summary errors");
+    assert!(!errors.is_empty());
+    assert_eq!(
+        score["errors"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .collect::<Vec<_>>(),
+        errors.keys().collect::<Vec<_>>(),
+        "the same error names"
+    );
+    for (k, v) in errors {
+        assert_eq!(
+            score["errors"][k].as_f64().unwrap().to_bits(),
+            v.as_f64().unwrap().to_bits(),
+            "{k}: score {} vs summary {v}",
+            score["errors"][k]
+        );
+    }
+    assert_eq!(score["step"], summary["steps"], "the final state is scored");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[cfg_attr(debug_assertions, ignore)]
+async fn cavity_streams_kind_and_a_live_score_whose_last_equals_the_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = TestServer::start(config(dir.path())).await;
+    let mut c: Value =
+        serde_json::from_str(tait::cases::shipped::shipped("lid_driven_cavity").unwrap()).unwrap();
+    c["resolution"]["nx"] = 20.into();
+    c["run"]["t_end"] = 1.0.into();
+    c["output"] = json!({ "snapshot_interval": 0.1, "residual_every": 100, "vtk": false });
+    let id = s.submit(&c).await;
+    let ((fluid, boundary), score, end) = follow_scores(&s, &id).await;
+    assert_eq!(end["status"], "successful", "{end}");
+    let summary = &end["summary"];
+    assert_eq!(
+        fluid as u64,
+        summary["particles"]["fluid"].as_u64().unwrap()
+    );
+    assert_eq!(
+        boundary as u64,
+        summary["particles"]["boundary"].as_u64().unwrap()
+    );
+    let score = score.expect("a score message before end");
+    assert_score_equals_summary(&score, summary);
+    let profiles = score["profiles"].as_array().unwrap();
+    let names: Vec<&str> = profiles
+        .iter()
+        .map(|p| p["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["u_vs_y", "v_vs_x"]);
+    for p in profiles {
+        assert_eq!(p["reference"].as_array().unwrap().len(), 15, "Ghia's table");
+        assert_eq!(p["sampled"].as_array().unwrap().len(), 15);
+        assert!(p["reference_label"].as_str().unwrap().contains("Ghia"));
+    }
+
+    // A client connecting after the end gets the score after the snapshot, before `end`.
+    let mut ws = connect(&s, &format!("/jobs/{id}/stream")).await;
+    let mut order = Vec::new();
+    while let Some(m) = next(&mut ws, Duration::from_secs(10)).await {
+        let t = m.v["type"].as_str().unwrap().to_owned();
+        if t == "score" {
+            assert_score_equals_summary(&m.v["data"], summary);
+        }
+        order.push(t);
+    }
+    let pos = |t: &str| order.iter().position(|o| o == t).expect(t);
+    assert!(
+        pos("snapshot") < pos("score") && pos("score") < pos("end"),
+        "{order:?}"
+    );
+
+    // The cost of one live score at this size (what the solver thread pays at most once a second).
+    let job_dir = dir.path().join("jobs").join(&id);
+    let state = tait::io::json::read_final_json(&job_dir.join("final.json")).unwrap();
+    let case = tait::cases::parse_case(&c.to_string()).unwrap();
+    let t0 = Instant::now();
+    let runs = 20;
+    for _ in 0..runs {
+        assert!(tait::run::live::live_score(&case, &state).is_some());
+    }
+    eprintln!(
+        "live_score: {:.3} ms per call on {} particles (cavity 20×20)",
+        t0.elapsed().as_secs_f64() * 1e3 / runs as f64,
+        state.len()
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn heat_plate_streams_kind_and_a_score_equal_to_the_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = TestServer::start(config(dir.path())).await;
+    let id = s.submit(&heat_plate()).await;
+    let ((fluid, boundary), score, end) = follow_scores(&s, &id).await;
+    assert_eq!(end["status"], "successful", "{end}");
+    let summary = &end["summary"];
+    assert_eq!(
+        fluid as u64,
+        summary["particles"]["fluid"].as_u64().unwrap()
+    );
+    assert_eq!(
+        boundary as u64,
+        summary["particles"]["boundary"].as_u64().unwrap()
+    );
+    let score = score.expect("a score message before end");
+    assert_score_equals_summary(&score, summary);
+    let p = &score["profiles"][0];
+    assert_eq!(p["name"], "T_vs_d");
+    let sampled = p["sampled"].as_array().unwrap();
+    assert!(sampled.len() >= 10, "{p}");
+    assert_eq!(p["reference"].as_array().unwrap().len(), sampled.len());
+}

@@ -542,6 +542,143 @@ impl PvdAppender {
     }
 }
 
+/// The `(timestep, file)` entries of a `.pvd` collection Tait wrote, in order (`file`
+/// relative to the `.pvd`'s folder, XML entities decoded).
+pub fn read_pvd(path: &Path) -> Result<Vec<(f64, String)>> {
+    let text = std::fs::read_to_string(path).map_err(|e| IoError::read(path, e))?;
+    let attr = |tag: &str, name: &str| -> Option<String> {
+        let key = format!(" {name}=\"");
+        let start = tag.find(&key)? + key.len();
+        let len = tag[start..].find('"')?;
+        Some(
+            tag[start..start + len]
+                .replace("&quot;", "\"")
+                .replace("&lt;", "<")
+                .replace("&gt;", ">")
+                .replace("&apos;", "'")
+                .replace("&amp;", "&"),
+        )
+    };
+    let mut out = Vec::new();
+    for tag in text.split("<DataSet").skip(1) {
+        let tag = tag.split("/>").next().unwrap_or("");
+        let time = attr(tag, "timestep")
+            .and_then(|t| t.parse::<f64>().ok())
+            .ok_or_else(|| IoError::parse(path, "a DataSet without a numeric timestep"))?;
+        let file =
+            attr(tag, "file").ok_or_else(|| IoError::parse(path, "a DataSet without a file"))?;
+        out.push((time, file));
+    }
+    Ok(out)
+}
+
+/// The `step` of a `.vtu` Tait wrote, from its header comment (reads the first line or two).
+pub fn vtu_step(path: &Path) -> Result<u64> {
+    use std::io::Read;
+    let mut head = [0u8; 512];
+    let mut f = std::fs::File::open(path).map_err(|e| IoError::read(path, e))?;
+    let n = f.read(&mut head).map_err(|e| IoError::read(path, e))?;
+    let head = String::from_utf8_lossy(&head[..n]);
+    head.split("step=")
+        .nth(1)
+        .and_then(|r| r.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|d| d.parse().ok())
+        .ok_or_else(|| IoError::parse(path, "no `step=` in the header comment"))
+}
+
+/// Reads a `.vtu` Tait wrote ([`write_vtu`]) back into a [`Snapshot`], bit-exact: positions,
+/// every scalar field with its unit (from the header comment), the `kind` array (absent: every
+/// particle is `default_kind`), step and time. The derived `velocity` vector is not a field.
+/// Files of other writers are read when they have the same shape (one inline piece, Float64
+/// points and scalar arrays).
+pub fn read_vtu(path: &Path, default_kind: ParticleKind) -> Result<Snapshot> {
+    use vtkio::model::{Attribute, DataSet, IOBuffer, Piece};
+    let step = vtu_step(path).unwrap_or(0);
+    let head = {
+        use std::io::Read;
+        let mut head = [0u8; 4096];
+        let mut f = std::fs::File::open(path).map_err(|e| IoError::read(path, e))?;
+        let n = f.read(&mut head).map_err(|e| IoError::read(path, e))?;
+        String::from_utf8_lossy(&head[..n]).into_owned()
+    };
+    let comment = head.split("-->").next().unwrap_or("");
+    let time = comment
+        .split("time=")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|t| t.trim_end_matches(';').parse::<f64>().ok());
+    let units: Vec<(String, String)> = comment
+        .split("units:")
+        .nth(1)
+        .map(|u| u.split(';').next().unwrap_or(""))
+        .unwrap_or("")
+        .split_whitespace()
+        .filter_map(|kv| kv.split_once('='))
+        .map(|(k, v)| (k.to_owned(), v.to_owned()))
+        .collect();
+    let vtk = vtkio::Vtk::import(path).map_err(|e| IoError::parse(path, e.to_string()))?;
+    let piece = match vtk.data {
+        DataSet::UnstructuredGrid { mut pieces, .. } if pieces.len() == 1 => {
+            match pieces.remove(0) {
+                Piece::Inline(p) => *p,
+                _ => return Err(IoError::invalid(path, "the piece is not inline")),
+            }
+        }
+        _ => return Err(IoError::invalid(path, "not one UnstructuredGrid piece")),
+    };
+    let pts = match &piece.points {
+        IOBuffer::F64(v) => v.clone(),
+        IOBuffer::F32(v) => v.iter().map(|&x| f64::from(x)).collect(),
+        _ => return Err(IoError::invalid(path, "points are not Float64/Float32")),
+    };
+    let n = pts.len() / 3;
+    let mut snap = Snapshot {
+        step,
+        time: time.unwrap_or(0.0),
+        x: pts.iter().step_by(3).copied().collect(),
+        y: pts.iter().skip(1).step_by(3).copied().collect(),
+        kind: vec![default_kind; n],
+        fields: Vec::new(),
+    };
+    for a in &piece.data.point {
+        let Attribute::DataArray(d) = a else { continue };
+        if d.elem.num_comp() != 1 {
+            continue;
+        }
+        let vals: Vec<f64> = match &d.data {
+            IOBuffer::F64(v) => v.clone(),
+            IOBuffer::F32(v) => v.iter().map(|&x| f64::from(x)).collect(),
+            IOBuffer::I32(v) => v.iter().map(|&x| f64::from(x)).collect(),
+            _ => continue,
+        };
+        if vals.len() != n {
+            return Err(IoError::invalid(
+                path,
+                format!("array {} has {} values for {n} points", d.name, vals.len()),
+            ));
+        }
+        if d.name == "kind" {
+            snap.kind = vals
+                .iter()
+                .map(|&k| {
+                    if k == 0.0 {
+                        ParticleKind::Fluid
+                    } else {
+                        ParticleKind::Boundary
+                    }
+                })
+                .collect();
+            continue;
+        }
+        let unit = units
+            .iter()
+            .find(|(k, _)| *k == d.name)
+            .map_or("", |(_, u)| u.as_str());
+        snap.fields.push(crate::sph::snapshot::Field::new(&d.name, unit, vals));
+    }
+    Ok(snap)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -598,6 +735,44 @@ mod tests {
         assert!(!comment_safe("a--b-").contains("--"));
         assert!(!comment_safe("a--b-").ends_with('-'));
         assert_eq!(comment_safe("m/s"), "m/s");
+    }
+
+    #[test]
+    fn read_vtu_round_trips_what_write_vtu_wrote() {
+        use crate::sph::snapshot::Field;
+        let dir = std::env::temp_dir().join(format!("tait-vtu-rt-{}", std::process::id()));
+        let path = dir.join("snapshots/c_00003.vtu");
+        let n = 7;
+        let snap = Snapshot {
+            step: 42,
+            time: 0.1 + 0.2,
+            x: (0..n).map(|i| i as f64 / 3.0).collect(),
+            y: (0..n).map(|i| -(i as f64) * 1e-300).collect(),
+            kind: (0..n)
+                .map(|i| if i % 3 == 0 { ParticleKind::Boundary } else { ParticleKind::Fluid })
+                .collect(),
+            fields: vec![
+                Field::new("vx", "m/s", (0..n).map(|i| (i as f64).sin()).collect()),
+                Field::new("vy", "m/s", (0..n).map(|i| (i as f64).cos()).collect()),
+                Field::new("p", "Pa", (0..n).map(|i| i as f64 * 1e5).collect()),
+            ],
+        };
+        write_vtu(&path, &snap).expect("write");
+        let back = read_vtu(&path, ParticleKind::Fluid).expect("read");
+        assert_eq!(back, snap);
+        let mut pvd = PvdCollection::new();
+        pvd.push(0.3, "snapshots/c_00003.vtu");
+        pvd.push(1.5, "snapshots/a&b.vtu");
+        pvd.write(&dir.join("c.pvd")).expect("pvd");
+        let entries = read_pvd(&dir.join("c.pvd")).expect("read pvd");
+        assert_eq!(
+            entries,
+            vec![
+                (0.3, "snapshots/c_00003.vtu".to_owned()),
+                (1.5, "snapshots/a&b.vtu".to_owned())
+            ]
+        );
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

@@ -137,7 +137,6 @@ pub fn run(
     if !p.is_symmetric() && case.run.stop == StopRule::Steady {
         obs.on_log("operator is not symmetric (non-uniform conductivity with Brookshaw's form): marching to steady state instead of conjugate gradient");
     }
-    let steady = case.run.stop == StopRule::Steady;
     let (termination, last) = if direct(case, &p) {
         p.solve_steady(
             &info,
@@ -170,7 +169,7 @@ pub fn run(
         };
         runner::run_from(&mut p, &info, &ctl, obs, cancel, from)
     };
-    let errors = heat_plate::score(case, spec, &last, steady, spacing(case));
+    let errors = errors(case, spec, &last);
     Ok(Outcome {
         termination,
         last,
@@ -179,6 +178,18 @@ pub fn run(
         errors,
         events: std::collections::BTreeMap::new(),
     })
+}
+
+/// The errors of a heat state against the plate's exact solution, as the summary reports them:
+/// steady for `run.stop = steady`, else the transient at the state's time (°C, see
+/// [`heat_plate::score`]). The live score ([`super::live::live_score`]) calls this too.
+pub(crate) fn errors(
+    case: &Case,
+    spec: &HeatSpec,
+    snap: &crate::sph::snapshot::Snapshot,
+) -> std::collections::BTreeMap<String, f64> {
+    let steady = case.run.stop == StopRule::Steady;
+    heat_plate::score(case, spec, snap, steady, spacing(case))
 }
 
 /// The particle counts [`crate::cases::build::heat_setup`] produces, without laying anything

@@ -14,6 +14,7 @@ pub mod bench;
 pub mod checkpoint;
 pub mod fluid;
 pub mod heat;
+pub mod live;
 pub mod provenance;
 pub mod stress;
 pub mod throughput;
@@ -354,10 +355,20 @@ pub fn check(case: &Case) -> Result<CheckReport, RunError> {
 /// Scores a final state against the case's steady reference (heat plate series, Ghia's cavity
 /// tables), with the same code a run uses: for comparing peers' outputs like for like.
 pub fn score_steady(case: &Case, snap: &Snapshot) -> Result<BTreeMap<String, f64>, RunError> {
+    steady_score(case, snap).map(|(errors, _)| errors)
+}
+
+/// [`score_steady`]'s errors and the profile rows behind them (Ghia's centre lines; none for
+/// the heat plate, whose errors are over all scored particles).
+pub(crate) fn steady_score(
+    case: &Case,
+    snap: &Snapshot,
+) -> Result<(BTreeMap<String, f64>, Vec<crate::cases::reference::ProfileRow>), RunError> {
     let dx = crate::cases::build::spacing(case);
     match &case.physics {
-        Physics::Heat(spec) => Ok(crate::cases::reference::heat_plate::score(
-            case, spec, snap, true, dx,
+        Physics::Heat(spec) => Ok((
+            crate::cases::reference::heat_plate::score(case, spec, snap, true, dx),
+            Vec::new(),
         )),
         Physics::Fluid(spec) => match spec.reference.ghia() {
             Some(re) => {
@@ -369,8 +380,7 @@ pub fn score_steady(case: &Case, snap: &Snapshot) -> Result<BTreeMap<String, f64
                     spec.reference_velocity,
                     dx,
                     re,
-                )
-                .0)
+                ))
             }
             None => Err(RunError::Setup(format!(
                 "no steady reference to score against ({:?})",

@@ -33,6 +33,7 @@ pub enum Kind {
     Lagged,
     Reset,
     End,
+    Score,
 }
 
 impl Kind {
@@ -170,6 +171,8 @@ struct Inner {
     status: Value,
     end: Option<Value>,
     snapshot: Option<Arc<SnapFrame>>,
+    /// The latest `score` data.
+    score: Option<Value>,
 }
 
 pub struct Hub {
@@ -200,6 +203,7 @@ impl Hub {
                 status: Value::Null,
                 end: None,
                 snapshot: None,
+                score: None,
             }),
             tx: broadcast::channel(BROADCAST_CAPACITY).0,
         }
@@ -290,6 +294,15 @@ impl Hub {
         self.push(&mut g, Kind::Snapshot, String::new())
     }
 
+    /// Publishes a `score` message (the live error against the reference) and remembers it:
+    /// a new subscriber gets the latest right after the snapshot.
+    pub fn publish_score(&self, data: Value) -> u64 {
+        let mut g = self.lock();
+        let seq = self.publish_locked(&mut g, Kind::Score, &data);
+        g.score = Some(data);
+        seq
+    }
+
     pub fn latest_snapshot(&self) -> Option<Arc<SnapFrame>> {
         self.lock().snapshot.clone()
     }
@@ -367,6 +380,9 @@ impl Hub {
             let seq = g.next_seq;
             g.next_seq += 1;
             preamble.push(Out::Snapshot { seq, frame: f });
+        }
+        if let Some(score) = g.score.clone() {
+            preamble.push(self.synth(&mut g, Kind::Score, &score));
         }
         if let Some(end) = g.end.clone() {
             preamble.push(self.synth(&mut g, Kind::End, &end));

@@ -650,7 +650,7 @@ impl JobManager {
             (_, Err(e), _) => ExecOutcome::Error(format!("creating {}: {e}", dir.display())),
             (_, _, None) => ExecOutcome::Error("the job's case is gone".to_owned()),
             (Ok(start), Ok(()), Some(case)) => {
-                let (observer, taps) = StreamObserver::new();
+                let (observer, taps) = StreamObserver::new(Some(case.clone()));
                 let pump = tokio::spawn(pump(taps, job.clone(), dir.clone()));
                 let mut exec = self.executor.execute(ExecRequest {
                     job: job.id,
@@ -850,6 +850,16 @@ async fn pump(mut taps: Taps, job: Arc<LiveJob>, dir: PathBuf) {
             }
         }
     };
+    let mut last_score: Option<Arc<crate::run::live::LiveScore>> = None;
+    let publish_score = |last: &mut Option<Arc<crate::run::live::LiveScore>>, taps: &Taps| {
+        let latest = taps.scores.borrow().clone();
+        if let Some(sc) = latest {
+            if !last.as_ref().is_some_and(|l| Arc::ptr_eq(l, &sc)) {
+                *last = Some(sc.clone());
+                hub.publish_score(to_value(&*sc));
+            }
+        }
+    };
     let lagged = |taps: &Taps| {
         let d = taps.dropped.swap(0, Ordering::Relaxed);
         if d > 0 {
@@ -891,6 +901,11 @@ async fn pump(mut taps: Taps, job: Arc<LiveJob>, dir: PathBuf) {
                 hub.publish_rows(rows);
             }
             super::observe::Event::Snapshot => publish_latest(&mut last, &taps),
+            super::observe::Event::Score => {
+                // The scored state's snapshot goes out first.
+                publish_latest(&mut last, &taps);
+                publish_score(&mut last_score, &taps);
+            }
             super::observe::Event::Log(message) => {
                 hub.publish(Kind::Log, &json!({ "message": message }));
             }
@@ -947,5 +962,6 @@ async fn pump(mut taps: Taps, job: Arc<LiveJob>, dir: PathBuf) {
         hub.publish_rows(rows);
     }
     publish_latest(&mut last, &taps);
+    publish_score(&mut last_score, &taps);
     lagged(&taps);
 }

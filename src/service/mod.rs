@@ -26,6 +26,7 @@ pub mod observe;
 pub mod openapi;
 pub mod problem;
 pub mod processes;
+pub mod replay;
 pub mod store;
 pub mod web;
 pub mod ws;
@@ -109,6 +110,8 @@ pub fn router(state: AppState) -> Router {
         .route("/jobs/{id}/results", get(api::list_results))
         .route("/jobs/{id}/results/{*file}", get(api::get_result))
         .route("/jobs/{id}/stream", get(ws::stream))
+        .route("/jobs/{id}/snapshots", get(replay::list_snapshots))
+        .route("/jobs/{id}/snapshots/{index}", get(replay::get_snapshot))
         .route("/app/{file}", get(web::app_file))
         .fallback(api::not_found)
         .method_not_allowed_fallback(api::method_not_allowed)

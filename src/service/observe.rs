@@ -10,6 +10,8 @@
 //!   returned, so they can never be dropped.
 
 use super::model::{Metrics, Particles};
+use crate::cases::model::Case;
+use crate::run::live::{live_score, LiveScore};
 use crate::sph::observer::{Observer, Resumed, RunInfo, StepReport, Termination};
 use crate::sph::snapshot::{Field, Snapshot};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -23,6 +25,8 @@ pub const PROGRESS_INTERVAL: Duration = Duration::from_millis(100);
 pub const CHANNEL_CAPACITY: usize = 256;
 /// Largest snapshot kept for the stream, points (clients ask for at most this many).
 pub const SNAPSHOT_CAP: usize = 100_000;
+/// Least wall time between two live scores (the final state is always scored).
+pub const SCORE_INTERVAL: Duration = Duration::from_secs(1);
 /// Residual rows held back while the channel is full; older ones are dropped.
 const PENDING_ROWS_CAP: usize = 10_000;
 
@@ -36,6 +40,8 @@ pub enum Event {
     Rows(Vec<Vec<f64>>),
     /// A new snapshot is in the watch.
     Snapshot,
+    /// A new live score is in the score watch.
+    Score,
     Log(String),
     /// The run resumed from a checkpoint at `step` (or continued another's): the message for
     /// the job, and whether the results folder's residual history up to `step` is this run's
@@ -51,6 +57,8 @@ pub enum Event {
 pub struct Taps {
     pub events: mpsc::Receiver<Event>,
     pub snapshots: watch::Receiver<Option<(Arc<Snapshot>, usize)>>,
+    /// The latest live score (of a snapshot already in, or before, `snapshots`).
+    pub scores: watch::Receiver<Option<Arc<LiveScore>>>,
     /// Messages dropped since the pump last looked.
     pub dropped: Arc<AtomicU64>,
     /// Residual rows the observer could not send before the run ended.
@@ -60,6 +68,12 @@ pub struct Taps {
 pub struct StreamObserver {
     tx: mpsc::Sender<Event>,
     snap: watch::Sender<Option<(Arc<Snapshot>, usize)>>,
+    score: watch::Sender<Option<Arc<LiveScore>>>,
+    /// The case scored against (`None`: no live score).
+    case: Option<Case>,
+    last_score: Option<Instant>,
+    /// The latest full snapshot not scored yet (scored at the end: the final state).
+    unscored: Option<Arc<Snapshot>>,
     dropped: Arc<AtomicU64>,
     leftover: Arc<Mutex<Vec<Vec<f64>>>>,
     pending: Vec<Vec<f64>>,
@@ -113,15 +127,21 @@ impl LastStep {
 }
 
 impl StreamObserver {
-    pub fn new() -> (Self, Taps) {
+    /// An observer streaming a run of `case` (`None`: no live score).
+    pub fn new(case: Option<Case>) -> (Self, Taps) {
         let (tx, events) = mpsc::channel(CHANNEL_CAPACITY);
         let (snap, snapshots) = watch::channel(None);
+        let (score, scores) = watch::channel(None);
         let dropped = Arc::new(AtomicU64::new(0));
         let leftover = Arc::new(Mutex::new(Vec::new()));
         (
             Self {
                 tx,
                 snap,
+                score,
+                case,
+                last_score: None,
+                unscored: None,
                 dropped: dropped.clone(),
                 leftover: leftover.clone(),
                 pending: Vec::new(),
@@ -136,6 +156,7 @@ impl StreamObserver {
             Taps {
                 events,
                 snapshots,
+                scores,
                 dropped,
                 leftover,
             },
@@ -146,6 +167,18 @@ impl StreamObserver {
         self.tx.try_send(e).map_err(|e| match e {
             mpsc::error::TrySendError::Full(e) | mpsc::error::TrySendError::Closed(e) => e,
         })
+    }
+
+    /// Scores `snap` (the full state) and hands the score to the pump (latest only, like
+    /// snapshots: never dropped at the end, never blocking).
+    fn score(&mut self, snap: &Snapshot) {
+        let Some(case) = &self.case else { return };
+        self.last_score = Some(Instant::now());
+        self.unscored = None;
+        if let Some(sc) = live_score(case, snap) {
+            self.score.send_replace(Some(Arc::new(sc)));
+            let _ = self.send(Event::Score);
+        }
     }
 
     fn drop_one(&self) {
@@ -234,14 +267,25 @@ impl Observer for StreamObserver {
 
     fn on_snapshot(&mut self, snap: &Snapshot) {
         let total = snap.len();
-        let s = if total > SNAPSHOT_CAP {
+        let s = Arc::new(if total > SNAPSHOT_CAP {
             decimate(snap, SNAPSHOT_CAP, None)
         } else {
             snap.clone()
-        };
-        self.snap.send_replace(Some((Arc::new(s), total)));
+        });
+        self.snap.send_replace(Some((s.clone(), total)));
         if self.send(Event::Snapshot).is_err() {
             // The pump looks at the watch once more at the end; nothing is lost but a frame.
+        }
+        if self.case.is_some() {
+            let due = self.last_score.is_none_or(|t| t.elapsed() >= SCORE_INTERVAL);
+            if due {
+                // Scored before the snapshot reaches any client, on the full state.
+                self.score(snap);
+            } else if total > SNAPSHOT_CAP {
+                self.unscored = Some(Arc::new(snap.clone()));
+            } else {
+                self.unscored = Some(s);
+            }
         }
     }
 
@@ -264,6 +308,10 @@ impl Observer for StreamObserver {
     }
 
     fn on_end(&mut self, _end: &Termination) {
+        // The final state (the runner delivers it before `on_end`) is always scored.
+        if let Some(s) = self.unscored.take() {
+            self.score(&s);
+        }
         if self.last.pending {
             let last = std::mem::take(&mut self.last);
             self.flush(&last.report());

@@ -25,12 +25,14 @@ use utoipa::OpenApi;
         api::create_job, api::list_jobs, api::get_job, api::dismiss_job, api::stop_job,
         api::continue_job,
         api::list_results, api::get_result,
+        super::replay::list_snapshots, super::replay::get_snapshot,
         super::web::app_file,
         processes::list_processes, processes::describe_process, processes::execute,
     ),
     components(schemas(
         StatusInfo, JobStatus, Metrics, Particles, Link, JobList, ResultFile, ResultList,
         CaseEntry, CaseList, Problem, FieldProblem,
+        super::replay::SnapshotEntry, super::replay::SnapshotList,
     )),
     tags(
         (name = "processes", description = "OGC API – Processes: the process list, its description, execution"),

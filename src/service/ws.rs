@@ -192,12 +192,18 @@ fn ended_hub(rec: &super::store::JobRecord, dir: &std::path::Path) -> Arc<Hub> {
         }
         if let Ok(snap) = crate::io::json::read_final_json(&dir.join("final.json")) {
             let total = snap.len();
+            let score = crate::cases::parse_case(&rec.case_json)
+                .ok()
+                .and_then(|case| crate::run::live::live_score(&case, &snap));
             let snap = if total > SNAPSHOT_CAP {
                 decimate(&snap, SNAPSHOT_CAP, None)
             } else {
                 snap
             };
             hub.publish_snapshot(Arc::new(snap), total);
+            if let Some(sc) = score {
+                hub.publish_score(serde_json::to_value(&sc).unwrap_or(Value::Null));
+            }
         }
     }
     if rec.status.is_terminal() {

@@ -165,7 +165,17 @@ async function comparePrintedErrors(selector, errors, step) {
 async function replayCheck(job, step) {
   check(await page.isVisible('#replay-slider'), `${step}: replay slider`, 'not visible although the job has snapshots');
   if (job.replay.count < 2) {
-    pass(`${step}: replay slider`, `shown for its ${job.replay.count} snapshot (nothing to move to)`);
+    // One stored snapshot (the heat plate's direct solve): Home/End do not move the slider, so
+    // no `input` event would fire and waiting for a load would race nothing. Fire the slider's
+    // `input` itself and require the frame to be fetched, decoded and drawn.
+    const loadedBefore = job.replay.loaded || 0;
+    await page.dispatchEvent('#replay-slider', 'input');
+    job = await waitJob((j) => (j.replay.loaded || 0) > loadedBefore && j.replay.index === 0 && !j.replay.loading,
+      `${step}: replay of the one snapshot`, 15000);
+    check(job.snapshot.source === 'replay' && job.snapshot.step === job.replay.list[0].step, `${step}: replay slider`,
+      `shows step ${job.snapshot.step} from ${job.snapshot.source}, the list's entry is step ${job.replay.list[0].step}`);
+    check(job.drawnPoints > 0 && job.snapshot.hasKind, `${step}: replay slider`, 'nothing drawn, or no kind array in the replayed frame');
+    pass(`${step}: replay slider`, `its ${job.replay.count} snapshot (step ${job.snapshot.step}) loaded and drawn`);
     return;
   }
   for (const [key, index] of [['Home', 0], ['End', job.replay.count - 1]]) {

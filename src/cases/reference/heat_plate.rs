@@ -12,6 +12,7 @@
 
 use crate::cases::heat::{HeatEdge, HeatSpec};
 use crate::cases::model::{Case, Edge};
+use super::ProfileRow;
 use crate::sph::snapshot::{ParticleKind, Snapshot};
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
@@ -314,6 +315,34 @@ impl PlateReference {
         let (xi, _, a, _) = self.local(x, y);
         (xi - 0.5 * a).abs()
     }
+}
+
+/// The temperature profile along the centre line perpendicular to the hot edge: the inner
+/// particles within one spacing `dx` (m) of it, as profile rows `T_vs_d` (distance from the hot
+/// edge, m; SPH and exact temperature, °C), ordered by distance. `exact` is the reference the
+/// case is scored against (steady, or the transient at the snapshot's time).
+pub fn centre_line_profile(
+    r: &PlateReference,
+    snap: &Snapshot,
+    dx: f64,
+    exact: impl Fn(f64, f64) -> f64,
+) -> Vec<ProfileRow> {
+    let Some(t) = snap.field("T") else {
+        return Vec::new();
+    };
+    let mut rows: Vec<ProfileRow> = (0..snap.len())
+        .filter(|&i| {
+            snap.kind[i] == ParticleKind::Fluid
+                && r.distance_from_centre_line(snap.x[i], snap.y[i]) < dx
+        })
+        .map(|i| {
+            let (x, y) = (snap.x[i], snap.y[i]);
+            let (_, eta, _, _) = r.local(x, y);
+            ("T_vs_d".to_owned(), eta, t.values[i], exact(x, y))
+        })
+        .collect();
+    rows.sort_by(|a, b| a.1.total_cmp(&b.1));
+    rows
 }
 
 /// RMS and max of (SPH − exact) over the scored inner particles.
