@@ -17,12 +17,17 @@ fn missing() -> Option<String> {
     if Command::new("node").arg("--version").output().is_err() {
         return Some("node is not installed".into());
     }
-    if !root.join("tests/browser/node_modules/playwright-core").is_dir() {
+    if !root
+        .join("tests/browser/node_modules/playwright-core")
+        .is_dir()
+    {
         return Some("tests/browser/node_modules is missing (cd tests/browser && npm ci)".into());
     }
     let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
     if !Path::new(&chromium).exists() {
-        return Some(format!("{chromium} is missing (apt-get install -y chromium)"));
+        return Some(format!(
+            "{chromium} is missing (apt-get install -y chromium)"
+        ));
     }
     None
 }

@@ -674,7 +674,8 @@ pub fn read_vtu(path: &Path, default_kind: ParticleKind) -> Result<Snapshot> {
             .iter()
             .find(|(k, _)| *k == d.name)
             .map_or("", |(_, u)| u.as_str());
-        snap.fields.push(crate::sph::snapshot::Field::new(&d.name, unit, vals));
+        snap.fields
+            .push(crate::sph::snapshot::Field::new(&d.name, unit, vals));
     }
     Ok(snap)
 }
@@ -749,7 +750,13 @@ mod tests {
             x: (0..n).map(|i| i as f64 / 3.0).collect(),
             y: (0..n).map(|i| -(i as f64) * 1e-300).collect(),
             kind: (0..n)
-                .map(|i| if i % 3 == 0 { ParticleKind::Boundary } else { ParticleKind::Fluid })
+                .map(|i| {
+                    if i % 3 == 0 {
+                        ParticleKind::Boundary
+                    } else {
+                        ParticleKind::Fluid
+                    }
+                })
                 .collect(),
             fields: vec![
                 Field::new("vx", "m/s", (0..n).map(|i| (i as f64).sin()).collect()),

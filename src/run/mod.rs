@@ -363,7 +363,13 @@ pub fn score_steady(case: &Case, snap: &Snapshot) -> Result<BTreeMap<String, f64
 pub(crate) fn steady_score(
     case: &Case,
     snap: &Snapshot,
-) -> Result<(BTreeMap<String, f64>, Vec<crate::cases::reference::ProfileRow>), RunError> {
+) -> Result<
+    (
+        BTreeMap<String, f64>,
+        Vec<crate::cases::reference::ProfileRow>,
+    ),
+    RunError,
+> {
     let dx = crate::cases::build::spacing(case);
     match &case.physics {
         Physics::Heat(spec) => Ok((

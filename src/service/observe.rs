@@ -277,7 +277,9 @@ impl Observer for StreamObserver {
             // The pump looks at the watch once more at the end; nothing is lost but a frame.
         }
         if self.case.is_some() {
-            let due = self.last_score.is_none_or(|t| t.elapsed() >= SCORE_INTERVAL);
+            let due = self
+                .last_score
+                .is_none_or(|t| t.elapsed() >= SCORE_INTERVAL);
             if due {
                 // Scored before the snapshot reaches any client, on the full state.
                 self.score(snap);

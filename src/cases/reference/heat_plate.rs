@@ -10,9 +10,9 @@
 //!   B_mn = (4ΔT/(mπ)) · (2/b) · s/(k² + s²), k = mπ/a, s = nπ/b
 //!   (the sine coefficients of the steady profile, obtained by integrating g″ = k²g by parts).
 
+use super::ProfileRow;
 use crate::cases::heat::{HeatEdge, HeatSpec};
 use crate::cases::model::{Case, Edge};
-use super::ProfileRow;
 use crate::sph::snapshot::{ParticleKind, Snapshot};
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
