@@ -309,10 +309,14 @@ impl Observer for StreamObserver {
         }
     }
 
-    fn on_end(&mut self, _end: &Termination) {
-        // The final state (the runner delivers it before `on_end`) is always scored.
-        if let Some(s) = self.unscored.take() {
-            self.score(&s);
+    fn on_end(&mut self, end: &Termination) {
+        // The final state (the runner delivers it before `on_end`) is scored, unless the run
+        // was cancelled (dismissed, stopped, or requeued by a shutdown): then returning at once
+        // matters more than one last figure.
+        if !matches!(end.status, crate::sph::observer::Status::Cancelled) {
+            if let Some(s) = self.unscored.take() {
+                self.score(&s);
+            }
         }
         if self.last.pending {
             let last = std::mem::take(&mut self.last);
