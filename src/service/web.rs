@@ -33,10 +33,11 @@ pub const CASE_SCHEMA: (&str, &str) = (
     include_str!("../../api/case.schema.json"),
 );
 
-/// The page's Content-Security-Policy: scripts, styles and everything else from this origin
-/// only (the app has no inline script or style attribute; it sets CSS custom properties through
-/// the CSSOM, which CSP allows), the stream over `ws:`/`wss:`.
-pub const CSP: &str = "default-src 'self'; connect-src 'self' ws: wss:; img-src 'self' data: blob:; \
+/// The page's Content-Security-Policy: scripts and everything else from this origin only (the
+/// app has no inline script), the stream over `ws:`/`wss:`; styles from this origin and the
+/// `style` attributes the app's DOM builder sets on a few elements (`'unsafe-inline'` for
+/// styles only: without it the browser drops them and the narrow layout overflows).
+pub const CSP: &str = "default-src 'self'; style-src 'self' 'unsafe-inline'; connect-src 'self' ws: wss:; img-src 'self' data: blob:; \
                        object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'";
 
 /// The content type of a served file, by extension.
