@@ -369,7 +369,13 @@ async function main() {
     await page.waitForTimeout(500);
     const overflow = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
     await page.screenshot({ path: path.join(SHOTS, 'cavity_narrow.png'), fullPage: true });
-    check(overflow <= 1, 'narrow layout', `the page is ${overflow} px wider than a 400 px window`);
+    // Name the elements that stick out, so a failure says what to fix.
+    const wide = overflow > 1 ? await page.evaluate(() => [...document.querySelectorAll('body *')]
+      .filter((e) => e.getBoundingClientRect().right > window.innerWidth + 1 && e.children.length === 0)
+      .slice(0, 5)
+      .map((e) => `${e.tagName.toLowerCase()}${e.id ? '#' + e.id : ''} "${(e.textContent || '').trim().slice(0, 50)}"`)
+      .join(', ')) : '';
+    check(overflow <= 1, 'narrow layout', `the page is ${overflow} px wider than a 400 px window; widest: ${wide}`);
     pass('narrow layout', `400 px wide, no horizontal scroll; ${path.join(SHOTS, 'cavity_narrow.png')}`);
 
     check(pageErrors.length === 0, 'no script errors', pageErrors.join(' | '));
