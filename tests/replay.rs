@@ -47,13 +47,35 @@ async fn check_job(s: &TestServer, id: &str, job_dir: &Path, pvd: &str) -> usize
     let list = s.get_json(&format!("/jobs/{id}/snapshots")).await;
     let list = list["snapshots"].as_array().expect("snapshots").clone();
     let entries = read_pvd(&job_dir.join(pvd)).expect("the job's .pvd");
+    let bpvd = job_dir.join(pvd.replace(".pvd", "_boundary.pvd"));
+    let boundary = bpvd
+        .is_file()
+        .then(|| read_pvd(&bpvd).expect("the boundary .pvd"));
+    if let Some(b) = &boundary {
+        assert_eq!(b.len(), entries.len(), "a boundary file per fluid file");
+    }
     assert_eq!(list.len(), entries.len(), "one entry per .pvd DataSet");
     assert!(!list.is_empty());
     for (i, (e, (time, file))) in list.iter().zip(&entries).enumerate() {
         assert_eq!(e["index"], i);
         assert_eq!(e["time"].as_f64().unwrap(), *time);
         assert_eq!(e["href"], format!("/jobs/{id}/snapshots/{i}"));
-        let vtu = read_vtu(&job_dir.join(file), ParticleKind::Fluid).expect("vtu");
+        let mut vtu = read_vtu(&job_dir.join(file), ParticleKind::Fluid).expect("vtu");
+        // A split output's walls (`<case>_boundary.pvd`) come in the same frame, after the
+        // fluid, marked kind 1; a field the walls lack is NaN there.
+        if let Some(b) = &boundary {
+            let bvtu = read_vtu(&job_dir.join(&b[i].1), ParticleKind::Boundary).expect("vtu");
+            let nb = bvtu.len();
+            for f in &mut vtu.fields {
+                match bvtu.fields.iter().find(|g| g.name == f.name) {
+                    Some(g) => f.values.extend_from_slice(&g.values),
+                    None => f.values.extend(std::iter::repeat_n(f64::NAN, nb)),
+                }
+            }
+            vtu.x.extend(&bvtu.x);
+            vtu.y.extend(&bvtu.y);
+            vtu.kind.extend(&bvtu.kind);
+        }
         assert_eq!(e["step"].as_u64().unwrap(), vtu.step);
         let r = s.get(e["href"].as_str().unwrap()).await;
         assert_eq!(r.status(), 200);
