@@ -28,39 +28,7 @@ struct Cli {
 enum Command {
     /// Run a case and write its results folder. Ctrl-C stops at the next step and writes a
     /// checkpoint and the results so far; `--resume` continues from there.
-    Run {
-        /// Case file, or the name of a shipped case (see `tait cases`); with `--resume`, the
-        /// folder's own `case.json` is used when it is left out.
-        #[arg(required_unless_present = "resume")]
-        case: Option<String>,
-        /// Results folder (created; existing files are replaced).
-        #[arg(
-            long,
-            short,
-            required_unless_present = "resume",
-            conflicts_with = "resume"
-        )]
-        out: Option<PathBuf>,
-        /// Continue the stopped run in this results folder from its newest valid checkpoint
-        /// (its residuals and snapshots carry on; a run without one starts again).
-        #[arg(long, value_name = "DIR")]
-        resume: Option<PathBuf>,
-        /// Start from the end state of the finished (or stopped) run in this results folder
-        /// (its `checkpoints/final.tait`, else its newest checkpoint), e.g. with a later
-        /// `run.t_end`; the case may differ from that run's only in its stop rule and output
-        /// settings.
-        #[arg(long = "continue-from", value_name = "DIR", conflicts_with = "resume")]
-        continue_from: Option<PathBuf>,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// Also append the run's events (start, progress, residual rows, snapshots, log,
-        /// resume, end) to this file as JSON lines, for another process to follow (the
-        /// service's view of a run on a cluster node); snapshots go to `live/snapshot.json`
-        /// beside it.
-        #[arg(long, value_name = "FILE")]
-        events: Option<PathBuf>,
-    },
+    Run(RunArgs),
     /// Validate a case and print what it will cost, without running it.
     Check {
         /// Case file, or the name of a shipped case.
@@ -136,6 +104,46 @@ enum Command {
         #[command(subcommand)]
         what: BenchCommand,
     },
+}
+
+/// `tait run`'s arguments.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// Case file, or the name of a shipped case (see `tait cases`); with `--resume`, the
+    /// folder's own `case.json` is used when it is left out.
+    #[arg(required_unless_present = "resume")]
+    case: Option<String>,
+    /// Results folder (created; existing files are replaced).
+    #[arg(
+        long,
+        short,
+        required_unless_present = "resume",
+        conflicts_with = "resume"
+    )]
+    out: Option<PathBuf>,
+    /// Continue the stopped run in this results folder from its newest valid checkpoint
+    /// (its residuals and snapshots carry on; a run without one starts again).
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
+    /// Start from the end state of the finished (or stopped) run in this results folder
+    /// (its `checkpoints/final.tait`, else its newest checkpoint), e.g. with a later
+    /// `run.t_end`; the case may differ from that run's only in its stop rule and output
+    /// settings.
+    #[arg(long = "continue-from", value_name = "DIR", conflicts_with = "resume")]
+    continue_from: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Also append the run's events (start, progress, residual rows, snapshots, log,
+    /// resume, end) to this file as JSON lines, for another process to follow (the
+    /// service's view of a run on a cluster node); snapshots go to `live/snapshot.json`
+    /// beside it.
+    #[arg(long, value_name = "FILE")]
+    events: Option<PathBuf>,
+    /// Bytes the results folder may take; the run fails, naming the limit, at the step
+    /// that would pass it (the service's per-job disk budget, for runs it hands out).
+    #[arg(long, value_name = "BYTES")]
+    max_bytes: Option<u64>,
 }
 
 #[cfg(feature = "service")]
@@ -275,22 +283,7 @@ pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let quiet = cli.quiet;
     match cli.command {
-        Command::Run {
-            case,
-            out,
-            resume,
-            continue_from,
-            threads,
-            events,
-        } => cmd_run(
-            case.as_deref(),
-            out,
-            resume,
-            continue_from,
-            threads,
-            events,
-            quiet,
-        ),
+        Command::Run(args) => cmd_run(args, quiet),
         Command::Check { case } => cmd_check(&case),
         Command::Cases { name } => cmd_cases(name.as_deref()),
         // Solver work runs on a rayon worker, not the main thread (`run::on_worker`).
@@ -739,15 +732,17 @@ fn continuation_checkpoint(dir: &Path) -> Result<PathBuf, String> {
     })
 }
 
-fn cmd_run(
-    arg: Option<&str>,
-    out: Option<PathBuf>,
-    resume: Option<PathBuf>,
-    continue_from: Option<PathBuf>,
-    threads: Option<usize>,
-    events: Option<PathBuf>,
-    quiet: bool,
-) -> ExitCode {
+fn cmd_run(args: RunArgs, quiet: bool) -> ExitCode {
+    let RunArgs {
+        case: arg,
+        out,
+        resume,
+        continue_from,
+        threads,
+        events,
+        max_bytes,
+    } = args;
+    let arg = arg.as_deref();
     let (out, start) = match (out, &resume, continue_from) {
         (_, Some(dir), _) => (dir.clone(), run::Start::Resume),
         (Some(out), None, Some(from)) => match continuation_checkpoint(&from) {
@@ -789,6 +784,10 @@ fn cmd_run(
     };
     let opts = RunOptions {
         start,
+        budget: run::Budget {
+            max_output_bytes: max_bytes,
+            ..run::Budget::default()
+        },
         ..RunOptions::new(&out)
     };
     let cancel = CancelToken::new();
@@ -1018,8 +1017,10 @@ fn cmd_stress(quick: bool, only: Option<String>, out: PathBuf, bar: &mut SuiteBa
     }
 }
 
-/// Ctrl-C during `tait run`: the first SIGINT cancels the run (it stops at its next step and
-/// writes a checkpoint and its results); a second one exits at once.
+/// Signals during `tait run`: the first SIGINT cancels the run (it stops at its next step and
+/// writes a checkpoint and its results); a second one exits at once. SIGUSR1 stops it the same
+/// way but as a request to keep its results (status `stopped`, as the service's
+/// `POST /jobs/{id}/stop`): how the Slurm executor stops a job on a node (`scancel -s USR1`).
 mod interrupt {
     use crate::sph::observer::CancelToken;
     use std::sync::atomic::{AtomicBool, Ordering};
@@ -1027,6 +1028,7 @@ mod interrupt {
     use std::time::Duration;
 
     static HIT: AtomicBool = AtomicBool::new(false);
+    static KEEP: AtomicBool = AtomicBool::new(false);
 
     extern "C" fn on_sigint(_: libc::c_int) {
         // Only async-signal-safe calls here: an atomic swap and _exit.
@@ -1035,26 +1037,39 @@ mod interrupt {
         }
     }
 
-    /// Installs the handler and a thread that turns the flag into `cancel.cancel()`; the
-    /// returned flag says whether SIGINT arrived.
+    extern "C" fn on_sigusr1(_: libc::c_int) {
+        KEEP.store(true, Ordering::SeqCst);
+    }
+
+    /// Installs the handlers and a thread that turns the flags into `cancel.cancel()` or
+    /// `cancel.stop_and_keep()`; the returned flag says whether SIGINT arrived.
     pub fn watch(cancel: &CancelToken) -> Arc<AtomicBool> {
         let seen = Arc::new(AtomicBool::new(false));
-        // SAFETY: the handler only touches an atomic and calls _exit, both async-signal-safe.
+        // SAFETY: the handlers only touch atomics and call _exit, both async-signal-safe.
         let installed = unsafe {
             libc::signal(
                 libc::SIGINT,
                 on_sigint as extern "C" fn(libc::c_int) as libc::sighandler_t,
-            )
-        } != libc::SIG_ERR;
+            ) != libc::SIG_ERR
+                && libc::signal(
+                    libc::SIGUSR1,
+                    on_sigusr1 as extern "C" fn(libc::c_int) as libc::sighandler_t,
+                ) != libc::SIG_ERR
+        };
         if installed {
             let (c, s) = (cancel.clone(), seen.clone());
             let _ = std::thread::Builder::new()
-                .name("tait-sigint".to_owned())
+                .name("tait-signals".to_owned())
                 .spawn(move || loop {
                     if HIT.load(Ordering::SeqCst) {
                         s.store(true, Ordering::SeqCst);
                         eprintln!("interrupted: stopping at the next step and writing a checkpoint (Ctrl-C again to quit at once)");
                         c.cancel();
+                        return;
+                    }
+                    if KEEP.load(Ordering::SeqCst) {
+                        eprintln!("SIGUSR1: stopping at the next step, keeping the results");
+                        c.stop_and_keep();
                         return;
                     }
                     std::thread::sleep(Duration::from_millis(50));
