@@ -124,3 +124,83 @@ fn a_line_is_read_only_once_whole_and_a_torn_line_costs_only_itself() {
     );
     assert_eq!(f.bad_lines, 1, "the torn prefix");
 }
+
+/// What an observer was told: start, recorded rows, log lines, end.
+#[derive(Default)]
+struct Record {
+    start: Option<tait::sph::observer::RunInfo>,
+    rows: Vec<Vec<f64>>,
+    last_step: u64,
+    snapshots: usize,
+    end: Option<tait::sph::observer::Termination>,
+}
+
+impl tait::sph::observer::Observer for Record {
+    fn on_start(&mut self, info: &tait::sph::observer::RunInfo) {
+        self.start = Some(info.clone());
+    }
+    fn on_step(&mut self, r: &tait::sph::observer::StepReport) {
+        if r.record {
+            let mut row = vec![r.step as f64, r.time, r.dt];
+            row.extend_from_slice(r.residuals);
+            self.rows.push(row);
+        }
+        self.last_step = r.step;
+    }
+    fn wants_snapshot(&self) -> bool {
+        self.snapshots == 0
+    }
+    fn on_snapshot(&mut self, _: &tait::sph::snapshot::Snapshot) {
+        self.snapshots += 1;
+    }
+    fn on_end(&mut self, end: &tait::sph::observer::Termination) {
+        self.end = Some(end.clone());
+    }
+}
+
+/// The Slurm executor's view of a run (its event log played into an observer) tells that
+/// observer what the run told its own: the same start, every recorded residual row value for
+/// value, the last step, snapshots, the same end.
+#[test]
+fn a_replayed_log_tells_an_observer_what_the_run_told_its_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut v: serde_json::Value =
+        serde_json::from_str(shipped("lid_driven_cavity").unwrap()).unwrap();
+    v["resolution"] = serde_json::json!({ "nx": 12 });
+    v["run"]["t_end"] = 0.3.into();
+    v["output"]["vtk"] = false.into();
+    v["output"]["residual_every"] = 5.into();
+    let case = parse_case(&v.to_string()).unwrap();
+    let path = dir.path().join("events.jsonl");
+    let mut log = EventLog::open(&path).unwrap();
+    let mut direct = Record::default();
+    {
+        let mut both = tait::sph::observer::Observers::new();
+        both.push(&mut log).push(&mut direct);
+        run_case(
+            &case,
+            &RunOptions::new(dir.path().join("run")),
+            &mut both,
+            &CancelToken::new(),
+        )
+        .unwrap();
+    }
+    let mut f = EventFollower::new(&path);
+    let mut replayed = Record::default();
+    let mut replay = tait::run::events::Replay::new();
+    // Read in small bites, as a follower of a live file does: lines split across reads.
+    loop {
+        let ev = f.poll(97).unwrap();
+        if ev.is_empty() && replay.ended().is_some() {
+            break;
+        }
+        replay.play(ev, &mut replayed, &f);
+    }
+    assert_eq!(replayed.start, direct.start);
+    assert!(direct.rows.len() > 10);
+    assert_eq!(replayed.rows, direct.rows);
+    assert_eq!(replayed.last_step, direct.last_step);
+    assert!(replayed.snapshots >= 1);
+    assert_eq!(replayed.end, direct.end);
+    assert_eq!(replay.ended(), direct.end.as_ref());
+}

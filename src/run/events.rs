@@ -304,3 +304,92 @@ impl EventFollower {
         read_final_json(&dir.join(SNAPSHOT_FILE)).map_err(|e| e.to_string())
     }
 }
+
+/// Plays a followed event log into an [`Observer`], so that a run in another process reaches
+/// the observers of this one (the service's stream) exactly as an in-process run does: `start`,
+/// `log`, `resumed` and `end` map to their hooks one to one; each residual row becomes a
+/// recorded step report and each `progress` line an unrecorded one (the log's rows and progress
+/// lines are the steps the writer's observer saw, thinned to the rates above); a `snapshot`
+/// reads the live snapshot file and hands it over if the observer wants one.
+#[derive(Debug, Default)]
+pub struct Replay {
+    /// The latest progress line's Δt limit and fraction done (rows carry neither).
+    dt_limit: String,
+    progress: f64,
+    ended: Option<Termination>,
+    /// Snapshots announced but not readable (replaced or torn meanwhile: the next one serves).
+    pub snapshot_misses: u64,
+}
+
+impl Replay {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// How the followed run ended, once its `end` line has been played.
+    pub fn ended(&self) -> Option<&Termination> {
+        self.ended.as_ref()
+    }
+
+    /// Plays `events` into `obs`; `follower` reads the snapshots they announce.
+    pub fn play(&mut self, events: Vec<Event>, obs: &mut dyn Observer, follower: &EventFollower) {
+        for e in events {
+            match e {
+                Event::Start { info, .. } => {
+                    self.ended = None;
+                    obs.on_start(&info);
+                }
+                Event::Rows { rows } => {
+                    for row in rows {
+                        let [step, time, dt, residuals @ ..] = row.as_slice() else {
+                            continue;
+                        };
+                        obs.on_step(&StepReport {
+                            step: *step as u64,
+                            time: *time,
+                            dt: *dt,
+                            dt_limit: &self.dt_limit,
+                            progress: self.progress,
+                            residuals,
+                            record: true,
+                        });
+                    }
+                }
+                Event::Progress {
+                    step,
+                    time,
+                    dt,
+                    dt_limit,
+                    progress,
+                    residuals,
+                } => {
+                    self.dt_limit = dt_limit;
+                    self.progress = progress;
+                    obs.on_step(&StepReport {
+                        step,
+                        time,
+                        dt,
+                        dt_limit: &self.dt_limit,
+                        progress,
+                        residuals: &residuals,
+                        record: false,
+                    });
+                }
+                Event::Snapshot { .. } => {
+                    if obs.wants_snapshot() {
+                        match follower.snapshot() {
+                            Ok(s) => obs.on_snapshot(&s),
+                            Err(_) => self.snapshot_misses += 1,
+                        }
+                    }
+                }
+                Event::Log { message } => obs.on_log(&message),
+                Event::Resumed(r) => obs.on_resume(&r),
+                Event::End(t) => {
+                    obs.on_end(&t);
+                    self.ended = Some(t);
+                }
+            }
+        }
+    }
+}
