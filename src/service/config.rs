@@ -94,6 +94,57 @@ pub struct ServeConfig {
     /// submit, read and dismiss every job).
     #[arg(long, env = "TAIT_INSECURE")]
     pub insecure: bool,
+    /// Where jobs run: `local` (this process, on its rayon pool) or `slurm` (each job an
+    /// `sbatch` of `tait run` on the cluster; the data folder must be shared with the nodes).
+    #[arg(long, env = "TAIT_EXECUTOR", value_enum, default_value_t = ExecutorKind::Local)]
+    pub executor: ExecutorKind,
+    #[command(flatten)]
+    pub slurm: SlurmConfig,
+}
+
+/// Which [`super::Executor`] runs the jobs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExecutorKind {
+    Local,
+    Slurm,
+}
+
+/// How the Slurm executor submits and follows jobs (`--executor slurm`; docs/slurm.md).
+#[derive(Debug, Clone, PartialEq, Args)]
+pub struct SlurmConfig {
+    /// Folder holding `sbatch`, `squeue`, `scontrol` and `scancel` (default: found on PATH).
+    #[arg(long = "slurm-bin", env = "TAIT_SLURM_BIN")]
+    pub bin: Option<PathBuf>,
+    /// The `tait` binary as the nodes see it (an absolute path on the shared file system);
+    /// default: this server's own binary.
+    #[arg(long = "slurm-tait", env = "TAIT_SLURM_TAIT")]
+    pub tait: Option<PathBuf>,
+    /// Partition to submit to (default: the cluster's default partition).
+    #[arg(long = "slurm-partition", env = "TAIT_SLURM_PARTITION")]
+    pub partition: Option<String>,
+    /// CPUs per job (`--cpus-per-task`); the run's rayon pool uses exactly the CPUs granted.
+    #[arg(long = "slurm-cpus", env = "TAIT_SLURM_CPUS", default_value_t = 2)]
+    pub cpus: u32,
+    /// Memory a job may ask for at most, MB. A job asks for 1.5× its case's estimated peak
+    /// plus 256 MB, within this.
+    #[arg(
+        long = "slurm-max-mem-mb",
+        env = "TAIT_SLURM_MAX_MEM_MB",
+        default_value_t = 16_384
+    )]
+    pub max_mem_mb: u64,
+    /// Time limit a job may ask for at most, minutes. A job asks for three times its case's
+    /// estimated wall time (scaled to its CPUs) plus ten minutes, within this.
+    #[arg(
+        long = "slurm-max-minutes",
+        env = "TAIT_SLURM_MAX_MINUTES",
+        default_value_t = 1440
+    )]
+    pub max_minutes: u64,
+    /// Seconds between looks at Slurm's state of a job (`scontrol show job`); the job's event
+    /// log is read five times as often.
+    #[arg(long = "slurm-poll", env = "TAIT_SLURM_POLL", default_value = "1", value_parser = parse_secs)]
+    pub poll: Duration,
 }
 
 impl Default for ServeConfig {
@@ -186,6 +237,23 @@ impl ServeConfig {
                 self.max_body_bytes.to_string(),
                 "must be ≥ 1024",
             ));
+        }
+        if self.slurm.cpus == 0 || self.slurm.cpus > 1024 {
+            return Err(bad(
+                "slurm_cpus",
+                self.slurm.cpus.to_string(),
+                "must be within 1..=1024",
+            ));
+        }
+        if self.slurm.max_mem_mb < 256 {
+            return Err(bad(
+                "slurm_max_mem_mb",
+                self.slurm.max_mem_mb.to_string(),
+                "must be ≥ 256",
+            ));
+        }
+        if self.slurm.max_minutes == 0 {
+            return Err(bad("slurm_max_minutes", "0".into(), "must be ≥ 1"));
         }
         if self.max_concurrent_checks == 0 {
             return Err(bad("max_concurrent_checks", "0".into(), "must be ≥ 1"));

@@ -1,6 +1,7 @@
 //! Where a job runs. The manager only knows this trait; the in-process [`LocalExecutor`] runs
 //! the solver on a blocking thread (its parallel loops use the shared rayon pool), never on the
-//! async runtime's threads. A cluster executor (Slurm, …) would implement the same trait.
+//! async runtime's threads. [`super::slurm::SlurmExecutor`] implements the same trait by
+//! handing each job to Slurm and following its event log.
 
 use crate::cases::Case;
 use crate::run::{run_case, RunError, RunOptions, Summary};
@@ -26,6 +27,10 @@ pub struct ExecRequest {
     /// Where the run starts: afresh, from the folder's newest checkpoint (a job that was
     /// running when the server stopped), or from another job's (a continuation).
     pub start: crate::run::Start,
+    /// Set when the server shuts down, before `cancel`: an executor whose runs live outside
+    /// this process leaves them running and returns [`ExecOutcome::Detached`] (the next start
+    /// re-attaches); an in-process one ignores it and obeys `cancel`.
+    pub detach: CancelToken,
 }
 
 /// How an execution ended.
@@ -37,6 +42,8 @@ pub enum ExecOutcome {
     Error(String),
     /// The solver panicked; the message.
     Panicked(String),
+    /// The server is shutting down and the run goes on elsewhere; the message says where.
+    Detached(String),
 }
 
 pub type ExecFuture = Pin<Box<dyn Future<Output = ExecOutcome> + Send>>;
@@ -44,6 +51,13 @@ pub type ExecFuture = Pin<Box<dyn Future<Output = ExecOutcome> + Send>>;
 /// Runs jobs.
 pub trait Executor: Send + Sync + 'static {
     fn execute(&self, req: ExecRequest) -> ExecFuture;
+
+    /// Whether job `job` may still be running outside this process (submitted before a
+    /// restart): its results folder must then be left as it is, and [`Executor::execute`]
+    /// re-attaches to the run instead of starting one.
+    fn runs_elsewhere(&self, _job: Uuid) -> bool {
+        false
+    }
 }
 
 /// The function a [`LocalExecutor`] calls: [`run_case`] in production; tests may pass another.

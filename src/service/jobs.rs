@@ -152,6 +152,8 @@ pub struct JobManager {
     running_by_owner: Mutex<HashMap<String, u32>>,
     idle: Notify,
     shutting_down: AtomicBool,
+    /// Set on shutdown before the running jobs are cancelled ([`ExecRequest::detach`]).
+    detach: CancelToken,
     particle_steps_total: AtomicU64,
 }
 
@@ -211,6 +213,7 @@ impl JobManager {
             running_by_owner: Mutex::new(HashMap::new()),
             idle: Notify::new(),
             shutting_down: AtomicBool::new(false),
+            detach: CancelToken::new(),
             particle_steps_total: AtomicU64::new(0),
         });
         for rec in queued {
@@ -330,16 +333,45 @@ impl JobManager {
         who: &Principal,
         continues: Option<Uuid>,
     ) -> Result<StatusInfo, Problem> {
-        let case_json = serde_json::to_string(&case).map_err(Problem::internal)?;
+        let mut infos = self.enqueue(vec![(case, continues)], who)?;
+        infos
+            .pop()
+            .ok_or_else(|| Problem::internal("no job queued"))
+    }
+
+    /// Queues every case of a sweep for `who`, all or none: the queue (and the token's queued
+    /// limit) must hold them all.
+    pub fn submit_all(
+        &self,
+        cases: Vec<Case>,
+        who: &Principal,
+    ) -> Result<Vec<StatusInfo>, Problem> {
+        self.enqueue(cases.into_iter().map(|c| (c, None)).collect(), who)
+    }
+
+    fn enqueue(
+        &self,
+        cases: Vec<(Case, Option<Uuid>)>,
+        who: &Principal,
+    ) -> Result<Vec<StatusInfo>, Problem> {
+        let jsons = cases
+            .iter()
+            .map(|(c, _)| serde_json::to_string(c).map_err(Problem::internal))
+            .collect::<Result<Vec<_>, _>>()?;
+        let n = cases.len();
         let owner = who.owner().map(str::to_owned);
         let token = who.info();
         let mut q = lock(&self.queue);
         if let (Some(o), Some(limit)) = (&owner, token.and_then(|t| t.max_queued)) {
             let queued = q.iter().filter(|j| j.owner() == Some(o.as_str())).count();
-            if queued as u64 >= u64::from(limit) {
+            if (queued + n) as u64 > u64::from(limit) {
                 return Err(Problem::new(
                     P::QuotaExceeded,
-                    format!("this token has {queued} jobs waiting, its limit; wait for one to start or dismiss one"),
+                    if n == 1 {
+                        format!("this token has {queued} jobs waiting, its limit; wait for one to start or dismiss one")
+                    } else {
+                        format!("this token has {queued} jobs waiting and may have {limit}: {n} more do not fit; wait for some to start or dismiss some")
+                    },
                 )
                 .retry_after(RETRY_AFTER_SECONDS));
             }
@@ -348,27 +380,40 @@ impl JobManager {
             return Err(Problem::new(P::QueueFull, "the server is shutting down")
                 .retry_after(RETRY_AFTER_SECONDS));
         }
-        if q.len() >= self.queue_capacity {
+        if q.len() + n > self.queue_capacity {
             return Err(Problem::new(
                 P::QueueFull,
-                format!(
-                    "{} jobs are waiting, the queue's capacity; try again later",
-                    q.len()
-                ),
+                if n == 1 {
+                    format!(
+                        "{} jobs are waiting, the queue's capacity; try again later",
+                        q.len()
+                    )
+                } else {
+                    format!(
+                        "{} jobs are waiting and the queue holds {}: the {n} jobs do not fit; try again later",
+                        q.len(),
+                        self.queue_capacity
+                    )
+                },
             )
             .retry_after(RETRY_AFTER_SECONDS));
         }
-        let mut rec = JobRecord::new(Uuid::new_v4(), case.name.clone(), case_json, Utc::now());
-        rec.owner = owner;
-        rec.continues = continues;
-        self.store.insert(&rec).map_err(Problem::internal)?;
-        let info = status_info(&rec);
-        let job = LiveJob::new(rec, case, token.and_then(|t| t.max_running));
-        lock(&self.live).insert(job.id, job.clone());
-        q.push_back(job);
+        let mut infos = Vec::with_capacity(n);
+        for ((case, continues), case_json) in cases.into_iter().zip(jsons) {
+            let mut rec = JobRecord::new(Uuid::new_v4(), case.name.clone(), case_json, Utc::now());
+            rec.owner.clone_from(&owner);
+            rec.continues = continues;
+            self.store.insert(&rec).map_err(Problem::internal)?;
+            infos.push(status_info(&rec));
+            let job = LiveJob::new(rec, case, token.and_then(|t| t.max_running));
+            lock(&self.live).insert(job.id, job.clone());
+            q.push_back(job);
+        }
         drop(q);
-        self.wake.notify_one();
-        Ok(info)
+        for _ in 0..n {
+            self.wake.notify_one();
+        }
+        Ok(infos)
     }
 
     /// A job's record, live if it is in memory.
@@ -580,6 +625,7 @@ impl JobManager {
     /// as in [`JobManager::shutdown`]).
     pub fn stop_all(&self) {
         self.shutting_down.store(true, Ordering::SeqCst);
+        self.detach.cancel();
         for j in lock(&self.live).values() {
             if lock(&j.record).status == JobStatus::Running {
                 j.stop();
@@ -661,6 +707,7 @@ impl JobManager {
                     cancel: job.cancel.clone(),
                     budget: self.budget,
                     start,
+                    detach: self.detach.clone(),
                 });
                 let mut stopping = job.stopping.subscribe();
                 let abandoned = async move {
@@ -717,6 +764,10 @@ impl JobManager {
     /// is emptied and the run starts afresh, or from the job it continues.
     fn start_of(&self, r: &JobRecord, dir: &Path) -> Result<crate::run::Start, String> {
         use crate::run::checkpoint::{continuation_source, has_checkpoints};
+        if self.executor.runs_elsewhere(r.id) {
+            // Submitted before a restart and perhaps still running: the folder is the run's.
+            return Ok(crate::run::Start::Resume);
+        }
         if has_checkpoints(dir) {
             return Ok(crate::run::Start::Resume);
         }
@@ -764,6 +815,11 @@ impl JobManager {
             r.message = Some(DISMISSED.to_owned());
             r.finished = Some(now);
             self.remove_files(job.id);
+        } else if let ExecOutcome::Detached(why) = &outcome {
+            // The run goes on without this server; the next start follows it again.
+            r.status = JobStatus::Accepted;
+            r.message = Some(why.clone());
+            requeued = true;
         } else if cancelled && self.shutting_down.load(Ordering::SeqCst) {
             // Graceful shutdown: the run wrote a checkpoint as it stopped and resumes from it
             // after the restart; its files stay.
@@ -790,6 +846,7 @@ impl JobManager {
                 ExecOutcome::Panicked(p) => {
                     (JobStatus::Failed, format!("the solver panicked: {p}"))
                 }
+                ExecOutcome::Detached(why) => (JobStatus::Accepted, why.clone()),
             };
             if status == JobStatus::Successful {
                 r.progress = 100;

@@ -4,6 +4,7 @@
 //!
 //! ```text
 //! api.rs (handlers) ─┐            ┌─ executor.rs (trait; LocalExecutor: blocking thread + rayon)
+//!                    │            ├─ slurm.rs (SlurmExecutor: sbatch, follows the run's events)
 //! ws.rs (stream) ────┼─ jobs.rs ──┼─ observe.rs (solver-side Observer, never blocks)
 //! problem.rs (9457)  │ (manager)  ├─ hub.rs (seq, replay, history, broadcast)
 //! openapi.rs ────────┘            └─ store.rs (SQLite)
@@ -27,6 +28,7 @@ pub mod openapi;
 pub mod problem;
 pub mod processes;
 pub mod replay;
+pub mod slurm;
 pub mod store;
 pub mod web;
 pub mod ws;
@@ -84,6 +86,8 @@ pub enum ServeError {
     Insecure { addr: SocketAddr },
     #[error(transparent)]
     Auth(#[from] auth::AuthError),
+    #[error("the job executor: {0}")]
+    Executor(String),
 }
 
 /// The routes, behind the edge layers (outermost first): tracing, CORS, problem+json for every
@@ -292,7 +296,14 @@ async fn shutdown_signal() {
 /// [`ServeConfig::from_env`] overridden by flags), call this inside a tokio runtime.
 pub async fn serve(config: ServeConfig) -> Result<(), ServeError> {
     init_tracing();
-    let server = Server::start(config, Arc::new(LocalExecutor::default())).await?;
+    let executor: Arc<dyn Executor> = match config.executor {
+        config::ExecutorKind::Local => Arc::new(LocalExecutor::default()),
+        config::ExecutorKind::Slurm => Arc::new(
+            slurm::SlurmExecutor::new(config.slurm.clone(), &config.data_dir)
+                .map_err(ServeError::Executor)?,
+        ),
+    };
+    let server = Server::start(config, executor).await?;
     {
         use std::io::Write;
         let mut out = std::io::stdout().lock();
