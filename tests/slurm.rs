@@ -398,4 +398,59 @@ async fn jobs_run_on_slurm_as_they_run_locally() {
             .is_none_or(Vec::is_empty),
         "the job ran through on Slurm, never restarted: {sum}"
     );
+
+    // A sweep of ten submitted at once: all finish on Slurm, none lost, one table, while the
+    // server answers.
+    let mut plate = heat_plate();
+    plate["output"] = json!({ "vtk": false });
+    let body = json!({ "case": plate, "vary": { "field": "resolution.nx", "values": [8, 9, 10, 11, 12, 13, 14, 15, 16, 17] } });
+    let r = c
+        .http
+        .post(s.url("/sweeps"))
+        .header("content-type", "application/json")
+        .body(body.to_string())
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 201);
+    let sweep = r.json::<Value>().await.unwrap()["sweepID"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    let t0 = Instant::now();
+    let done = loop {
+        let h = c.http.get(s.url("/healthz")).send().await.unwrap();
+        assert_eq!(h.status(), 200);
+        let v: Value = c
+            .http
+            .get(s.url(&format!("/sweeps/{sweep}")))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap();
+        if !matches!(v["status"].as_str(), Some("accepted" | "running")) {
+            break v;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(600), "sweep stuck: {v}");
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    };
+    assert_eq!(done["status"], "successful", "{done}");
+    assert_eq!(done["counts"]["successful"], 10, "{done}");
+    let t: Value = c
+        .http
+        .get(s.url(&format!("/sweeps/{sweep}/table")))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
+    let rows = t["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 10);
+    assert!(
+        rows.iter().all(|r| r[4] == "converged"),
+        "every member converged: {t}"
+    );
 }

@@ -30,6 +30,7 @@ pub mod processes;
 pub mod replay;
 pub mod slurm;
 pub mod store;
+pub mod sweeps;
 pub mod web;
 pub mod ws;
 
@@ -116,6 +117,15 @@ pub fn router(state: AppState) -> Router {
         .route("/jobs/{id}/stream", get(ws::stream))
         .route("/jobs/{id}/snapshots", get(replay::list_snapshots))
         .route("/jobs/{id}/snapshots/{index}", get(replay::get_snapshot))
+        .route(
+            "/sweeps",
+            post(sweeps::create_sweep).get(sweeps::list_sweeps),
+        )
+        .route(
+            "/sweeps/{id}",
+            get(sweeps::get_sweep).delete(sweeps::dismiss_sweep),
+        )
+        .route("/sweeps/{id}/table", get(sweeps::get_table))
         .route("/app/{file}", get(web::app_file))
         .fallback(api::not_found)
         .method_not_allowed_fallback(api::method_not_allowed)

@@ -27,17 +27,21 @@ use utoipa::OpenApi;
         api::list_results, api::get_result,
         super::replay::list_snapshots, super::replay::get_snapshot,
         super::web::app_file,
+        super::sweeps::create_sweep, super::sweeps::list_sweeps, super::sweeps::get_sweep,
+        super::sweeps::dismiss_sweep, super::sweeps::get_table,
         processes::list_processes, processes::describe_process, processes::execute,
     ),
     components(schemas(
         StatusInfo, JobStatus, Metrics, Particles, Link, JobList, ResultFile, ResultList,
         CaseEntry, CaseList, Problem, FieldProblem,
         super::replay::SnapshotEntry, super::replay::SnapshotList,
+        super::sweeps::SweepInfo, super::sweeps::MemberInfo, super::sweeps::Table,
     )),
     tags(
         (name = "processes", description = "OGC API – Processes: the process list, its description, execution"),
         (name = "jobs", description = "Submit, follow and dismiss simulation jobs"),
         (name = "results", description = "Result files of finished jobs"),
+        (name = "sweeps", description = "Many jobs as one request: a list of cases, or one field over a list of values; one combined status and results table"),
         (name = "cases", description = "Shipped cases and validation"),
         (name = "service", description = "Health, metrics, API description"),
     )

@@ -195,7 +195,39 @@ const MIGRATIONS: &[&str] = &[
     "ALTER TABLE jobs ADD COLUMN continues TEXT;",
     // 4: the provenance of a finished run (summary.json's), shown in its status info.
     "ALTER TABLE jobs ADD COLUMN provenance TEXT;",
+    // 5: sweeps (`POST /sweeps`): a name, the varied field and the member jobs with their
+    // values (JSON `[{"job": id, "value": v}, …]`); the jobs themselves are ordinary rows.
+    "CREATE TABLE sweeps (
+        n       INTEGER PRIMARY KEY AUTOINCREMENT,
+        id      TEXT NOT NULL UNIQUE,
+        name    TEXT NOT NULL,
+        owner   TEXT,
+        created TEXT NOT NULL,
+        field   TEXT,
+        members TEXT NOT NULL
+    );
+    CREATE INDEX sweeps_owner ON sweeps(owner);",
 ];
+
+/// One member of a sweep, as stored.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Member {
+    pub job: Uuid,
+    /// The varied field's value (`null` for a sweep given as a list of cases).
+    pub value: serde_json::Value,
+}
+
+/// A sweep, as stored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepRecord {
+    pub id: Uuid,
+    pub name: String,
+    pub owner: Option<String>,
+    pub created: DateTime<Utc>,
+    /// The varied field's path, e.g. `resolution.nx` (`None` for a list of cases).
+    pub field: Option<String>,
+    pub members: Vec<Member>,
+}
 
 const COLUMNS: &str = "id, case_name, case_json, status, message, created, started, finished, updated, progress, metrics, owner, continues, provenance";
 
@@ -699,5 +731,85 @@ mod migration_tests {
             Store::open(&path),
             Err(StoreError::NewerSchema { found: 99, .. })
         ));
+    }
+}
+
+impl Store {
+    pub fn insert_sweep(&self, r: &SweepRecord) -> Result<(), StoreError> {
+        let members = serde_json::to_string(&r.members).map_err(|e| StoreError::Corrupt {
+            id: r.id.to_string(),
+            message: e.to_string(),
+        })?;
+        self.conn().execute(
+            "INSERT INTO sweeps (id, name, owner, created, field, members) VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
+            params![r.id.to_string(), r.name, r.owner, ts(&r.created), r.field, members],
+        )?;
+        Ok(())
+    }
+
+    fn sweep_rows(
+        &self,
+        sql: &str,
+        args: &[&dyn rusqlite::ToSql],
+    ) -> Result<Vec<SweepRecord>, StoreError> {
+        let conn = self.conn();
+        let mut stmt = conn.prepare(sql)?;
+        let rows = stmt
+            .query_map(args, |r| {
+                Ok((
+                    r.get::<_, String>(0)?,
+                    r.get::<_, String>(1)?,
+                    r.get::<_, Option<String>>(2)?,
+                    r.get::<_, String>(3)?,
+                    r.get::<_, Option<String>>(4)?,
+                    r.get::<_, String>(5)?,
+                ))
+            })?
+            .collect::<Result<Vec<_>, _>>()?;
+        rows.into_iter()
+            .map(|(id, name, owner, created, field, members)| {
+                let corrupt = |message: String| StoreError::Corrupt {
+                    id: id.clone(),
+                    message,
+                };
+                Ok(SweepRecord {
+                    id: Uuid::parse_str(&id).map_err(|e| corrupt(e.to_string()))?,
+                    created: parse_ts(&id, Some(created))?
+                        .ok_or_else(|| corrupt("no created time".into()))?,
+                    members: serde_json::from_str(&members).map_err(|e| corrupt(e.to_string()))?,
+                    name,
+                    owner,
+                    field,
+                })
+            })
+            .collect()
+    }
+
+    pub fn get_sweep(&self, id: Uuid) -> Result<Option<SweepRecord>, StoreError> {
+        Ok(self
+            .sweep_rows(
+                "SELECT id, name, owner, created, field, members FROM sweeps WHERE id = ?1",
+                &[&id.to_string()],
+            )?
+            .pop())
+    }
+
+    /// Sweeps, newest first; only `owner`'s when given.
+    pub fn list_sweeps(
+        &self,
+        owner: Option<&str>,
+        limit: u64,
+    ) -> Result<Vec<SweepRecord>, StoreError> {
+        let limit = limit as i64;
+        match owner {
+            Some(o) => self.sweep_rows(
+                "SELECT id, name, owner, created, field, members FROM sweeps WHERE owner = ?1 ORDER BY n DESC LIMIT ?2",
+                &[&o, &limit],
+            ),
+            None => self.sweep_rows(
+                "SELECT id, name, owner, created, field, members FROM sweeps ORDER BY n DESC LIMIT ?1",
+                &[&limit],
+            ),
+        }
     }
 }
