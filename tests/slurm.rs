@@ -5,9 +5,12 @@
 //! What it shows (issue #16): a heat-plate and a cavity job end `successful` with `final.json`
 //! bit-identical to a local run's (same build, same thread count) and stream progress and
 //! residuals over the WebSocket as local jobs do; a dismissed job is `scancel`led and reported
-//! `dismissed`; a job `scancel`led behind the server's back is `failed` naming it; a job Slurm
+//! `dismissed`; a stopped one ends `successful` with its results (`SIGUSR1` on the node); a
+//! job `scancel`led behind the server's back is `failed` naming it; a job Slurm
 //! requeues (`scontrol requeue`) resumes from its checkpoint to the same result; a server
-//! restarted mid-run re-attaches to the job Slurm kept running and loses nothing.
+//! restarted mid-run re-attaches to the job Slurm kept running and loses nothing; a job that
+//! fails under Slurm without results is `failed` with Slurm's state and its output's tail; a
+//! sweep of ten finishes whole with one table while the server answers.
 //!
 //! Skipped, saying so (`SKIPPED: …` on stdout and stderr), only when no cluster is up:
 //! `SLURM_CONF` unset or `scontrol ping` failing.
@@ -304,6 +307,28 @@ async fn jobs_run_on_slurm_as_they_run_locally() {
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
 
+    // Stopped and kept: the run on the node gets SIGUSR1, writes its results and a checkpoint.
+    let long = s.submit(&c.http, &long_case()).await;
+    c.wait(&s, &long, Duration::from_secs(120), |v| {
+        v["metrics"]["step"].as_u64().unwrap_or(0) > 0
+    })
+    .await;
+    let r = c
+        .http
+        .post(s.url(&format!("/jobs/{long}/stop")))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 202);
+    let v = c
+        .wait(&s, &long, Duration::from_secs(60), |v| {
+            v["status"] != "accepted" && v["status"] != "running"
+        })
+        .await;
+    assert_eq!(v["status"], "successful", "{v}");
+    let sum: Value = serde_json::from_slice(&c.file(&s, &long, "summary.json").await).unwrap();
+    assert_eq!(sum["status"], "stopped", "{sum}");
+
     // scancel behind the server's back: failed, naming it.
     let long = s.submit(&c.http, &long_case()).await;
     let sid = slurm_id(data, &long).await;
@@ -398,6 +423,28 @@ async fn jobs_run_on_slurm_as_they_run_locally() {
             .is_none_or(Vec::is_empty),
         "the job ran through on Slurm, never restarted: {sum}"
     );
+
+    // A job that fails under Slurm without results (here: the nodes cannot find the binary)
+    // is failed with Slurm's state and the batch output's last lines.
+    let bad_dir = tempfile::tempdir().unwrap();
+    let mut env = slurm_env();
+    env.push(("TAIT_SLURM_TAIT", "/nonexistent/tait"));
+    let bad = ChildServer::spawn(bad_dir.path(), &env);
+    let id = bad.submit(&c.http, &heat_plate()).await;
+    let v = c
+        .wait(&bad, &id, Duration::from_secs(60), |v| {
+            v["status"] != "accepted" && v["status"] != "running"
+        })
+        .await;
+    assert_eq!(v["status"], "failed", "{v}");
+    let msg = v["message"].as_str().unwrap();
+    assert!(
+        msg.contains("ended FAILED")
+            && msg.contains("exit code 127")
+            && msg.contains("/nonexistent/tait"),
+        "{msg}"
+    );
+    drop(bad);
 
     // A sweep of ten submitted at once: all finish on Slurm, none lost, one table, while the
     // server answers.

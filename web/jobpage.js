@@ -212,7 +212,14 @@ export function renderJobPage(main, state, id) {
       el['residual-legend'].replaceChildren(...residualSeries().map((name, i) =>
         h('li', {}, h('span', { class: 'swatch', style: `border-color:${SERIES_COLOURS[i % SERIES_COLOURS.length]}` }), name)));
     }
-    for (const row of data.rows || []) resRows.push(row);
+    for (const row of data.rows || []) {
+      // A step not after the last one: the run resumed from a checkpoint and runs those
+      // steps again (api/ws-protocol.md); its rows replace the lost session's.
+      if (resRows.length && row[0] <= resRows[resRows.length - 1][0]) {
+        resRows = resRows.filter((r) => r[0] < row[0]);
+      }
+      resRows.push(row);
+    }
     job.residualPoints = resRows.length;
     job.residualColumns = resColumns;
     redrawResiduals();

@@ -147,6 +147,13 @@ struct History {
 
 impl History {
     fn push(&mut self, row: Vec<f64>) {
+        // A row not after the last one: the run resumed from a checkpoint (a Slurm requeue)
+        // and runs those steps again; they replace the ones the lost session reported.
+        if let (Some(&step), Some(last)) = (row.first(), self.rows.last()) {
+            if last.first().is_some_and(|&l| step <= l) {
+                self.rows.retain(|r| r.first().is_some_and(|&s| s < step));
+            }
+        }
         let stride = self.stride.max(1);
         self.seen += 1;
         if (self.seen - 1) % stride != 0 {
@@ -435,6 +442,20 @@ fn first_seq() -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rows_resent_after_a_resume_replace_the_lost_sessions() {
+        let mut h = History::default();
+        for step in [0.0, 10.0, 20.0, 30.0, 40.0] {
+            h.push(vec![step, 1.0]);
+        }
+        // Resumed from the checkpoint at step 20: steps 20… are run again.
+        for step in [20.0, 30.0] {
+            h.push(vec![step, 2.0]);
+        }
+        let steps: Vec<(f64, f64)> = h.rows.iter().map(|r| (r[0], r[1])).collect();
+        assert_eq!(steps, [(0.0, 1.0), (10.0, 1.0), (20.0, 2.0), (30.0, 2.0)]);
+    }
 
     #[test]
     fn replay_resumes_after_since_and_resets_when_too_old() {

@@ -384,8 +384,13 @@ impl SlurmExecutor {
             .filter(|s| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit()))
             .ok_or_else(|| format!("sbatch answered {out:?}, not a job id"))?
             .to_owned();
-        crate::io::atomic::write_atomic(&dir.join("job_id"), id.as_bytes())
-            .map_err(|e| format!("recording Slurm job {id}: {e}"))?;
+        if let Err(e) = crate::io::atomic::write_atomic(&dir.join("job_id"), id.as_bytes()) {
+            // Unrecorded, it could never be followed again: better not to run it at all.
+            let _ = self.scancel(&id, None);
+            return Err(format!(
+                "recording Slurm job {id}: {e} (the job was cancelled)"
+            ));
+        }
         Ok(id)
     }
 
@@ -430,6 +435,10 @@ impl SlurmExecutor {
                 let signal = cancel.keep_requested().then_some("USR1");
                 if let Err(e) = self.scancel(&id, signal) {
                     observer.on_log(&format!("scancel {id}: {e}"));
+                    // A job that is not running yet cannot take the signal: cancel it.
+                    if signal.is_some() {
+                        let _ = self.scancel(&id, None);
+                    }
                 }
                 asked = Some(Instant::now());
             }
