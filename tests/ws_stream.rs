@@ -549,3 +549,133 @@ async fn heat_plate_streams_kind_and_a_score_equal_to_the_summary() {
     assert!(sampled.len() >= 10, "{p}");
     assert_eq!(p["reference"].as_array().unwrap().len(), sampled.len());
 }
+
+/// Every reference the issue names streams a live score whose last, on the final state,
+/// equals the summary's figures bit for bit — the transient ones too (the maximum over the
+/// output snapshots, which the stream's scorer records whether or not it scores them): the
+/// channel flows' steady and transient L∞, Taylor–Green's decay, the dam break's front against
+/// Martin & Moyce, the hydrostatic bottom pressure; each with its profile in its units.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[cfg_attr(debug_assertions, ignore)]
+async fn every_reference_streams_a_live_score_whose_last_equals_the_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = TestServer::start(config(dir.path())).await;
+    // (shipped case, nx, t_end, the profile the score must carry and its axis unit)
+    let cases = [
+        ("poiseuille", 8, 0.3, Some(("u_vs_y", "m"))),
+        ("couette", 8, 0.3, Some(("u_vs_y", "m"))),
+        ("taylor_green", 16, 0.3, None),
+        ("dam_break", 50, 0.3, Some(("front_vs_T", "1"))),
+        ("hydrostatic_tank", 10, 1.0, Some(("p_vs_y", "m"))),
+    ];
+    for (name, nx, t_end, profile) in cases {
+        let mut c: Value =
+            serde_json::from_str(tait::cases::shipped::shipped(name).unwrap()).unwrap();
+        c["resolution"] = json!({ "nx": nx });
+        c["run"]["t_end"] = t_end.into();
+        c["output"]["vtk"] = false.into();
+        let id = s.submit(&c).await;
+        let (_, score, end) = follow_scores(&s, &id).await;
+        assert_eq!(end["status"], "successful", "{name}: {end}");
+        let score = score.unwrap_or_else(|| panic!("{name}: a score message before end"));
+        assert_score_equals_summary(&score, &end["summary"]);
+        if let Some((pname, unit)) = profile {
+            let p = score["profiles"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|p| p["name"] == pname)
+                .unwrap_or_else(|| panic!("{name}: no {pname} profile in {score}"));
+            assert_eq!(p["axis_unit"], unit, "{name}");
+            assert!(!p["sampled"].as_array().unwrap().is_empty(), "{name}");
+            assert!(!p["reference_label"].as_str().unwrap().is_empty(), "{name}");
+        }
+    }
+}
+
+/// Between output times the stream still shows the particles move: a run with one output
+/// snapshot at its start and one at its end sends live ones (about one a second) in between,
+/// and its results hold only the output ones.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[cfg_attr(debug_assertions, ignore)]
+async fn particles_stream_between_output_times() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = TestServer::start(config(dir.path())).await;
+    let mut c = long_case();
+    c["run"]["max_steps"] = 40_000u64.into();
+    c["output"] = json!({ "residual_every": 1000, "snapshot_every": 10_000_000u64, "vtk": true });
+    let id = s.submit(&c).await;
+    let mut ws = connect(&s, &format!("/jobs/{id}/stream")).await;
+    let mut steps = Vec::new();
+    let t0 = Instant::now();
+    while let Some(m) = next(&mut ws, Duration::from_secs(60)).await {
+        match m.v["type"].as_str().unwrap() {
+            "snapshot" => steps.push(m.v["data"]["step"].as_u64().unwrap()),
+            "end" => break,
+            _ => {}
+        }
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    let end = s
+        .wait_status(&id, "successful", Duration::from_secs(10))
+        .await;
+    let last = end["metrics"]["step"].as_u64().unwrap();
+    let between = steps.iter().filter(|&&st| st > 0 && st < last).count();
+    // About one live snapshot a second: at least two over a run of several seconds (loose:
+    // the pump may coalesce frames; it says the view moves at all), at most one a second.
+    assert!(
+        wall >= 3.0,
+        "the run took {wall:.1} s: too short to show live frames"
+    );
+    assert!(
+        between >= 2,
+        "{between} snapshots between step 0 and {last} over {wall:.1} s: {steps:?}"
+    );
+    assert!(
+        between as f64 <= wall + 2.0,
+        "{between} live snapshots in {wall:.1} s"
+    );
+    let pvd =
+        std::fs::read_to_string(dir.path().join("jobs").join(&id).join("long_plate.pvd")).unwrap();
+    assert_eq!(
+        pvd.matches("<DataSet").count(),
+        2,
+        "only the output snapshots are written: {pvd}"
+    );
+}
+
+/// A run stopped on request (`POST /jobs/{id}/stop`) ends its stream with a `score` equal to
+/// its summary's errors (scored from its files after it stopped, before `end`).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[cfg_attr(debug_assertions, ignore)]
+async fn a_stopped_run_ends_with_a_score_equal_to_its_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = TestServer::start(config(dir.path())).await;
+    let mut c: Value =
+        serde_json::from_str(tait::cases::shipped::shipped("lid_driven_cavity").unwrap()).unwrap();
+    c["resolution"]["nx"] = 20.into();
+    c["run"]["t_end"] = 100.0.into();
+    c["output"] = json!({ "snapshot_interval": 0.5, "residual_every": 100, "vtk": false });
+    let id = s.submit(&c).await;
+    s.wait_for(&id, Duration::from_secs(60), |v| {
+        v["metrics"]["step"].as_u64().unwrap_or(0) > 200
+    })
+    .await;
+    let follower = {
+        let (s2, id2) = (&s, id.clone());
+        async move { follow_scores(s2, &id2).await }
+    };
+    let stop = async {
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        let r = s.post(&format!("/jobs/{id}/stop"), "").await;
+        assert_eq!(r.status(), 202);
+    };
+    let ((_, _), score, end) = {
+        let (f, ()) = tokio::join!(follower, stop);
+        (f.0, f.1, f.2)
+    };
+    assert_eq!(end["status"], "successful", "{end}");
+    assert_eq!(end["summary"]["status"], "stopped");
+    let score = score.expect("a score before end");
+    assert_score_equals_summary(&score, &end["summary"]);
+}

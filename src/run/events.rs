@@ -62,6 +62,10 @@ pub enum Event {
         time: f64,
         /// Particles in the run (the file holds at most [`SNAPSHOT_POINTS`] of them).
         total: usize,
+        /// A live snapshot (between output times, [`Observer::on_live_snapshot`]), not an
+        /// output one.
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        live: bool,
     },
     Log {
         message: String,
@@ -152,6 +156,34 @@ impl EventLog {
             self.write(&Event::Rows { rows });
         }
     }
+
+    /// Writes `snap` as the live snapshot and announces it (at most once a second).
+    fn write_snapshot(&mut self, snap: &Snapshot, live: bool) {
+        if !self.wants_snapshot() || self.file.is_none() {
+            return;
+        }
+        self.last_snapshot = Some(Instant::now());
+        let total = snap.len();
+        let r = if total > SNAPSHOT_POINTS {
+            let idx: Vec<usize> = (0..SNAPSHOT_POINTS)
+                .map(|i| i * total / SNAPSHOT_POINTS)
+                .collect();
+            write_final_json(&self.snapshot, &snap.select(&idx))
+        } else {
+            write_final_json(&self.snapshot, snap)
+        };
+        match r {
+            Ok(()) => self.write(&Event::Snapshot {
+                step: snap.step,
+                time: snap.time,
+                total,
+                live,
+            }),
+            Err(e) => {
+                self.error.get_or_insert(e.to_string());
+            }
+        }
+    }
 }
 
 impl Observer for EventLog {
@@ -196,29 +228,15 @@ impl Observer for EventLog {
     }
 
     fn on_snapshot(&mut self, snap: &Snapshot) {
-        if !self.wants_snapshot() || self.file.is_none() {
-            return;
-        }
-        self.last_snapshot = Some(Instant::now());
-        let total = snap.len();
-        let r = if total > SNAPSHOT_POINTS {
-            let idx: Vec<usize> = (0..SNAPSHOT_POINTS)
-                .map(|i| i * total / SNAPSHOT_POINTS)
-                .collect();
-            write_final_json(&self.snapshot, &snap.select(&idx))
-        } else {
-            write_final_json(&self.snapshot, snap)
-        };
-        match r {
-            Ok(()) => self.write(&Event::Snapshot {
-                step: snap.step,
-                time: snap.time,
-                total,
-            }),
-            Err(e) => {
-                self.error.get_or_insert(e.to_string());
-            }
-        }
+        self.write_snapshot(snap, false);
+    }
+
+    fn wants_live_snapshot(&self) -> bool {
+        self.file.is_some() && self.wants_snapshot()
+    }
+
+    fn on_live_snapshot(&mut self, snap: &Snapshot) {
+        self.write_snapshot(snap, true);
     }
 
     fn on_log(&mut self, message: &str) {
@@ -375,9 +393,15 @@ impl Replay {
                         record: false,
                     });
                 }
-                Event::Snapshot { .. } => {
-                    if obs.wants_snapshot() {
+                Event::Snapshot { live, .. } => {
+                    let wanted = if live {
+                        obs.wants_live_snapshot()
+                    } else {
+                        obs.wants_snapshot()
+                    };
+                    if wanted {
                         match follower.snapshot() {
+                            Ok(s) if live => obs.on_live_snapshot(&s),
                             Ok(s) => obs.on_snapshot(&s),
                             Err(_) => self.snapshot_misses += 1,
                         }

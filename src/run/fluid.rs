@@ -204,6 +204,13 @@ impl Observer for Transient<'_> {
             self.inner.on_snapshot(s);
         }
     }
+    fn wants_live_snapshot(&self) -> bool {
+        self.inner.wants_live_snapshot()
+    }
+    /// Passed on unscored: the transient figures are over the output snapshots only.
+    fn on_live_snapshot(&mut self, s: &Snapshot) {
+        self.inner.on_live_snapshot(s);
+    }
     fn on_log(&mut self, m: &str) {
         self.inner.on_log(m);
     }
@@ -327,7 +334,7 @@ pub fn run(
     cancel: &CancelToken,
     resume: Option<(Checkpoint, bool)>,
 ) -> Result<Outcome, RunError> {
-    let (mut sim, dx) = build(case, spec)?;
+    let (mut sim, _) = build(case, spec)?;
     sim.configure_residuals(case.output.residual_every, spec.reference_velocity);
     let mut restored: Option<TransientState> = None;
     let from = match resume {
@@ -355,34 +362,13 @@ pub fn run(
         &method,
         RESIDUAL_NAMES.iter().map(|s| s.to_string()).collect(),
     );
-    let d = case.domain;
-    let (l, nu, u) = (d.height(), spec.viscosity, spec.reference_velocity);
-    let f = spec.gravity[0];
     let ctl = super::control(case);
-    let (pois_exact, cou_exact);
     // Dam break: (T, Z) of the front at every snapshot, column width a, T = t√(2g/a).
     let front: RefCell<Vec<(f64, f64)>> = RefCell::new(Vec::new());
     let front_scale = FrontScale::of(case, spec);
     let scorer: Option<SnapshotScore> = match spec.reference {
-        FluidReference::Poiseuille => {
-            pois_exact = move |y: f64, t: f64| poiseuille::velocity(y, t, f, nu, l);
-            let scale = poiseuille::u_max(f, nu, l);
-            Some(Box::new(move |s: &Snapshot| {
-                channel_error(s, d.min[1], &pois_exact, scale)
-            }))
-        }
-        FluidReference::Couette => {
-            let u0 = u;
-            cou_exact = move |y: f64, t: f64| couette::velocity(y, t, u0, nu, l);
-            Some(Box::new(move |s: &Snapshot| {
-                channel_error(s, d.min[1], &cou_exact, u0)
-            }))
-        }
-        FluidReference::TaylorGreen => {
-            let lw = d.width();
-            Some(Box::new(move |s: &Snapshot| {
-                taylor_green_error(s, u, nu, lw)
-            }))
+        FluidReference::Poiseuille | FluidReference::Couette | FluidReference::TaylorGreen => {
+            Some(Box::new(move |s: &Snapshot| state_error(case, spec, s)))
         }
         FluidReference::MartinMoyce => {
             let front = &front;
@@ -424,13 +410,72 @@ pub fn run(
             events.insert(name.to_owned(), n);
         }
     }
+    let (errors, rows) = figures(case, spec, &last, transient, &front.borrow());
+    if !rows.is_empty() {
+        write_csv_labeled(
+            &dir.join("profiles.csv"),
+            &["profile", "coord", "sph", "reference"],
+            rows.into_iter().map(|(n, c, v, g)| (n, vec![c, v, g])),
+        )?;
+    }
+    Ok(Outcome {
+        termination,
+        last,
+        particles,
+        method,
+        errors,
+        events,
+    })
+}
+
+/// One state's own transient error against the case's exact solution, the figure the summary
+/// takes the maximum of over the output snapshots: the channel flows' L∞ of u against the
+/// series at the state's time over the scale (u_max, the plate speed), Taylor–Green's
+/// peak-speed decay (Morris et al. 1997; Taylor & Green 1937). `None` for other references.
+pub(crate) fn state_error(case: &Case, spec: &FluidSpec, s: &Snapshot) -> Option<f64> {
+    let d = case.domain;
+    let (l, nu, u) = (d.height(), spec.viscosity, spec.reference_velocity);
+    let f = spec.gravity[0];
+    match spec.reference {
+        FluidReference::Poiseuille => channel_error(
+            s,
+            d.min[1],
+            &|y: f64, t: f64| poiseuille::velocity(y, t, f, nu, l),
+            poiseuille::u_max(f, nu, l),
+        ),
+        FluidReference::Couette => channel_error(
+            s,
+            d.min[1],
+            &|y: f64, t: f64| couette::velocity(y, t, u, nu, l),
+            u,
+        ),
+        FluidReference::TaylorGreen => taylor_green_error(s, u, nu, d.width()),
+        _ => None,
+    }
+}
+
+/// A fluid run's figures against its reference from its state `last`, the worst transient
+/// error over its output snapshots (`transient`, [`state_error`]) and the dam break's front
+/// series (T, Z): `summary.json`'s `errors` and `profiles.csv`'s rows. The live score calls this
+/// too, with what it has seen so far.
+pub(crate) fn figures(
+    case: &Case,
+    spec: &FluidSpec,
+    last: &Snapshot,
+    transient: Option<f64>,
+    front: &[(f64, f64)],
+) -> (BTreeMap<String, f64>, Vec<ProfileRow>) {
+    let dx = spacing(case);
+    let d = case.domain;
+    let (l, nu, u) = (d.height(), spec.viscosity, spec.reference_velocity);
+    let f = spec.gravity[0];
     let mut errors = BTreeMap::new();
     let mut rows: Vec<ProfileRow> = Vec::new();
     match spec.reference {
         FluidReference::None => {}
         FluidReference::Ghia1982Re100 | FluidReference::Ghia1982Re1000 => {
             let re = spec.reference.ghia().expect("a Ghia reference");
-            let (e, r) = ghia1982::score(&last, d.min, d.width(), u, dx, re);
+            let (e, r) = ghia1982::score(last, d.min, d.width(), u, dx, re);
             errors.extend(e);
             rows = r;
         }
@@ -447,14 +492,13 @@ pub fn run(
             if let Some(e) = transient {
                 errors.insert("transient_linf_rel".to_owned(), e);
             }
-            if let Some(e) = channel_error(&last, d.min[1], &|y, _| exact(y, f64::INFINITY), scale)
-            {
+            if let Some(e) = channel_error(last, d.min[1], &|y, _| exact(y, f64::INFINITY), scale) {
                 errors.insert("steady_linf_rel".to_owned(), e);
             }
             for k in 0..=40 {
                 let y = (k as f64 + 0.5) / 41.0 * l;
                 let v = shepard(
-                    &last,
+                    last,
                     "vx",
                     1.3 * dx,
                     d.min[0] + 0.5 * d.width(),
@@ -465,12 +509,11 @@ pub fn run(
             }
         }
         FluidReference::MartinMoyce => {
-            let series = front.borrow();
             // The reference points end at T = 2.95: the score covers T ≤ 3.
-            if let Some(e) = martin_moyce::max_relative_error(&series) {
+            if let Some(e) = martin_moyce::max_relative_error(front) {
                 errors.insert("front_rel_max".to_owned(), e);
             }
-            for &(t, z) in series.iter() {
+            for &(t, z) in front {
                 let r = martin_moyce::interpolate(&martin_moyce::A_1_125_IN, t).unwrap_or(f64::NAN);
                 rows.push(("front_vs_T".to_owned(), t, z, r));
             }
@@ -497,25 +540,11 @@ pub fn run(
             }
             for k in 0..=20 {
                 let y = d.min[1] + (k as f64 + 0.5) / 21.0 * d.height();
-                let v = shepard(&last, "p", 1.3 * dx, d.min[0] + 0.5 * d.width(), y)
-                    .unwrap_or(f64::NAN);
+                let v =
+                    shepard(last, "p", 1.3 * dx, d.min[0] + 0.5 * d.width(), y).unwrap_or(f64::NAN);
                 rows.push(("p_vs_y".to_owned(), y, v, spec.density * g * (d.max[1] - y)));
             }
         }
     }
-    if !rows.is_empty() {
-        write_csv_labeled(
-            &dir.join("profiles.csv"),
-            &["profile", "coord", "sph", "reference"],
-            rows.into_iter().map(|(n, c, v, g)| (n, vec![c, v, g])),
-        )?;
-    }
-    Ok(Outcome {
-        termination,
-        last,
-        particles,
-        method,
-        errors,
-        events,
-    })
+    (errors, rows)
 }

@@ -743,6 +743,24 @@ impl JobManager {
                 }
             }
         };
+        // A run stopped on request was not scored at its stop (the solver returns at once);
+        // its final score comes from its files, off the solver thread, before `end`.
+        if let ExecOutcome::Finished(s) = &outcome {
+            if s.status == crate::run::STOPPED && lock(&job.record).status == JobStatus::Running {
+                let case = crate::cases::parse_case(&job.record().case_json).ok();
+                let dir = self.job_dir(job.id);
+                let score = tokio::task::spawn_blocking(move || {
+                    let last = crate::io::json::read_final_json(&dir.join("final.json")).ok()?;
+                    super::ws::final_score(&case?, &last, &dir)
+                })
+                .await
+                .ok()
+                .flatten();
+                if let Some(sc) = score {
+                    job.hub.publish_score(to_value(&sc));
+                }
+            }
+        }
         self.finish(&job, outcome);
         self.running.fetch_sub(1, Ordering::SeqCst);
         if let Some(o) = &owner {

@@ -11,7 +11,7 @@
 
 use super::model::{Metrics, Particles};
 use crate::cases::model::Case;
-use crate::run::live::{live_score, LiveScore};
+use crate::run::live::{LiveScore, LiveScorer};
 use crate::sph::observer::{Observer, Resumed, RunInfo, StepReport, Termination};
 use crate::sph::snapshot::{Field, Snapshot};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -21,6 +21,8 @@ use tokio::sync::{mpsc, watch};
 
 /// Least wall time between two progress messages.
 pub const PROGRESS_INTERVAL: Duration = Duration::from_millis(100);
+/// Least wall time between two snapshots the stream asks the solver for between output times.
+pub const LIVE_SNAPSHOT_EVERY: Duration = Duration::from_secs(1);
 /// Events the solver may get ahead of the stream pump before messages are dropped.
 pub const CHANNEL_CAPACITY: usize = 256;
 /// Largest snapshot kept for the stream, points (clients ask for at most this many).
@@ -69,9 +71,11 @@ pub struct StreamObserver {
     tx: mpsc::Sender<Event>,
     snap: watch::Sender<Option<(Arc<Snapshot>, usize)>>,
     score: watch::Sender<Option<Arc<LiveScore>>>,
-    /// The case scored against (`None`: no live score).
-    case: Option<Case>,
+    /// Scores against the case's reference (`None`: no live score).
+    scorer: Option<LiveScorer>,
     last_score: Option<Instant>,
+    /// When the last snapshot (output or live) went to the pump.
+    last_snapshot: Option<Instant>,
     /// The latest full snapshot not scored yet (scored at the end: the final state).
     unscored: Option<Arc<Snapshot>>,
     dropped: Arc<AtomicU64>,
@@ -139,8 +143,9 @@ impl StreamObserver {
                 tx,
                 snap,
                 score,
-                case,
+                scorer: case.map(LiveScorer::new),
                 last_score: None,
+                last_snapshot: None,
                 unscored: None,
                 dropped: dropped.clone(),
                 leftover: leftover.clone(),
@@ -172,12 +177,40 @@ impl StreamObserver {
     /// Scores `snap` (the full state) and hands the score to the pump (latest only, like
     /// snapshots: never dropped at the end, never blocking).
     fn score(&mut self, snap: &Snapshot) {
-        let Some(case) = &self.case else { return };
+        let Some(scorer) = &self.scorer else { return };
         self.last_score = Some(Instant::now());
         self.unscored = None;
-        if let Some(sc) = live_score(case, snap) {
+        if let Some(sc) = scorer.score(snap) {
             self.score.send_replace(Some(Arc::new(sc)));
             let _ = self.send(Event::Score);
+        }
+    }
+
+    /// Hands `snap` to the pump (decimated) and scores it when a score is due.
+    fn stream_snapshot(&mut self, snap: &Snapshot) {
+        self.last_snapshot = Some(Instant::now());
+        let total = snap.len();
+        let s = Arc::new(if total > SNAPSHOT_CAP {
+            decimate(snap, SNAPSHOT_CAP, None)
+        } else {
+            snap.clone()
+        });
+        self.snap.send_replace(Some((s.clone(), total)));
+        if self.send(Event::Snapshot).is_err() {
+            // The pump looks at the watch once more at the end; nothing is lost but a frame.
+        }
+        if self.scorer.is_some() {
+            let due = self
+                .last_score
+                .is_none_or(|t| t.elapsed() >= SCORE_INTERVAL);
+            if due {
+                // Scored before the snapshot reaches any client, on the full state.
+                self.score(snap);
+            } else if total > SNAPSHOT_CAP {
+                self.unscored = Some(Arc::new(snap.clone()));
+            } else {
+                self.unscored = Some(s);
+            }
         }
     }
 
@@ -266,29 +299,22 @@ impl Observer for StreamObserver {
     }
 
     fn on_snapshot(&mut self, snap: &Snapshot) {
-        let total = snap.len();
-        let s = Arc::new(if total > SNAPSHOT_CAP {
-            decimate(snap, SNAPSHOT_CAP, None)
-        } else {
-            snap.clone()
-        });
-        self.snap.send_replace(Some((s.clone(), total)));
-        if self.send(Event::Snapshot).is_err() {
-            // The pump looks at the watch once more at the end; nothing is lost but a frame.
+        // Every output snapshot counts toward the transient figures, scored or not.
+        if let Some(s) = self.scorer.as_mut() {
+            s.record(snap);
         }
-        if self.case.is_some() {
-            let due = self
-                .last_score
-                .is_none_or(|t| t.elapsed() >= SCORE_INTERVAL);
-            if due {
-                // Scored before the snapshot reaches any client, on the full state.
-                self.score(snap);
-            } else if total > SNAPSHOT_CAP {
-                self.unscored = Some(Arc::new(snap.clone()));
-            } else {
-                self.unscored = Some(s);
-            }
-        }
+        self.stream_snapshot(snap);
+    }
+
+    /// Between output times the watchers still see the particles move (and the live score
+    /// follow them) once every [`LIVE_SNAPSHOT_EVERY`].
+    fn wants_live_snapshot(&self) -> bool {
+        self.last_snapshot
+            .is_none_or(|t| t.elapsed() >= LIVE_SNAPSHOT_EVERY)
+    }
+
+    fn on_live_snapshot(&mut self, snap: &Snapshot) {
+        self.stream_snapshot(snap);
     }
 
     fn on_resume(&mut self, r: &Resumed) {

@@ -177,6 +177,30 @@ pub async fn stream(
         .on_upgrade(move |socket| client(socket, hub, q.since, opts, shutdown, ping)))
 }
 
+/// The score of a finished run's final state: the profiles of [`crate::run::live::live_score`]
+/// and the errors of its `summary.json` when it has one (they are the run's own figures: for a
+/// transient reference the maximum over the run's snapshots, for a stopped run its state at the
+/// stop), so the last `score` of any finished job is its summary's.
+pub fn final_score(
+    case: &crate::cases::Case,
+    last: &crate::sph::snapshot::Snapshot,
+    dir: &std::path::Path,
+) -> Option<crate::run::live::LiveScore> {
+    let mut sc = crate::run::live::live_score(case, last)?;
+    let summary = std::fs::read(dir.join("summary.json"))
+        .ok()
+        .and_then(|b| serde_json::from_slice::<crate::run::Summary>(&b).ok());
+    if let Some(s) = summary {
+        if !s.errors.is_empty() {
+            sc.errors = s.errors;
+        }
+        // `final.json` does not record its step; the summary does.
+        sc.step = s.steps;
+        sc.time = s.simulated_time;
+    }
+    Some(sc)
+}
+
 /// A hub for a job that is no longer in memory (ended before a restart, or evicted): status,
 /// the residual history from `residuals.csv`, the final state from `final.json`, `end`.
 fn ended_hub(rec: &super::store::JobRecord, dir: &std::path::Path) -> Arc<Hub> {
@@ -194,7 +218,7 @@ fn ended_hub(rec: &super::store::JobRecord, dir: &std::path::Path) -> Arc<Hub> {
             let total = snap.len();
             let score = crate::cases::parse_case(&rec.case_json)
                 .ok()
-                .and_then(|case| crate::run::live::live_score(&case, &snap));
+                .and_then(|case| final_score(&case, &snap, dir));
             let snap = if total > SNAPSHOT_CAP {
                 decimate(&snap, SNAPSHOT_CAP, None)
             } else {

@@ -115,6 +115,16 @@ pub trait Observer {
     }
     /// A snapshot at an output time (always delivered at output times, and at the end).
     fn on_snapshot(&mut self, _snap: &Snapshot) {}
+    /// Whether the observer wants a live snapshot after this step: a view of the state between
+    /// output times (a watcher's, at a wall-clock rate the observer sets). Asked after every
+    /// step that is not an output time.
+    fn wants_live_snapshot(&self) -> bool {
+        false
+    }
+    /// A live snapshot: the state now, for viewing only. Never written to the results and
+    /// never part of a reported figure (those come from the output snapshots), so a run's
+    /// results do not depend on who watched it.
+    fn on_live_snapshot(&mut self, _snap: &Snapshot) {}
     fn on_log(&mut self, _message: &str) {}
     fn on_end(&mut self, _end: &Termination) {}
     /// Whether the observer wants a checkpoint at this step boundary; asked after every step
@@ -167,6 +177,16 @@ impl Observer for Observers<'_> {
     }
     fn on_snapshot(&mut self, snap: &Snapshot) {
         self.list.iter_mut().for_each(|o| o.on_snapshot(snap));
+    }
+    fn wants_live_snapshot(&self) -> bool {
+        self.list.iter().any(|o| o.wants_live_snapshot())
+    }
+    fn on_live_snapshot(&mut self, snap: &Snapshot) {
+        for o in self.list.iter_mut() {
+            if o.wants_live_snapshot() {
+                o.on_live_snapshot(snap);
+            }
+        }
     }
     fn on_log(&mut self, message: &str) {
         self.list.iter_mut().for_each(|o| o.on_log(message));

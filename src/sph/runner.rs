@@ -266,6 +266,11 @@ pub fn run_from<S: Scheme>(
             s.time = t;
             obs.on_snapshot(&s);
             last_snap_step = step;
+        } else if obs.wants_live_snapshot() {
+            let mut s = scheme.snapshot();
+            s.step = step;
+            s.time = t;
+            obs.on_live_snapshot(&s);
         }
         if !residual.is_finite() {
             break end(
