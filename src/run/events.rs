@@ -74,6 +74,41 @@ pub enum Event {
     End(Termination),
 }
 
+/// The latest step report, owned (buffers kept between steps).
+#[derive(Debug, Default)]
+struct LastStep {
+    step: u64,
+    time: f64,
+    dt: f64,
+    dt_limit: String,
+    progress: f64,
+    residuals: Vec<f64>,
+    /// Set and not written yet.
+    waiting: bool,
+}
+
+impl LastStep {
+    fn set(&mut self, r: &StepReport) {
+        (self.step, self.time, self.dt, self.progress) = (r.step, r.time, r.dt, r.progress);
+        self.dt_limit.clear();
+        self.dt_limit.push_str(r.dt_limit);
+        self.residuals.clear();
+        self.residuals.extend_from_slice(r.residuals);
+        self.waiting = true;
+    }
+
+    fn event(&self) -> Event {
+        Event::Progress {
+            step: self.step,
+            time: self.time,
+            dt: self.dt,
+            dt_limit: self.dt_limit.clone(),
+            progress: self.progress,
+            residuals: self.residuals.clone(),
+        }
+    }
+}
+
 /// Writes a run's events to `path` (appending), as an [`Observer`]. A write error stops the log,
 /// never the run: the results folder is the record, the log only its live view.
 pub struct EventLog {
@@ -82,8 +117,9 @@ pub struct EventLog {
     last_progress: Option<Instant>,
     last_snapshot: Option<Instant>,
     rows: Vec<Vec<f64>>,
-    /// The latest step not yet written (rate limit), written at the end.
-    pending: Option<Event>,
+    /// The latest step not yet written (rate limit), written at the end; its buffers are
+    /// reused, so a step that writes nothing allocates nothing.
+    pending: LastStep,
     error: Option<String>,
 }
 
@@ -120,7 +156,7 @@ impl EventLog {
             last_progress: None,
             last_snapshot: None,
             rows: Vec::new(),
-            pending: None,
+            pending: LastStep::default(),
             error: None,
         })
     }
@@ -204,21 +240,13 @@ impl Observer for EventLog {
         let due = self
             .last_progress
             .is_none_or(|t| t.elapsed() >= PROGRESS_EVERY);
-        let e = Event::Progress {
-            step: r.step,
-            time: r.time,
-            dt: r.dt,
-            dt_limit: r.dt_limit.to_owned(),
-            progress: r.progress,
-            residuals: r.residuals.to_vec(),
-        };
+        self.pending.set(r);
         if due {
             self.last_progress = Some(Instant::now());
             self.flush_rows();
+            let e = self.pending.event();
             self.write(&e);
-            self.pending = None;
-        } else {
-            self.pending = Some(e);
+            self.pending.waiting = false;
         }
     }
 
@@ -251,8 +279,10 @@ impl Observer for EventLog {
 
     fn on_end(&mut self, end: &Termination) {
         self.flush_rows();
-        if let Some(p) = self.pending.take() {
-            self.write(&p);
+        if self.pending.waiting {
+            let e = self.pending.event();
+            self.write(&e);
+            self.pending.waiting = false;
         }
         self.write(&Event::End(end.clone()));
         if let Some(f) = self.file.as_mut() {

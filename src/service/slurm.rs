@@ -425,7 +425,10 @@ impl SlurmExecutor {
         let mut last_state: Option<JobState> = None;
         let mut reported = String::new();
         let final_state = loop {
-            read(&mut follower, &mut replay, &mut *observer);
+            if read(&mut follower, &mut replay, &mut *observer) && replay.ended().is_some() {
+                // The run has said its last: look at Slurm now rather than at the next poll.
+                next_state = Instant::now();
+            }
             if detach.is_cancelled() {
                 return ExecOutcome::Detached(format!(
                     "the server stopped; Slurm job {id} runs on and is followed again at the next start"
