@@ -808,7 +808,8 @@ fn cmd_run(args: RunArgs, quiet: bool) -> ExitCode {
     match result {
         Err(e) => fail(e),
         Ok(s)
-            if s.status == "cancelled" && interrupted.load(std::sync::atomic::Ordering::SeqCst) =>
+            if s.status == run::RunStatus::Cancelled
+                && interrupted.load(std::sync::atomic::Ordering::SeqCst) =>
         {
             println!(
                 "{}: interrupted at step {}, t = {:.6e} s; results so far and a checkpoint are in {}",
@@ -854,7 +855,7 @@ fn cmd_run(args: RunArgs, quiet: bool) -> ExitCode {
                 );
             }
             println!("results in {}", out.display());
-            if matches!(s.status.as_str(), "converged" | "completed") {
+            if s.status.ran_to_end() {
                 ExitCode::SUCCESS
             } else {
                 ExitCode::from(1)

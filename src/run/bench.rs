@@ -232,7 +232,7 @@ pub fn accuracy(
             particle_steps_per_second: s.particle_steps_per_second,
             error_name: sw.error.to_owned(),
             error: s.errors.get(sw.error).copied().unwrap_or(f64::NAN),
-            status: s.status.clone(),
+            status: s.status.to_string(),
         };
         on_row(&row);
         rows.push(row);

@@ -59,13 +59,87 @@ pub struct ParticleCounts {
     pub boundary: usize,
 }
 
+/// How a run ended, as `summary.json` says it (`"converged"`, …; results contract) and as the
+/// job store maps it: the runner's [`crate::sph::observer::Status`] plus `stopped`, a run ended
+/// early on request whose results are kept ([`CancelToken::stop_and_keep`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RunStatus {
+    /// The steady-state residual fell below the case's tolerance.
+    Converged,
+    /// The run reached its end time or step budget.
+    Completed,
+    /// Ended early on request, results and checkpoint kept.
+    Stopped,
+    /// The state became unphysical (NaN, escape, density blow-up, Δt collapse).
+    Diverged,
+    /// Cancelled (dismissed, interrupted, shut down): not a result.
+    Cancelled,
+    /// Could not go on (a budget, a setup error).
+    Failed,
+}
+
+impl RunStatus {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RunStatus::Converged => "converged",
+            RunStatus::Completed => "completed",
+            RunStatus::Stopped => STOPPED,
+            RunStatus::Diverged => "diverged",
+            RunStatus::Cancelled => "cancelled",
+            RunStatus::Failed => "failed",
+        }
+    }
+
+    /// Ran to its end by its own stop rule (converged or completed).
+    pub fn ran_to_end(self) -> bool {
+        matches!(self, RunStatus::Converged | RunStatus::Completed)
+    }
+
+    /// A result to keep: ran to its end, or stopped on request.
+    pub fn is_result(self) -> bool {
+        self.ran_to_end() || self == RunStatus::Stopped
+    }
+}
+
+impl From<crate::sph::observer::Status> for RunStatus {
+    fn from(s: crate::sph::observer::Status) -> Self {
+        use crate::sph::observer::Status as S;
+        match s {
+            S::Converged => RunStatus::Converged,
+            S::Completed => RunStatus::Completed,
+            S::Diverged => RunStatus::Diverged,
+            S::Cancelled => RunStatus::Cancelled,
+            S::Failed => RunStatus::Failed,
+        }
+    }
+}
+
+impl std::fmt::Display for RunStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl PartialEq<&str> for RunStatus {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
+impl PartialEq<RunStatus> for &str {
+    fn eq(&self, other: &RunStatus) -> bool {
+        *self == other.as_str()
+    }
+}
+
 /// `summary.json` (results contract: other tools read these names).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub case: String,
     /// `converged | completed | stopped | diverged | cancelled | failed` (`stopped`: ended early
     /// on request, results kept; see [`STOPPED`]).
-    pub status: String,
+    pub status: RunStatus,
     pub reason: Option<String>,
     pub steps: u64,
     /// s.
@@ -684,14 +758,14 @@ pub fn run_case(
     let (status, reason) =
         if t.status == crate::sph::observer::Status::Cancelled && cancel.keep_requested() {
             (
-                STOPPED.to_owned(),
+                RunStatus::Stopped,
                 Some(format!(
                     "stopped by request at step {}, t = {} s",
                     t.steps, t.time
                 )),
             )
         } else {
-            (t.status.as_str().to_owned(), t.reason.clone())
+            (RunStatus::from(t.status), t.reason.clone())
         };
     let summary = Summary {
         case: case.name.clone(),

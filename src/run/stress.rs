@@ -819,7 +819,7 @@ fn run_in(
         steps: summary.steps,
         simulated_time: summary.simulated_time,
         wall_seconds: summary.wall_seconds,
-        status: summary.status,
+        status: summary.status.to_string(),
         reason: summary.reason,
         errors: summary.errors,
         max_density_deviation: sampler.max_dev,

@@ -181,8 +181,7 @@ pub struct Row {
 
 impl Row {
     pub fn passed(&self) -> bool {
-        matches!(self.summary.status.as_str(), "converged" | "completed")
-            && self.checks.iter().all(|c| c.3)
+        self.summary.status.ran_to_end() && self.checks.iter().all(|c| c.3)
     }
 }
 

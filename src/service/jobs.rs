@@ -13,7 +13,7 @@ use super::observe::{StreamObserver, Taps};
 use super::problem::{Kind as P, Problem};
 use super::store::{JobRecord, Store, StoreError, DISMISSED};
 use crate::cases::Case;
-use crate::run::Summary;
+use crate::run::{RunStatus, Summary};
 use crate::sph::observer::CancelToken;
 use crate::sph::snapshot::Snapshot;
 use chrono::Utc;
@@ -746,7 +746,7 @@ impl JobManager {
         // A run stopped on request was not scored at its stop (the solver returns at once);
         // its final score comes from its files, off the solver thread, before `end`.
         if let ExecOutcome::Finished(s) = &outcome {
-            if s.status == crate::run::STOPPED && lock(&job.record).status == JobStatus::Running {
+            if s.status == RunStatus::Stopped && lock(&job.record).status == JobStatus::Running {
                 let case = crate::cases::parse_case(&job.record().case_json).ok();
                 let dir = self.job_dir(job.id);
                 let score = tokio::task::spawn_blocking(move || {
@@ -827,7 +827,9 @@ impl JobManager {
             r.metrics = Some(final_metrics(r.metrics.take(), s));
             r.provenance.clone_from(&s.provenance);
         }
-        let cancelled = summary.as_ref().is_some_and(|s| s.status == "cancelled");
+        let cancelled = summary
+            .as_ref()
+            .is_some_and(|s| s.status == RunStatus::Cancelled);
         let mut requeued = false;
         if r.status == JobStatus::Dismissed {
             r.message = Some(DISMISSED.to_owned());
@@ -846,20 +848,14 @@ impl JobManager {
             requeued = true;
         } else {
             let (status, message) = match &outcome {
-                ExecOutcome::Finished(s) => match s.status.as_str() {
-                    "converged" | "completed" | crate::run::STOPPED => (
-                        JobStatus::Successful,
-                        s.reason.clone().unwrap_or_else(|| s.status.clone()),
-                    ),
-                    "cancelled" => (
-                        JobStatus::Dismissed,
-                        s.reason.clone().unwrap_or_else(|| "cancelled".to_owned()),
-                    ),
-                    other => (
-                        JobStatus::Failed,
-                        s.reason.clone().unwrap_or_else(|| other.to_owned()),
-                    ),
-                },
+                ExecOutcome::Finished(s) => {
+                    let why = || s.reason.clone().unwrap_or_else(|| s.status.to_string());
+                    match s.status {
+                        st if st.is_result() => (JobStatus::Successful, why()),
+                        RunStatus::Cancelled => (JobStatus::Dismissed, why()),
+                        _ => (JobStatus::Failed, why()),
+                    }
+                }
                 ExecOutcome::Error(e) => (JobStatus::Failed, e.clone()),
                 ExecOutcome::Panicked(p) => {
                     (JobStatus::Failed, format!("the solver panicked: {p}"))

@@ -202,7 +202,7 @@ pub fn outcome(
         format!("; its output ends: {out_tail}")
     };
     match (ended, summary) {
-        (true, Some(s)) if s.status == "cancelled" && !asked => ExecOutcome::Error(format!(
+        (true, Some(s)) if s.status == crate::run::RunStatus::Cancelled && !asked => ExecOutcome::Error(format!(
             "Slurm job {id} was interrupted outside Tait (SIGINT) at step {} and ended {}",
             s.steps,
             state.map_or("gone".to_owned(), JobState::describe)

@@ -481,7 +481,7 @@ pub fn table(members: &[(MemberInfo, Option<crate::run::Summary>)], field: Optio
             match s {
                 Some(s) => {
                     row.extend([
-                        Value::from(s.status.clone()),
+                        Value::from(s.status.as_str()),
                         Value::from(s.steps),
                         Value::from(s.simulated_time),
                         Value::from(s.wall_seconds),
