@@ -35,15 +35,7 @@ async fn wait_for(
     timeout: Duration,
     pred: impl Fn(&Value) -> bool,
 ) -> Value {
-    let t0 = Instant::now();
-    loop {
-        let v = get_json(s, &format!("/jobs/{id}")).await;
-        if pred(&v) {
-            return v;
-        }
-        assert!(t0.elapsed() < timeout, "job {id} never got there: {v}");
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    s.wait_until(&client(), id, timeout, pred).await
 }
 
 async fn running_gauge(s: &ChildServer) -> u64 {

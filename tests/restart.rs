@@ -139,17 +139,7 @@ impl Client {
         s.submit(&self.http, case).await
     }
 
-    async fn status(&self, s: &ChildServer, id: &str) -> Value {
-        self.http
-            .get(s.url(&format!("/jobs/{id}")))
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap()
-    }
-
+    /// Waits for `pred`; a job that fails on the way fails the test at once.
     async fn wait(
         &self,
         s: &ChildServer,
@@ -157,27 +147,17 @@ impl Client {
         timeout: Duration,
         pred: impl Fn(&Value) -> bool,
     ) -> Value {
-        let t0 = Instant::now();
-        loop {
-            let v = self.status(s, id).await;
-            if pred(&v) {
-                return v;
-            }
-            assert!(t0.elapsed() < timeout, "timed out; last status {v}");
-            assert_ne!(v["status"], "failed", "{v}");
-            tokio::time::sleep(Duration::from_millis(20)).await;
-        }
+        let v = s
+            .wait_until(&self.http, id, timeout, |v| {
+                pred(v) || v["status"] == "failed"
+            })
+            .await;
+        assert_ne!(v["status"], "failed", "{v}");
+        v
     }
 
     async fn file(&self, s: &ChildServer, id: &str, name: &str) -> Vec<u8> {
-        let r = self
-            .http
-            .get(s.url(&format!("/jobs/{id}/results/{name}")))
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(r.status(), 200, "{name}");
-        r.bytes().await.unwrap().to_vec()
+        s.file(&self.http, id, name).await
     }
 }
 

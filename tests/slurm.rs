@@ -74,17 +74,6 @@ struct Client {
 }
 
 impl Client {
-    async fn status(&self, s: &ChildServer, id: &str) -> Value {
-        self.http
-            .get(s.url(&format!("/jobs/{id}")))
-            .send()
-            .await
-            .unwrap()
-            .json()
-            .await
-            .unwrap()
-    }
-
     async fn wait(
         &self,
         s: &ChildServer,
@@ -92,30 +81,21 @@ impl Client {
         timeout: Duration,
         pred: impl Fn(&Value) -> bool,
     ) -> Value {
-        let t0 = Instant::now();
-        loop {
-            let v = self.status(s, id).await;
-            if pred(&v) {
-                return v;
-            }
-            assert!(
-                t0.elapsed() < timeout,
-                "job {id}: timed out after {timeout:?}; last status {v}\nserver stderr:\n{}",
-                s.stderr.lock().unwrap()
-            );
-            tokio::time::sleep(Duration::from_millis(50)).await;
-        }
+        s.wait_until(&self.http, id, timeout, pred).await
     }
 
     async fn file(&self, s: &ChildServer, id: &str, name: &str) -> Vec<u8> {
-        let r = self
-            .http
-            .get(s.url(&format!("/jobs/{id}/results/{name}")))
-            .send()
-            .await
-            .unwrap();
-        assert_eq!(r.status(), 200, "{name}");
-        r.bytes().await.unwrap().to_vec()
+        s.file(&self.http, id, name).await
+    }
+
+    /// Submits `case` and waits until it has taken a step: the job id.
+    async fn started(&self, s: &ChildServer, case: &Value) -> String {
+        let id = s.submit(&self.http, case).await;
+        self.wait(s, &id, Duration::from_secs(120), |v| {
+            v["metrics"]["step"].as_u64().unwrap_or(0) > 0
+        })
+        .await;
+        id
     }
 
     /// Runs `case` to `successful` on `s`: its final.json and summary.json.
@@ -278,12 +258,8 @@ async fn jobs_run_on_slurm_as_they_run_locally() {
     );
 
     // Dismissed: scancel'led, reported dismissed.
-    let long = s.submit(&c.http, &long_case()).await;
+    let long = c.started(&s, &long_case()).await;
     let sid = slurm_id(data, &long).await;
-    c.wait(&s, &long, Duration::from_secs(120), |v| {
-        v["metrics"]["step"].as_u64().unwrap_or(0) > 0
-    })
-    .await;
     let r = c
         .http
         .delete(s.url(&format!("/jobs/{long}")))
@@ -308,11 +284,7 @@ async fn jobs_run_on_slurm_as_they_run_locally() {
     }
 
     // Stopped and kept: the run on the node gets SIGUSR1, writes its results and a checkpoint.
-    let long = s.submit(&c.http, &long_case()).await;
-    c.wait(&s, &long, Duration::from_secs(120), |v| {
-        v["metrics"]["step"].as_u64().unwrap_or(0) > 0
-    })
-    .await;
+    let long = c.started(&s, &long_case()).await;
     let r = c
         .http
         .post(s.url(&format!("/jobs/{long}/stop")))
@@ -330,12 +302,8 @@ async fn jobs_run_on_slurm_as_they_run_locally() {
     assert_eq!(sum["status"], "stopped", "{sum}");
 
     // scancel behind the server's back: failed, naming it.
-    let long = s.submit(&c.http, &long_case()).await;
+    let long = c.started(&s, &long_case()).await;
     let sid = slurm_id(data, &long).await;
-    c.wait(&s, &long, Duration::from_secs(120), |v| {
-        v["metrics"]["step"].as_u64().unwrap_or(0) > 0
-    })
-    .await;
     slurm(&["scancel", &sid]);
     let v = c
         .wait(&s, &long, Duration::from_secs(60), |v| {
@@ -381,12 +349,8 @@ async fn jobs_run_on_slurm_as_they_run_locally() {
     );
 
     // The server restarted mid-run: the new one re-attaches to the job Slurm kept running.
-    let cav = s.submit(&c.http, &cavity(3.0)).await;
+    let cav = c.started(&s, &cavity(3.0)).await;
     let sid = slurm_id(data, &cav).await;
-    c.wait(&s, &cav, Duration::from_secs(120), |v| {
-        v["metrics"]["step"].as_u64().unwrap_or(0) > 0
-    })
-    .await;
     let mut s = s;
     s.signal("TERM");
     assert!(

@@ -12,7 +12,7 @@
 //! follower reads the newest, as the stream sends only the newest.
 
 use crate::io::json::{read_final_json, write_final_json};
-use crate::sph::observer::{Observer, Resumed, RunInfo, StepReport, Termination};
+use crate::sph::observer::{Observer, OwnedStep, Resumed, RunInfo, StepReport, Termination};
 use crate::sph::snapshot::Snapshot;
 use serde::{Deserialize, Serialize};
 use std::fs::{File, OpenOptions};
@@ -74,37 +74,16 @@ pub enum Event {
     End(Termination),
 }
 
-/// The latest step report, owned (buffers kept between steps).
-#[derive(Debug, Default)]
-struct LastStep {
-    step: u64,
-    time: f64,
-    dt: f64,
-    dt_limit: String,
-    progress: f64,
-    residuals: Vec<f64>,
-    /// Set and not written yet.
-    waiting: bool,
-}
-
-impl LastStep {
-    fn set(&mut self, r: &StepReport) {
-        (self.step, self.time, self.dt, self.progress) = (r.step, r.time, r.dt, r.progress);
-        self.dt_limit.clear();
-        self.dt_limit.push_str(r.dt_limit);
-        self.residuals.clear();
-        self.residuals.extend_from_slice(r.residuals);
-        self.waiting = true;
-    }
-
-    fn event(&self) -> Event {
+impl Event {
+    /// The `progress` line of a step.
+    fn progress(r: &StepReport) -> Self {
         Event::Progress {
-            step: self.step,
-            time: self.time,
-            dt: self.dt,
-            dt_limit: self.dt_limit.clone(),
-            progress: self.progress,
-            residuals: self.residuals.clone(),
+            step: r.step,
+            time: r.time,
+            dt: r.dt,
+            dt_limit: r.dt_limit.to_owned(),
+            progress: r.progress,
+            residuals: r.residuals.to_vec(),
         }
     }
 }
@@ -119,7 +98,7 @@ pub struct EventLog {
     rows: Vec<Vec<f64>>,
     /// The latest step not yet written (rate limit), written at the end; its buffers are
     /// reused, so a step that writes nothing allocates nothing.
-    pending: LastStep,
+    pending: OwnedStep,
     error: Option<String>,
 }
 
@@ -156,7 +135,7 @@ impl EventLog {
             last_progress: None,
             last_snapshot: None,
             rows: Vec::new(),
-            pending: LastStep::default(),
+            pending: OwnedStep::default(),
             error: None,
         })
     }
@@ -240,13 +219,14 @@ impl Observer for EventLog {
         let due = self
             .last_progress
             .is_none_or(|t| t.elapsed() >= PROGRESS_EVERY);
-        self.pending.set(r);
         if due {
             self.last_progress = Some(Instant::now());
             self.flush_rows();
-            let e = self.pending.event();
-            self.write(&e);
-            self.pending.waiting = false;
+            self.write(&Event::progress(r));
+            self.pending.pending = false;
+        } else {
+            // Kept for the end (buffers reused after the first).
+            self.pending.set(r);
         }
     }
 
@@ -279,10 +259,10 @@ impl Observer for EventLog {
 
     fn on_end(&mut self, end: &Termination) {
         self.flush_rows();
-        if self.pending.waiting {
-            let e = self.pending.event();
+        if self.pending.pending {
+            let e = Event::progress(&self.pending.report());
             self.write(&e);
-            self.pending.waiting = false;
+            self.pending.pending = false;
         }
         self.write(&Event::End(end.clone()));
         if let Some(f) = self.file.as_mut() {

@@ -860,6 +860,7 @@ impl JobManager {
                 ExecOutcome::Panicked(p) => {
                     (JobStatus::Failed, format!("the solver panicked: {p}"))
                 }
+                // Handled above (queued again); listed so the match stays exhaustive.
                 ExecOutcome::Detached(why) => (JobStatus::Accepted, why.clone()),
             };
             if status == JobStatus::Successful {

@@ -12,7 +12,7 @@
 use super::model::{Metrics, Particles};
 use crate::cases::model::Case;
 use crate::run::live::{LiveScore, LiveScorer};
-use crate::sph::observer::{Observer, Resumed, RunInfo, StepReport, Termination};
+use crate::sph::observer::{Observer, OwnedStep, Resumed, RunInfo, StepReport, Termination};
 use crate::sph::snapshot::{Field, Snapshot};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -86,48 +86,11 @@ pub struct StreamObserver {
     started: Instant,
     last_flush: Option<Instant>,
     /// The latest step not yet flushed (`pending`), sent at the end.
-    last: LastStep,
+    last: OwnedStep,
     /// Set by a resume: rates and the ETA then count from this session's first step (step,
     /// progress), not from step 0.
     resumed: bool,
     base: Option<(u64, f64)>,
-}
-
-/// An owned copy of the latest [`StepReport`] not yet sent (its buffers are reused).
-#[derive(Debug, Default)]
-struct LastStep {
-    step: u64,
-    time: f64,
-    dt: f64,
-    dt_limit: String,
-    progress: f64,
-    residuals: Vec<f64>,
-    record: bool,
-    pending: bool,
-}
-
-impl LastStep {
-    fn set(&mut self, r: &StepReport) {
-        self.pending = true;
-        (self.step, self.time, self.dt, self.progress, self.record) =
-            (r.step, r.time, r.dt, r.progress, r.record);
-        self.dt_limit.clear();
-        self.dt_limit.push_str(r.dt_limit);
-        self.residuals.clear();
-        self.residuals.extend_from_slice(r.residuals);
-    }
-
-    fn report(&self) -> StepReport<'_> {
-        StepReport {
-            step: self.step,
-            time: self.time,
-            dt: self.dt,
-            dt_limit: &self.dt_limit,
-            progress: self.progress,
-            residuals: &self.residuals,
-            record: self.record,
-        }
-    }
 }
 
 impl StreamObserver {
@@ -154,7 +117,7 @@ impl StreamObserver {
                 particles: Particles::default(),
                 started: Instant::now(),
                 last_flush: None,
-                last: LastStep::default(),
+                last: OwnedStep::default(),
                 resumed: false,
                 base: None,
             },

@@ -42,6 +42,7 @@ const EVENT_BYTES: u64 = 4 << 20;
 const OUT_TAIL: u64 = 600;
 
 /// The [`Executor`] that hands jobs to Slurm.
+#[derive(Clone)]
 pub struct SlurmExecutor {
     cfg: SlurmConfig,
     /// `{data}/slurm`.
@@ -524,11 +525,7 @@ const ABANDON_MARGIN: Duration = Duration::from_secs(1);
 
 impl Executor for SlurmExecutor {
     fn execute(&self, req: ExecRequest) -> ExecFuture {
-        let me = Self {
-            cfg: self.cfg.clone(),
-            work: self.work.clone(),
-            tait: self.tait.clone(),
-        };
+        let me = self.clone();
         Box::pin(async move {
             match tokio::task::spawn_blocking(move || me.follow(req)).await {
                 Ok(o) => o,

@@ -47,6 +47,45 @@ pub struct StepReport<'a> {
     pub record: bool,
 }
 
+/// An owned copy of a [`StepReport`] (the latest one an observer has not passed on yet), its
+/// buffers reused from step to step so that keeping it allocates nothing once warm.
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct OwnedStep {
+    pub step: u64,
+    pub time: f64,
+    pub dt: f64,
+    pub dt_limit: String,
+    pub progress: f64,
+    pub residuals: Vec<f64>,
+    pub record: bool,
+    /// Set by [`OwnedStep::set`]; the owner clears it once it has passed the step on.
+    pub pending: bool,
+}
+
+impl OwnedStep {
+    pub fn set(&mut self, r: &StepReport) {
+        self.pending = true;
+        (self.step, self.time, self.dt, self.progress, self.record) =
+            (r.step, r.time, r.dt, r.progress, r.record);
+        self.dt_limit.clear();
+        self.dt_limit.push_str(r.dt_limit);
+        self.residuals.clear();
+        self.residuals.extend_from_slice(r.residuals);
+    }
+
+    pub fn report(&self) -> StepReport<'_> {
+        StepReport {
+            step: self.step,
+            time: self.time,
+            dt: self.dt,
+            dt_limit: &self.dt_limit,
+            progress: self.progress,
+            residuals: &self.residuals,
+            record: self.record,
+        }
+    }
+}
+
 /// Why a run stopped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]

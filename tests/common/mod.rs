@@ -282,3 +282,51 @@ impl ChildServer {
             .to_owned()
     }
 }
+
+impl ChildServer {
+    /// `GET /jobs/{id}` with `http`.
+    pub async fn status(&self, http: &reqwest::Client, id: &str) -> Value {
+        http.get(self.url(&format!("/jobs/{id}")))
+            .send()
+            .await
+            .unwrap()
+            .json()
+            .await
+            .unwrap()
+    }
+
+    /// Polls job `id` until `pred(status info)` holds, or panics after `timeout` with the last
+    /// status and what the server printed on stderr.
+    pub async fn wait_until(
+        &self,
+        http: &reqwest::Client,
+        id: &str,
+        timeout: Duration,
+        pred: impl Fn(&Value) -> bool,
+    ) -> Value {
+        let t0 = Instant::now();
+        loop {
+            let v = self.status(http, id).await;
+            if pred(&v) {
+                return v;
+            }
+            assert!(
+                t0.elapsed() < timeout,
+                "job {id} did not get there in {timeout:?}; last status {v}\nserver stderr:\n{}",
+                self.stderr.lock().unwrap()
+            );
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+
+    /// Downloads result file `name` of job `id` (asserting `200`).
+    pub async fn file(&self, http: &reqwest::Client, id: &str, name: &str) -> Vec<u8> {
+        let r = http
+            .get(self.url(&format!("/jobs/{id}/results/{name}")))
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 200, "{name}");
+        r.bytes().await.unwrap().to_vec()
+    }
+}
