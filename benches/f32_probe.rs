@@ -14,8 +14,7 @@
 
 use std::time::Instant;
 use tait::run::fluid::build_sim;
-use tait::sph::fluid::RunControl;
-use tait::sph::observer::{CancelToken, NoObserver};
+use tait::sph::runner::{self, Control};
 use tait::sph::snapshot::ParticleKind;
 
 /// The arithmetic the pair loop needs, for f32 and f64.
@@ -147,11 +146,11 @@ fn scene(name: &'static str, nx: Option<u32>, t_end: f64) -> Scene {
     }
     let mut sim = build_sim(&c).expect("builds");
     if t_end > 0.0 {
-        let ctl = RunControl {
-            t_end,
-            ..RunControl::default()
+        let ctl = Control {
+            t_end: Some(t_end),
+            ..Control::default()
         };
-        sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+        runner::run_quiet(&mut sim, &ctl);
     }
     let prm = sim.params().clone();
     let snap = sim.snapshot(0, sim.time());

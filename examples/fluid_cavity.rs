@@ -5,10 +5,11 @@ mod support;
 
 use std::time::Instant;
 use tait::cases::reference::{ghia1982, shepard};
-use tait::sph::fluid::{DensityMode, FluidParams, FluidSim, RunControl};
+use tait::sph::fluid::{DensityMode, FluidParams, FluidSim};
 use tait::sph::integrate::Integrator;
 use tait::sph::kernel::KernelKind;
 use tait::sph::observer::{CancelToken, Observer, StepReport};
+use tait::sph::runner::{self, Control};
 
 struct Log {
     dx: f64,
@@ -99,14 +100,13 @@ fn main() {
         .unwrap_or((p.kernel.support() * hdx).ceil() as usize + 1);
     let prob = support::cavity(n, layers, 1.0, p.clone());
     let mut sim = FluidSim::new(prob).expect("valid problem");
-    let ctl = RunControl {
-        case: "cavity".into(),
-        t_end,
-        output_interval: out,
-        ..RunControl::default()
+    let ctl = Control {
+        t_end: Some(t_end),
+        snapshot_interval: Some(out),
+        ..Control::default()
     };
     let start = Instant::now();
-    let term = sim.run(&ctl, &mut Log { dx }, &CancelToken::new());
+    let term = runner::run_observed(&mut sim, &ctl, &mut Log { dx }, &CancelToken::new());
     let wall = start.elapsed().as_secs_f64();
     let snap = sim.snapshot(term.steps, term.time);
     let (eu, ev) = support::ghia_errors(&snap, dx, 1.0);

@@ -4,9 +4,9 @@
 mod support;
 
 use std::time::Instant;
-use tait::sph::fluid::{DensityMode, FluidParams, FluidSim, RunControl};
+use tait::sph::fluid::{DensityMode, FluidParams, FluidSim};
 use tait::sph::kernel::KernelKind;
-use tait::sph::observer::{CancelToken, NoObserver};
+use tait::sph::runner::{self, Control};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -67,12 +67,12 @@ fn main() {
             let out = 0.1;
             loop {
                 let t = (k as f64 * out).min(t_end);
-                let ctl = RunControl {
-                    t_end: t,
-                    output_interval: out,
-                    ..RunControl::default()
+                let ctl = Control {
+                    t_end: Some(t),
+                    snapshot_interval: Some(out),
+                    ..Control::default()
                 };
-                let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+                let term = runner::run_quiet(&mut sim, &ctl);
                 let (vx, vy) = sim.fluid_velocity();
                 let vmax = vx
                     .iter()
@@ -134,12 +134,12 @@ fn main() {
             let mut worst_t: f64 = 0.0;
             let mut last = 0.0;
             for &t in &[0.0225, 0.045, 0.1125, 0.225, 0.5, 1.0, 2.0] {
-                let ctl = RunControl {
-                    t_end: t,
-                    output_interval: t,
-                    ..RunControl::default()
+                let ctl = Control {
+                    t_end: Some(t),
+                    snapshot_interval: Some(t),
+                    ..Control::default()
                 };
-                let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+                let term = runner::run_quiet(&mut sim, &ctl);
                 let (x, y) = sim.fluid_position();
                 let _ = x;
                 let (vx, _) = sim.fluid_velocity();
@@ -189,15 +189,14 @@ fn main() {
             };
             let mut sim = FluidSim::new(support::seed_cavity(l, u, p)).expect("valid");
             let t_end = get("t", 2000.0);
-            let ctl = RunControl {
-                t_end,
-                output_interval: 50.0,
+            sim.configure_residuals(get("every", 10.0) as u64, u);
+            let ctl = Control {
+                t_end: Some(t_end),
+                snapshot_interval: Some(50.0),
                 steady_tolerance: Some(get("tol", 1e-5)),
-                steady_after: 200.0,
-                u_ref: u,
-                ..RunControl::default()
+                ..Control::default()
             };
-            let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+            let term = runner::run_quiet(&mut sim, &ctl);
             let snap = sim.snapshot(term.steps, term.time);
             let (eu, ev) = support::ghia_errors_scaled(&snap, dx, u, l);
             println!(

@@ -5,9 +5,10 @@
 mod fluid_support;
 
 use fluid_support::{cavity, ghia_errors};
-use tait::sph::fluid::{DensityMode, FluidParams, FluidSim, RunControl};
+use tait::sph::fluid::{DensityMode, FluidParams, FluidSim};
 use tait::sph::kernel::KernelKind;
-use tait::sph::observer::{CancelToken, NoObserver, Status};
+use tait::sph::observer::Status;
+use tait::sph::runner::{self, Control};
 
 fn tvf_cavity_params(n: usize) -> FluidParams {
     let dx = 1.0 / n as f64;
@@ -38,12 +39,12 @@ fn tvf_cavity_params(n: usize) -> FluidParams {
 fn cavity_re100_25x25_matches_ghia_within_8_percent() {
     let n = 25;
     let mut sim = FluidSim::new(cavity(n, 4, 1.0, tvf_cavity_params(n))).expect("valid");
-    let ctl = RunControl {
-        t_end: 10.0,
-        output_interval: 1.0,
-        ..RunControl::default()
+    let ctl = Control {
+        t_end: Some(10.0),
+        snapshot_interval: Some(1.0),
+        ..Control::default()
     };
-    let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+    let term = runner::run_quiet(&mut sim, &ctl);
     assert_eq!(term.status, Status::Completed, "{:?}", term.reason);
     let snap = sim.snapshot(term.steps, term.time);
     let (eu, ev) = ghia_errors(&snap, 1.0 / n as f64, 1.0);
@@ -62,11 +63,11 @@ fn cavity_runs_are_bit_identical() {
     let n = 12;
     let run = || {
         let mut sim = FluidSim::new(cavity(n, 4, 1.0, tvf_cavity_params(n))).expect("valid");
-        let ctl = RunControl {
-            t_end: 0.05,
-            ..RunControl::default()
+        let ctl = Control {
+            t_end: Some(0.05),
+            ..Control::default()
         };
-        sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+        runner::run_quiet(&mut sim, &ctl);
         sim.snapshot(0, 0.0)
     };
     assert_eq!(run(), run());

@@ -3,10 +3,9 @@
 mod fluid_support;
 
 use fluid_support::{cavity, channel, taylor_green};
-use tait::sph::fluid::{
-    DensityMode, FluidParams, FluidProblem, FluidSim, PressureForm, RunControl,
-};
-use tait::sph::observer::{CancelToken, NoObserver, Status};
+use tait::sph::fluid::{DensityMode, FluidParams, FluidProblem, FluidSim, PressureForm};
+use tait::sph::observer::Status;
+use tait::sph::runner::{self, Control};
 use tait::sph::snapshot::Snapshot;
 
 fn run(problem: FluidProblem, steps: u64, all_terms: bool) -> (Snapshot, FluidSim) {
@@ -14,13 +13,11 @@ fn run(problem: FluidProblem, steps: u64, all_terms: bool) -> (Snapshot, FluidSi
     if all_terms {
         sim.use_all_terms();
     }
-    let ctl = RunControl {
-        t_end: f64::INFINITY,
+    let ctl = Control {
         max_steps: steps,
-        output_interval: 1e9,
-        ..RunControl::default()
+        ..Control::default()
     };
-    let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+    let term = runner::run_quiet(&mut sim, &ctl);
     assert_eq!(term.status, Status::Completed, "{:?}", term.reason);
     (sim.snapshot(sim.steps(), sim.time()), sim)
 }
@@ -334,13 +331,11 @@ fn wall_guard_mirrors_a_particle_back_and_counts_it() {
             .expect("fluid");
         p.vy[top] = 8.0;
         let mut sim = FluidSim::new(p).expect("valid");
-        let ctl = RunControl {
-            t_end: f64::INFINITY,
+        let ctl = Control {
             max_steps: 40,
-            output_interval: 1e9,
-            ..RunControl::default()
+            ..Control::default()
         };
-        let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+        let term = runner::run_quiet(&mut sim, &ctl);
         (term, sim)
     };
     let (term, sim) = fling(false);

@@ -3,9 +3,10 @@
 mod fluid_support;
 
 use fluid_support::{channel, poiseuille_exact, taylor_green};
-use tait::sph::fluid::{DensityMode, FluidParams, FluidSim, RunControl, WallMode};
+use tait::sph::fluid::{DensityMode, FluidParams, FluidSim, WallMode};
 use tait::sph::integrate::Integrator;
-use tait::sph::observer::{CancelToken, NoObserver, Observer, Status, StepReport};
+use tait::sph::observer::{CancelToken, Observer, Status, StepReport};
+use tait::sph::runner::{self, Control};
 use tait::sph::snapshot::ParticleKind;
 
 fn tg_params(n: usize) -> FluidParams {
@@ -23,11 +24,11 @@ fn tg_params(n: usize) -> FluidParams {
 #[test]
 fn periodic_fluid_at_rest_stays_at_rest() {
     let mut sim = FluidSim::new(taylor_green(16, 0.0, tg_params(16))).expect("valid");
-    let ctl = RunControl {
-        t_end: 0.2,
-        ..RunControl::default()
+    let ctl = Control {
+        t_end: Some(0.2),
+        ..Control::default()
     };
-    let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+    let term = runner::run_quiet(&mut sim, &ctl);
     assert_eq!(term.status, Status::Completed);
     let (vx, vy) = sim.fluid_velocity();
     assert!(vx.iter().chain(vy).all(|v| v.abs() < 1e-12));
@@ -45,11 +46,11 @@ fn periodic_flow_conserves_momentum_and_mass_for_both_integrators() {
             ..tg_params(16)
         };
         let mut sim = FluidSim::new(taylor_green(16, 1.0, p)).expect("valid");
-        let ctl = RunControl {
-            t_end: 0.05,
-            ..RunControl::default()
+        let ctl = Control {
+            t_end: Some(0.05),
+            ..Control::default()
         };
-        sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+        runner::run_quiet(&mut sim, &ctl);
         let (vx, vy) = sim.fluid_velocity();
         let (px, py): (f64, f64) = (vx.iter().sum(), vy.iter().sum());
         // Equal masses: Σv is the momentum; pairwise-antisymmetric forces keep it at round-off.
@@ -80,12 +81,12 @@ fn poiseuille_follows_the_transient_series() {
     };
     let mut sim = FluidSim::new(channel(n, 8, 4, l, 0.0, p)).expect("valid");
     for t in [0.0225, 0.225, 1.0] {
-        let ctl = RunControl {
-            t_end: t,
-            output_interval: t,
-            ..RunControl::default()
+        let ctl = Control {
+            t_end: Some(t),
+            snapshot_interval: Some(t),
+            ..Control::default()
         };
-        let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+        let term = runner::run_quiet(&mut sim, &ctl);
         assert_eq!(term.status, Status::Completed);
         let (_, y) = sim.fluid_position();
         let (vx, _) = sim.fluid_velocity();
@@ -105,11 +106,11 @@ fn a_nan_is_reported_as_divergence_naming_the_particle() {
     prob.params.gravity = [1e300, 0.0];
     prob.params.time_step.fixed = Some(1e-3);
     let mut sim = FluidSim::new(prob).expect("valid");
-    let ctl = RunControl {
-        t_end: 1.0,
-        ..RunControl::default()
+    let ctl = Control {
+        t_end: Some(1.0),
+        ..Control::default()
     };
-    let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+    let term = runner::run_quiet(&mut sim, &ctl);
     assert_eq!(term.status, Status::Diverged);
     let why = term.reason.unwrap_or_default();
     assert!(why.contains("step") && why.contains("particle"), "{why}");
@@ -121,11 +122,11 @@ fn density_blow_up_is_reported_with_step_and_particle() {
     let mut prob = taylor_green(12, 1.0, tg_params(12));
     prob.params.max_density_deviation = 1e-4;
     let mut sim = FluidSim::new(prob).expect("valid");
-    let ctl = RunControl {
-        t_end: 1.0,
-        ..RunControl::default()
+    let ctl = Control {
+        t_end: Some(1.0),
+        ..Control::default()
     };
-    let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+    let term = runner::run_quiet(&mut sim, &ctl);
     assert_eq!(term.status, Status::Diverged);
     let why = term.reason.unwrap_or_default();
     assert!(why.contains("particle") && why.contains("density"), "{why}");
@@ -145,11 +146,11 @@ fn cancellation_stops_the_run_at_the_next_step() {
     let mut sim = FluidSim::new(taylor_green(12, 1.0, tg_params(12))).expect("valid");
     let token = CancelToken::new();
     let mut obs = CancelAfter(5, token.clone());
-    let ctl = RunControl {
-        t_end: 10.0,
-        ..RunControl::default()
+    let ctl = Control {
+        t_end: Some(10.0),
+        ..Control::default()
     };
-    let term = sim.run(&ctl, &mut obs, &token);
+    let term = runner::run_observed(&mut sim, &ctl, &mut obs, &token);
     assert_eq!(term.status, Status::Cancelled);
     assert_eq!(term.steps, 5);
 }
@@ -168,14 +169,15 @@ fn steady_couette_converges_by_the_eulerian_residual() {
         ..FluidParams::default()
     };
     let mut sim = FluidSim::new(channel(n, 8, 4, l, u0, p)).expect("valid");
-    let ctl = RunControl {
-        t_end: 10.0,
-        output_interval: 0.05,
+    // The Eulerian velocity change sampled every 10 steps, relative to the wall speed.
+    sim.configure_residuals(10, u0);
+    let ctl = Control {
+        t_end: Some(10.0),
+        snapshot_interval: Some(0.05),
         steady_tolerance: Some(1e-3),
-        u_ref: u0,
-        ..RunControl::default()
+        ..Control::default()
     };
-    let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+    let term = runner::run_quiet(&mut sim, &ctl);
     assert_eq!(term.status, Status::Converged, "{:?}", term.reason);
     assert!(term.time < 10.0);
 }
@@ -210,11 +212,11 @@ fn acoustic_wave_at_rest_does_not_grow() {
     let mut sim = FluidSim::new(acoustic_wave(24)).expect("valid");
     let mut worst: f64 = 0.0;
     for k in 1..=20 {
-        let ctl = RunControl {
-            t_end: 0.05 * k as f64,
-            ..RunControl::default()
+        let ctl = Control {
+            t_end: Some(0.05 * k as f64),
+            ..Control::default()
         };
-        sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+        runner::run_quiet(&mut sim, &ctl);
         worst = worst.max(sim.energy_and_density().1);
     }
     // Measured 9.9e-4 (the initial 1e-3 amplitude); before ρ moved into the drift it was 2.3e-2.
@@ -247,11 +249,11 @@ fn verlet_acoustic_wave_does_not_grow_with_or_without_delta_sph() {
         let mut sim = FluidSim::new(prob).expect("valid");
         let mut worst: f64 = 0.0;
         for k in 1..=20 {
-            let ctl = RunControl {
-                t_end: t_end * k as f64 / 20.0,
-                ..RunControl::default()
+            let ctl = Control {
+                t_end: Some(t_end * k as f64 / 20.0),
+                ..Control::default()
             };
-            let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+            let term = runner::run_quiet(&mut sim, &ctl);
             worst = worst.max(sim.energy_and_density().1);
             if term.status != tait::sph::observer::Status::Completed {
                 return f64::INFINITY;
@@ -296,13 +298,12 @@ fn seed_cavity_runs_stably_to_steady_state() {
         160
     );
     let mut sim = FluidSim::new(prob).expect("valid");
-    let ctl = RunControl {
-        t_end: 2000.0,
-        output_interval: 50.0,
-        u_ref: u,
-        ..RunControl::default()
+    let ctl = Control {
+        t_end: Some(2000.0),
+        snapshot_interval: Some(50.0),
+        ..Control::default()
     };
-    let term = sim.run(&ctl, &mut NoObserver, &CancelToken::new());
+    let term = runner::run_quiet(&mut sim, &ctl);
     assert_eq!(term.status, Status::Completed, "{:?}", term.reason);
     let snap = sim.snapshot(term.steps, term.time);
     let (eu, ev) = fluid_support::ghia_errors_scaled(&snap, dx, u, l);
@@ -312,4 +313,39 @@ fn seed_cavity_runs_stably_to_steady_state() {
         .iter()
         .zip(y)
         .all(|(&a, &b)| (0.0..=l).contains(&a) && (0.0..=l).contains(&b)));
+}
+
+/// The run loop continues a scheme from its own clock: four runs to 0.25, 0.5, 0.75 and 1 × t
+/// take exactly the steps of one run to t with output times at the same four instants (each
+/// stage end shortens a step as an output time does), so the states are bit-identical.
+#[test]
+fn a_run_continued_in_stages_equals_one_run_with_outputs_at_the_stage_ends() {
+    // 5·2⁻⁷ s: the quarters and their sums are exact in binary, so the stage ends and the
+    // output times are the same numbers (about 5 steps a quarter).
+    let t = 0.0390625;
+    let mut once = FluidSim::new(taylor_green(12, 1.0, tg_params(12))).expect("valid");
+    let whole = runner::run_quiet(
+        &mut once,
+        &Control {
+            t_end: Some(t),
+            snapshot_interval: Some(0.25 * t),
+            ..Control::default()
+        },
+    );
+    let mut staged = FluidSim::new(taylor_green(12, 1.0, tg_params(12))).expect("valid");
+    let mut last = None;
+    for k in 1..=4 {
+        last = Some(runner::run_quiet(
+            &mut staged,
+            &Control::until(0.25 * t * k as f64),
+        ));
+    }
+    let last = last.expect("four stages");
+    assert_eq!(whole.status, Status::Completed);
+    assert_eq!(last.status, Status::Completed);
+    assert_eq!((last.steps, last.time), (whole.steps, whole.time));
+    assert_eq!(
+        staged.snapshot(staged.steps(), staged.time()),
+        once.snapshot(once.steps(), once.time())
+    );
 }

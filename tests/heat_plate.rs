@@ -107,6 +107,47 @@ fn marching_and_direct_solve_reach_the_same_steady_state() {
     assert!(diff < 1e-6, "march and CG differ by {diff} °C");
 }
 
+/// Records what the run loop reports of each step.
+#[derive(Default)]
+struct Steps(Vec<(u64, f64, f64, String)>);
+impl Observer for Steps {
+    fn on_step(&mut self, r: &tait::sph::observer::StepReport) {
+        self.0.push((r.step, r.time, r.dt, r.dt_limit.to_owned()));
+    }
+}
+
+/// The direct solve runs in the one run loop as an iterating scheme: every step is a
+/// conjugate-gradient iteration at t = 0 with Δt = 0, and a step budget counts (and names)
+/// iterations, stopping short of convergence with a larger residual.
+#[test]
+fn the_direct_solve_steps_are_iterations_in_the_run_loop() {
+    let mut c = case("heat_plate");
+    c.output.vtk = false;
+    let mut obs = Steps::default();
+    let (s, _) = run(&c, &mut obs);
+    assert_eq!(s.status, "converged", "{:?}", s.reason);
+    assert_eq!(obs.0.len() as u64, s.steps);
+    assert!(obs
+        .0
+        .iter()
+        .enumerate()
+        .all(|(i, (step, t, dt, lim))| *step == i as u64 + 1
+            && *t == 0.0
+            && *dt == 0.0
+            && lim == "steady"));
+    assert_eq!(s.simulated_time, 0.0);
+    c.run.max_steps = 5;
+    let (b, _) = run(&c, &mut NoObserver);
+    assert_eq!(b.status, "completed");
+    assert_eq!(b.steps, 5);
+    let reason = b.reason.unwrap_or_default();
+    assert!(
+        reason.starts_with("iteration budget of 5 iterations reached"),
+        "{reason}"
+    );
+    assert!(b.residual > s.residual, "{} vs {}", b.residual, s.residual);
+}
+
 /// Collects snapshots at output times.
 #[derive(Default)]
 struct Collect(Vec<Snapshot>);
@@ -285,11 +326,13 @@ fn insulated_plate_conserves_energy() {
     };
     let mut p = tait::sph::heat::HeatProblem::new(setup.clone(), 0.9).expect("problem");
     let e0 = energy(p.temperatures());
-    use tait::sph::runner::Scheme;
-    for _ in 0..200 {
-        let dt = p.stable_dt().0;
-        p.advance(dt).expect("stable");
-    }
+    let term = tait::sph::runner::run_quiet(&mut p, &tait::sph::runner::Control::steps(200));
+    assert_eq!(
+        (term.status, term.steps),
+        (Status::Completed, 200),
+        "{:?}",
+        term.reason
+    );
     let e1 = energy(p.temperatures());
     // Cleary–Monaghan with symmetric ghosts exchanges heat pairwise: energy is conserved to
     // round-off (200 steps × ~1e-16 relative per operation).

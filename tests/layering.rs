@@ -74,3 +74,37 @@ fn io_knows_nothing_of_the_layers_above() {
         ],
     );
 }
+
+/// One run loop: outside `sph::runner`, nothing in `src/` steps a scheme itself — the schemes'
+/// own `advance` (the integrator call in `sph/fluid/run.rs`, the Euler and conjugate-gradient
+/// updates in `sph/heat.rs`) is reached only through the runner, which is the only caller of
+/// `Scheme::advance` and `Scheme::stable_dt`.
+#[test]
+fn only_the_runner_steps_a_scheme() {
+    let mut files = Vec::new();
+    sources(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("src"),
+        &mut files,
+    );
+    let steppers = [".advance(", ".stable_dt(", "integrator.step("];
+    let mut found = Vec::new();
+    for (path, text) in &files {
+        let allowed: &[&str] = if path.ends_with("sph/runner.rs") {
+            &[".advance(", ".stable_dt("]
+        } else if path.ends_with("sph/fluid/run.rs") {
+            // The fluid scene's `Scheme::advance` is the integrator's step.
+            &["integrator.step("]
+        } else {
+            &[]
+        };
+        for (no, line) in text.lines().enumerate() {
+            let code = line.split("//").next().unwrap_or("");
+            for s in steppers {
+                if code.contains(s) && !allowed.contains(&s) {
+                    found.push(format!("{path}:{}: {line}", no + 1));
+                }
+            }
+        }
+    }
+    assert!(found.is_empty(), "a second run loop:\n{}", found.join("\n"));
+}

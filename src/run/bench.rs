@@ -320,7 +320,6 @@ pub fn plan(
     repeat: usize,
     progress: &mut dyn SuiteProgress,
 ) -> Result<Vec<PlanRow>, String> {
-    use crate::sph::fluid::RunControl;
     use std::time::Instant;
     let repeat = repeat.max(1);
     let loaded = cases
@@ -339,12 +338,14 @@ pub fn plan(
     let mut rows = Vec::new();
     for (k, (name, case)) in loaded.into_iter().enumerate() {
         progress.row_started(k);
-        let ctl = RunControl {
-            case: case.name.clone(),
-            t_end: f64::INFINITY,
+        // The case's own residual sampling, exactly `steps` steps, no stop rule, no output.
+        let ctl = crate::sph::runner::Control {
+            t_end: None,
+            steady_tolerance: None,
             max_steps: steps,
-            output_interval: f64::INFINITY,
-            ..RunControl::default()
+            snapshot_interval: None,
+            snapshot_every: 0,
+            ..super::control(&case)
         };
         let (mut tp, mut ta) = (Vec::new(), Vec::new());
         let mut finals = [None, None];
@@ -353,6 +354,9 @@ pub fn plan(
         for r in 0..repeat {
             for (slot, all) in [false, true].into_iter().enumerate() {
                 let mut sim = super::fluid::build_sim(&case).map_err(|e| e.to_string())?;
+                if let crate::cases::model::Physics::Fluid(spec) = &case.physics {
+                    sim.configure_residuals(case.output.residual_every, spec.reference_velocity);
+                }
                 if all {
                     sim.use_all_terms();
                 } else {
@@ -361,7 +365,20 @@ pub fn plan(
                 }
                 let started = Instant::now();
                 let mut obs = RowObserver::part(progress, k, 2 * r + slot, 2 * repeat);
-                let term = sim.run(&ctl, &mut obs, &CancelToken::new());
+                let info = super::run_info(
+                    &case,
+                    super::ParticleCounts {
+                        fluid: sim.fluid_count(),
+                        boundary: sim.boundary_count(),
+                    },
+                    &planned,
+                    crate::sph::fluid::RESIDUAL_NAMES
+                        .iter()
+                        .map(|s| s.to_string())
+                        .collect(),
+                );
+                let (term, _) =
+                    crate::sph::runner::run(&mut sim, &info, &ctl, &mut obs, &CancelToken::new());
                 let secs = started.elapsed().as_secs_f64();
                 if term.steps != steps {
                     return Err(format!(

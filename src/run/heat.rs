@@ -137,17 +137,10 @@ pub fn run(
     if !p.is_symmetric() && case.run.stop == StopRule::Steady {
         obs.on_log("operator is not symmetric (non-uniform conductivity with Brookshaw's form): marching to steady state instead of conjugate gradient");
     }
+    let ctl = super::control(case);
     let (termination, last) = if direct(case, &p) {
-        p.solve_steady(
-            &info,
-            case.run.steady_tolerance,
-            case.run.max_steps,
-            case.output.residual_every,
-            obs,
-            cancel,
-        )
+        runner::run(&mut p.steady_solve(), &info, &ctl, obs, cancel)
     } else {
-        let ctl = super::control(case);
         let from = match resume {
             None => None,
             Some((ck, first_snapshot)) => {

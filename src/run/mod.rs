@@ -1114,10 +1114,7 @@ impl Observer for FileObserver {
         self.check(report.step, 0);
     }
 
-    fn wants_snapshot(&self) -> bool {
-        self.vtk
-    }
-
+    /// Every output time (the default), VTK or not: it is when residuals.csv is flushed.
     fn on_snapshot(&mut self, snap: &Snapshot) {
         if let Some(mut csv) = self.residuals.take() {
             let r = csv.flush();

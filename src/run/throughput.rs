@@ -7,13 +7,14 @@
 //! change in machine load hits them alike; the parent takes medians, fits the cost slope and
 //! writes `throughput.{csv,json,svg}`.
 //!
-//! A step here is what the run loop does per step minus its observers: the stable Δt (a pass
-//! over the particles), the integrator's step (neighbour search, every physics pass, the wall
-//! update) and the divergence check ([`Scheme::stable_dt`] + [`Scheme::advance`]). The case runner
-//! adds residual sampling every `output.residual_every` steps and the observers' reports.
+//! A step here is the run loop's ([`runner::run_quiet`]) with no observer and residual sampling
+//! off: the stable Δt (a pass over the particles), the integrator's step (neighbour search,
+//! every physics pass, the wall update) and the divergence check. A case run adds residual
+//! sampling every `output.residual_every` steps and the observers' reports.
 
 use crate::cases::Case;
-use crate::sph::runner::Scheme;
+use crate::sph::observer::Status;
+use crate::sph::runner;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -132,20 +133,32 @@ fn sized(case: &Case, nx: Option<u32>) -> Case {
     c
 }
 
-fn step(sim: &mut crate::sph::fluid::FluidSim, t_end: Option<f64>) -> Result<(), String> {
-    let (mut dt, _) = sim.stable_dt();
-    if let Some(te) = t_end {
-        // Land on the end time as the runner does: shorten the last step, and split the
-        // remainder evenly rather than leave a sliver.
-        let t = sim.time();
-        if t + dt >= te * (1.0 - 1e-12) {
-            dt = te - t;
-        } else if t + 1.5 * dt > te {
-            dt = 0.5 * (te - t);
-        }
+/// Drives `sim` through the run loop ([`runner::run_quiet`]) for `more` steps or to `t_end`, s:
+/// what a run does per step with its observers and residual sampling left out.
+/// Returns the steps taken; a run that ends any other way is an error naming why.
+fn drive(
+    sim: &mut crate::sph::fluid::FluidSim,
+    more: Option<u64>,
+    t_end: Option<f64>,
+) -> Result<u64, String> {
+    let before = sim.steps();
+    let to_step = more.map(|n| before + n);
+    let ctl = runner::Control {
+        t_end,
+        max_steps: to_step.unwrap_or(u64::MAX),
+        snapshot_every: 0,
+        ..runner::Control::default()
+    };
+    let term = runner::run_quiet(sim, &ctl);
+    if term.status != Status::Completed || to_step.is_some_and(|n| term.steps != n) {
+        return Err(format!(
+            "stopped at step {}: {:?} {}",
+            term.steps,
+            term.status,
+            term.reason.unwrap_or_default()
+        ));
     }
-    sim.advance(dt)
-        .map_err(|e| format!("step {}: {e}", sim.steps()))
+    Ok(term.steps - before)
 }
 
 /// The child's measurement (runs in the `--single` process; `log` goes to stderr).
@@ -155,7 +168,15 @@ pub fn measure_single(
     mut log: impl FnMut(&str),
 ) -> Result<SingleResult, String> {
     let c = sized(case, spec.nx);
-    let build = || super::fluid::build_sim(&c).map_err(|e| e.to_string());
+    // Residual sampling off (an interval no step count reaches): the timed loop is the step.
+    let build = || {
+        super::fluid::build_sim(&c)
+            .map(|mut sim| {
+                sim.configure_residuals(u64::MAX, 1.0);
+                sim
+            })
+            .map_err(|e| e.to_string())
+    };
     let mut sim = build()?;
     let (fluid, boundary) = (sim.fluid_count(), sim.boundary_count());
     let n = (fluid + boundary).max(1);
@@ -185,7 +206,7 @@ pub fn measure_single(
         .collect();
     if !spec.to_end {
         for (pool, tm) in pools.iter().zip(&mut timings) {
-            pool.install(|| (0..warmup).try_for_each(|_| step(&mut sim, None)))?;
+            pool.install(|| drive(&mut sim, Some(warmup), None))?;
             log(&format!(
                 "{}: {n} particles, {} threads: warmed up ({warmup} steps)",
                 c.name, tm.threads
@@ -205,17 +226,13 @@ pub fn measure_single(
                 pool.install(|| {
                     // Build-time work (first neighbour search) is not part of the run's steps.
                     let started = Instant::now();
-                    while fresh.time() < te * (1.0 - 1e-12) {
-                        step(&mut fresh, Some(te))?;
-                    }
-                    Ok::<_, String>((started.elapsed().as_secs_f64(), fresh.steps()))
+                    let taken = drive(&mut fresh, None, Some(te))?;
+                    Ok::<_, String>((started.elapsed().as_secs_f64(), taken))
                 })?
             } else {
                 pool.install(|| {
                     let started = Instant::now();
-                    for _ in 0..steps {
-                        step(&mut sim, None)?;
-                    }
+                    drive(&mut sim, Some(steps), None)?;
                     Ok::<_, String>((started.elapsed().as_secs_f64(), steps))
                 })?
             };

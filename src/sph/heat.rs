@@ -13,9 +13,8 @@ use super::boundary::antisymmetric_ghosts::Ghost;
 use super::checkpoint::SchemeState;
 use super::kernel::KernelKind;
 use super::neighbours::{CellGrid, NeighbourList, Periodicity};
-use super::observer::{CancelToken, Observer, RunInfo, Status, StepReport, Termination};
 use super::physics::cleary1999_conduction as cond;
-use super::runner::Scheme;
+use super::runner::{Scheme, Stepping};
 use super::snapshot::{Field, ParticleKind, Snapshot};
 use crate::with_kernel;
 use rayon::prelude::*;
@@ -349,151 +348,128 @@ impl HeatProblem {
         self.rate = rate;
     }
 
-    /// Solves the steady system −A·T = b by Jacobi-preconditioned conjugate gradient on the
-    /// energy-weighted (symmetric positive definite) form, reporting each iteration as a step
-    /// whose residual is the same dimensionless max|dT/dt| measure the march uses.
-    pub fn solve_steady(
-        &mut self,
-        info: &RunInfo,
-        tolerance: f64,
-        max_iter: u64,
-        residual_every: u64,
-        obs: &mut dyn Observer,
-        cancel: &CancelToken,
-    ) -> (Termination, Snapshot) {
-        obs.on_start(info);
-        let mut s0 = self.snapshot();
-        s0.step = 0;
-        obs.on_snapshot(&s0);
-        let n = self.len();
+    /// The steady solve of this scene as a scheme for the runner ([`SteadySolve`]).
+    pub fn steady_solve(&mut self) -> SteadySolve<'_> {
+        SteadySolve::new(self)
+    }
+}
+
+/// The steady system −A·T = b solved by Jacobi-preconditioned conjugate gradient on the
+/// energy-weighted (symmetric positive definite) form K = −diag(w)·A, f = diag(w)·b with
+/// w = ρ c V (J/K), driven by the runner as an iterating scheme ([`Stepping::Iterate`]): each
+/// step is one iteration, and its residual is the same dimensionless max|dT/dt|·L²/(α ΔT)
+/// measure the march reports ([`HeatProblem::residual`]). Only for a symmetric operator
+/// ([`HeatProblem::is_symmetric`]).
+pub struct SteadySolve<'a> {
+    p: &'a mut HeatProblem,
+    w: Vec<f64>,
+    /// r = f − K·T = w ⊙ (A·T + b), the preconditioned z = M⁻¹r, the search direction p,
+    /// K·p, and the Jacobi inverse M⁻¹ = 1/(−w ⊙ diag A).
+    r: Vec<f64>,
+    z: Vec<f64>,
+    dir: Vec<f64>,
+    kp: Vec<f64>,
+    minv: Vec<f64>,
+    rz: f64,
+    residual: [f64; 1],
+}
+
+impl<'a> SteadySolve<'a> {
+    fn new(p: &'a mut HeatProblem) -> Self {
+        let n = p.len();
         let w: Vec<f64> = (0..n)
-            .map(|i| self.setup.density[i] * self.setup.specific_heat[i] * self.setup.volume[i])
+            .map(|i| p.setup.density[i] * p.setup.specific_heat[i] * p.setup.volume[i])
             .collect();
-        // K = −diag(w)·A (SPD), f = diag(w)·b; r = f − K·T = diag(w)·(A·T + b) = w ⊙ rate.
-        let mut r: Vec<f64> = (0..n).map(|i| w[i] * self.rate[i]).collect();
-        let minv: Vec<f64> = (0..n).map(|i| 1.0 / (-w[i] * self.diag[i])).collect();
-        let mut z: Vec<f64> = (0..n).map(|i| minv[i] * r[i]).collect();
-        let mut p = z.clone();
-        let mut rz: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
-        let mut ap = vec![0.0; n];
-        let mut it = 0u64;
-        let mut residual = self.residual();
-        let r0 = residual;
-        let term = loop {
-            if residual < tolerance {
-                break Termination {
-                    status: Status::Converged,
-                    reason: Some(format!(
-                        "residual {residual:.3e} below tolerance {tolerance:e} after {it} conjugate-gradient iterations"
-                    )),
-                    steps: it,
-                    time: 0.0,
-                    residual,
-                };
-            }
-            if cancel.is_cancelled() {
-                let (status, reason) = match cancel.reason() {
-                    Some(r) => (Status::Failed, format!("{r} (stopped at iteration {it})")),
-                    None => (Status::Cancelled, format!("cancelled at iteration {it}")),
-                };
-                break Termination {
-                    status,
-                    reason: Some(reason),
-                    steps: it,
-                    time: 0.0,
-                    residual,
-                };
-            }
-            if it >= max_iter {
-                break Termination {
-                    status: Status::Completed,
-                    reason: Some(format!(
-                        "iteration budget of {max_iter} reached (residual {residual:.3e})"
-                    )),
-                    steps: it,
-                    time: 0.0,
-                    residual,
-                };
-            }
-            // ap = K·p = −w ⊙ (A·p)
-            self.apply(&p, 0.0, &mut ap);
-            ap.iter_mut().zip(&w).for_each(|(v, wi)| *v *= -wi);
-            let pap: f64 = p.iter().zip(&ap).map(|(a, b)| a * b).sum();
-            if pap.is_nan() || pap <= 0.0 {
-                break Termination {
-                    status: Status::Diverged,
-                    reason: Some(format!(
-                        "diverged at iteration {}: conjugate gradient broke down (pᵀKp = {pap:e}; operator not positive definite)",
-                        it + 1
-                    )),
-                    steps: it,
-                    time: 0.0,
-                    residual,
-                };
-            }
-            let alpha = rz / pap;
-            self.t
-                .iter_mut()
-                .zip(&p)
-                .for_each(|(t, pi)| *t += alpha * pi);
-            r.iter_mut().zip(&ap).for_each(|(ri, a)| *ri -= alpha * a);
-            z.iter_mut()
-                .zip(r.iter().zip(&minv))
-                .for_each(|(zi, (ri, mi))| *zi = ri * mi);
-            let rz_new: f64 = r.iter().zip(&z).map(|(a, b)| a * b).sum();
-            let beta = rz_new / rz;
-            rz = rz_new;
-            p.iter_mut()
-                .zip(&z)
-                .for_each(|(pi, zi)| *pi = zi + beta * *pi);
-            it += 1;
-            // The recursive residual drifts from the true one; the reported residual is the true
-            // max|dT/dt| measure, recomputed from r = w ⊙ rate.
-            self.rate
-                .iter_mut()
-                .zip(r.iter().zip(&w))
-                .for_each(|(q, (ri, wi))| *q = ri / wi);
-            residual = self.residual();
-            if !residual.is_finite() {
-                break Termination {
-                    status: Status::Diverged,
-                    reason: Some(format!(
-                        "diverged at iteration {it}: residual is {residual}"
-                    )),
-                    steps: it,
-                    time: 0.0,
-                    residual,
-                };
-            }
-            obs.on_step(&StepReport {
-                step: it,
-                time: 0.0,
-                dt: 0.0,
-                dt_limit: "steady",
-                // Fraction of the residual's drop to the tolerance, on a log scale.
-                progress: if r0 > tolerance && residual > 0.0 {
-                    ((r0 / residual).ln() / (r0 / tolerance).ln()).clamp(0.0, 1.0)
-                } else {
-                    1.0
-                },
-                residuals: &[residual],
-                record: it % residual_every == 0,
-            });
-        };
-        // Make rate exact for the final state (the reported final residual is the true one).
-        self.update_rate();
-        let residual = self.residual();
-        let term = Termination {
+        let r: Vec<f64> = (0..n).map(|i| w[i] * p.rate[i]).collect();
+        let minv: Vec<f64> = (0..n).map(|i| 1.0 / (-w[i] * p.diag[i])).collect();
+        let z: Vec<f64> = (0..n).map(|i| minv[i] * r[i]).collect();
+        let rz = r.iter().zip(&z).map(|(a, b)| a * b).sum();
+        let residual = [p.residual()];
+        Self {
+            dir: z.clone(),
+            kp: vec![0.0; n],
+            p,
+            w,
+            r,
+            z,
+            minv,
+            rz,
             residual,
-            time: 0.0,
-            ..term
-        };
-        let mut snap = self.snapshot();
-        snap.step = term.steps;
-        snap.time = term.time;
-        obs.on_snapshot(&snap);
-        obs.on_end(&term);
-        (term, snap)
+        }
+    }
+}
+
+impl Scheme for SteadySolve<'_> {
+    fn stable_dt(&mut self) -> (f64, &'static str) {
+        (0.0, "steady")
+    }
+
+    fn stepping(&self) -> Stepping {
+        Stepping::Iterate
+    }
+
+    /// One conjugate-gradient iteration (`dt` is ignored).
+    fn advance(&mut self, _dt: f64) -> Result<(), String> {
+        if self.rz == 0.0 {
+            // r = 0: the state is the discrete steady state already; nothing to move.
+            return Ok(());
+        }
+        // kp = K·p = −w ⊙ (A·p)
+        self.p.apply(&self.dir, 0.0, &mut self.kp);
+        self.kp
+            .iter_mut()
+            .zip(&self.w)
+            .for_each(|(v, wi)| *v *= -wi);
+        let pkp: f64 = self.dir.iter().zip(&self.kp).map(|(a, b)| a * b).sum();
+        if pkp.is_nan() || pkp <= 0.0 {
+            return Err(format!(
+                "conjugate gradient broke down (pᵀKp = {pkp:e}; operator not positive definite)"
+            ));
+        }
+        let alpha = self.rz / pkp;
+        self.p
+            .t
+            .iter_mut()
+            .zip(&self.dir)
+            .for_each(|(t, pi)| *t += alpha * pi);
+        self.r
+            .iter_mut()
+            .zip(&self.kp)
+            .for_each(|(ri, a)| *ri -= alpha * a);
+        self.z
+            .iter_mut()
+            .zip(self.r.iter().zip(&self.minv))
+            .for_each(|(zi, (ri, mi))| *zi = ri * mi);
+        let rz_new: f64 = self.r.iter().zip(&self.z).map(|(a, b)| a * b).sum();
+        let beta = rz_new / self.rz;
+        self.rz = rz_new;
+        self.dir
+            .iter_mut()
+            .zip(&self.z)
+            .for_each(|(pi, zi)| *pi = zi + beta * *pi);
+        // The residual reported per iteration is the max|dT/dt| measure of the recursive
+        // r = w ⊙ rate; `finish` recomputes the rates from the state itself.
+        self.p
+            .rate
+            .iter_mut()
+            .zip(self.r.iter().zip(&self.w))
+            .for_each(|(q, (ri, wi))| *q = ri / wi);
+        Ok(())
+    }
+
+    fn residuals(&mut self) -> &[f64] {
+        self.residual = [self.p.residual()];
+        &self.residual
+    }
+
+    fn snapshot(&self) -> Snapshot {
+        Scheme::snapshot(&*self.p)
+    }
+
+    /// The recursive residual drifts from the true one: the final rates are A·T + b exactly.
+    fn finish(&mut self) -> Option<f64> {
+        self.p.update_rate();
+        Some(self.p.residual())
     }
 }
 

@@ -148,11 +148,13 @@ pub struct Resumed {
 pub trait Observer {
     fn on_start(&mut self, _info: &RunInfo) {}
     fn on_step(&mut self, _report: &StepReport) {}
-    /// Whether the observer wants a snapshot now; building one costs a copy of the state.
+    /// Whether the observer wants the snapshots at output times (building one costs a copy of
+    /// the state; the runner skips it when no observer wants it). Default yes.
     fn wants_snapshot(&self) -> bool {
-        false
+        true
     }
-    /// A snapshot at an output time (always delivered at output times, and at the end).
+    /// A snapshot at an output time (when [`Observer::wants_snapshot`]), and the first and the
+    /// last state of every run (always).
     fn on_snapshot(&mut self, _snap: &Snapshot) {}
     /// Whether the observer wants a live snapshot after this step: a view of the state between
     /// output times (a watcher's, at a wall-clock rate the observer sets). Asked after every
@@ -185,7 +187,11 @@ pub trait Observer {
 /// An observer that ignores everything.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct NoObserver;
-impl Observer for NoObserver {}
+impl Observer for NoObserver {
+    fn wants_snapshot(&self) -> bool {
+        false
+    }
+}
 
 /// Fans every call out to several observers, in order.
 #[derive(Default)]

@@ -1,18 +1,47 @@
-//! The run loop shared by every time-marching scheme (argmin's executor pattern): the scheme only
-//! knows how to take a step; the runner owns termination, output times, residual history,
-//! observers, cancellation and divergence checks, so every run ends with a [`Termination`].
+//! The one run loop (argmin's executor pattern), for every time-marching scheme and for the
+//! steady solvers that iterate instead ([`Stepping::Iterate`]): the scheme only knows how to
+//! take a step; the runner owns termination, output times, residual history, observers,
+//! cancellation and divergence checks, so every run ends with a [`Termination`]. The service,
+//! `tait run`, the tests, the examples and the benchmarks all drive schemes through it.
 
 use super::checkpoint::{Checkpoint, Moment, Resume, RunnerState, SchemeState};
 use super::observer::{CancelToken, Observer, RunInfo, Status, StepReport, Termination};
 use super::snapshot::Snapshot;
 use std::sync::Arc;
 
-/// A time-marching scheme, as the runner drives it.
+/// How a scheme's steps relate to time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stepping {
+    /// Each step advances simulated time by a stable Δt (s).
+    March,
+    /// Each step is an iteration of a steady solver: time stays where it is, Δt is 0, there is
+    /// no Δt to collapse, and the step budget counts iterations.
+    Iterate,
+}
+
+/// A scheme, as the runner drives it.
 pub trait Scheme {
-    /// The time step the scheme's stability limits allow now, s, and the active limit's name.
+    /// The time step the scheme's stability limits allow now, s, and the active limit's name
+    /// (an iterating scheme returns 0 and the name it reports steps under).
     fn stable_dt(&mut self) -> (f64, &'static str);
-    /// Advances the state by `dt` (s). `Err` carries a divergence reason (particle, cause).
+    /// Advances the state by `dt` (s; 0 for an iterating scheme: one iteration). `Err` carries
+    /// a divergence reason (particle, cause).
     fn advance(&mut self, dt: f64) -> Result<(), String>;
+    /// Whether steps march in time or iterate ([`Stepping`]).
+    fn stepping(&self) -> Stepping {
+        Stepping::March
+    }
+    /// Simulated time (s) and steps taken so far: where a run that is not a [`Resume`] starts,
+    /// so that a scheme can be driven onward in stages (0 and 0 for a scheme just built).
+    fn clock(&self) -> (f64, u64) {
+        (0.0, 0)
+    }
+    /// Called once when the loop has ended, before the final snapshot: a scheme brings what it
+    /// derives lazily up to date (the steady heat solve recomputes its rates exactly) and
+    /// returns the final state's residual 0 when that changed it.
+    fn finish(&mut self) -> Option<f64> {
+        None
+    }
     /// Residuals after the last step, in the order of [`RunInfo::residual_names`]; element 0 is
     /// the steady-state residual compared against the tolerance. Borrowed from the scheme's own
     /// buffer: the step loop allocates nothing.
@@ -47,7 +76,9 @@ pub struct Control {
     pub snapshot_every: u64,
     /// Record residuals every this many steps.
     pub residual_every: u64,
-    /// Δt below this fraction of the first step's Δt is a collapse (diverged).
+    /// Δt below this fraction of the first step's Δt is a collapse (diverged). Default 10⁻³:
+    /// a WCSPH step is bounded by h/c₀ from above and shrinks only with the fastest particle
+    /// or force, so a thousandfold drop is a blow-up, not a flow.
     pub dt_collapse_fraction: f64,
 }
 
@@ -60,13 +91,62 @@ impl Default for Control {
             snapshot_interval: None,
             snapshot_every: 1000,
             residual_every: 10,
-            dt_collapse_fraction: 1e-6,
+            dt_collapse_fraction: 1e-3,
         }
     }
 }
 
 /// Relative slack when comparing times to output/end times, so rounding never adds a sliver step.
 const TIME_EPS: f64 = 1e-12;
+
+impl Control {
+    /// Run to `t_end` (s) with the other rules at their defaults.
+    pub fn until(t_end: f64) -> Self {
+        Self {
+            t_end: Some(t_end),
+            ..Self::default()
+        }
+    }
+
+    /// Take `steps` steps (or iterations) with the other rules at their defaults.
+    pub fn steps(steps: u64) -> Self {
+        Self {
+            max_steps: steps,
+            ..Self::default()
+        }
+    }
+}
+
+/// [`run`] with no observer, no cancellation and an anonymous [`RunInfo`]: how tests, examples
+/// and benchmarks drive a scheme onward from its [`Scheme::clock`] (call it again with a later
+/// `t_end` to continue). Returns how the run ended.
+pub fn run_quiet<S: Scheme>(scheme: &mut S, ctl: &Control) -> Termination {
+    run_observed(
+        scheme,
+        ctl,
+        &mut super::observer::NoObserver,
+        &CancelToken::new(),
+    )
+}
+
+/// [`run_quiet`] with an observer and a cancellation token.
+pub fn run_observed<S: Scheme>(
+    scheme: &mut S,
+    ctl: &Control,
+    obs: &mut dyn Observer,
+    cancel: &CancelToken,
+) -> Termination {
+    let info = RunInfo {
+        case: String::new(),
+        fluid_particles: 0,
+        boundary_particles: 0,
+        method: String::new(),
+        t_end: ctl.t_end,
+        max_steps: ctl.max_steps,
+        residual_names: Vec::new(),
+    };
+    run(scheme, &info, ctl, obs, cancel).0
+}
 
 /// Runs `scheme` until a stop rule fires; returns how it ended and the final state.
 pub fn run<S: Scheme>(
@@ -82,6 +162,11 @@ pub fn run<S: Scheme>(
 /// [`run`], continuing from a checkpoint's loop state when `from` is given (the scheme's own
 /// state must have been restored already, [`Scheme::restore_state`]): no initial snapshot is
 /// delivered, and every step, output time and record falls where the uninterrupted run's did.
+/// Without `from` the run starts at the scheme's [`Scheme::clock`], with the first output time
+/// the first multiple of the snapshot interval after it.
+///
+/// Snapshots at output times are taken only when an observer wants them
+/// ([`Observer::wants_snapshot`]); the first and the last are always delivered.
 ///
 /// Checkpoints: after every step, and when the run is cancelled, the runner asks the observers
 /// whether they want one ([`Observer::wants_checkpoint`]); if so it copies the loop's state, the
@@ -108,21 +193,26 @@ pub fn run_from<S: Scheme>(
             r.state
         }
         None => {
+            let (time, step) = scheme.clock();
             snap = scheme.snapshot();
-            snap.step = 0;
-            snap.time = 0.0;
+            snap.step = step;
+            snap.time = time;
             obs.on_snapshot(&snap);
             RunnerState {
-                time: 0.0,
-                step: 0,
-                next_out: ctl.snapshot_interval,
+                time,
+                step,
+                next_out: ctl.snapshot_interval.map(|iv| first_output_after(time, iv)),
                 first_dt: None,
                 residual: f64::NAN,
                 r0: None,
-                last_snap_step: 0,
+                last_snap_step: step,
             }
         }
     };
+    let marching = scheme.stepping() == Stepping::March;
+    // Time rules do not apply to iterations (their time never moves).
+    let t_end = ctl.t_end.filter(|_| marching);
+    let snapshot_interval = ctl.snapshot_interval.filter(|_| marching);
     let mut t = start.time;
     let mut step = start.step;
     let mut next_out = start.next_out;
@@ -174,7 +264,7 @@ pub fn run_from<S: Scheme>(
             }
             break end(status, Some(reason), step, t, residual);
         }
-        if let Some(te) = ctl.t_end {
+        if let Some(te) = t_end {
             // Only a continuation starts here (from a state at or past its end time): no step,
             // never a negative one.
             if t >= te * (1.0 - TIME_EPS) {
@@ -190,9 +280,13 @@ pub fn run_from<S: Scheme>(
             }
         }
         if step >= ctl.max_steps {
+            let what = if marching { "step" } else { "iteration" };
             break end(
                 Status::Completed,
-                Some(format!("step budget of {} steps reached", ctl.max_steps)),
+                Some(format!(
+                    "{what} budget of {} {what}s reached (residual {residual:.3e})",
+                    ctl.max_steps
+                )),
                 step,
                 t,
                 residual,
@@ -200,7 +294,7 @@ pub fn run_from<S: Scheme>(
         }
         let (mut dt, mut limit) = scheme.stable_dt();
         let first = *first_dt.get_or_insert(dt);
-        if !dt.is_finite() || dt <= 0.0 || dt < ctl.dt_collapse_fraction * first {
+        if marching && (!dt.is_finite() || dt <= 0.0 || dt < ctl.dt_collapse_fraction * first) {
             break end(
                 Status::Diverged,
                 Some(format!(
@@ -213,7 +307,7 @@ pub fn run_from<S: Scheme>(
             );
         }
         let mut hits_output = false;
-        if let Some(te) = ctl.t_end {
+        if let Some(te) = t_end {
             if t + dt >= te * (1.0 - TIME_EPS) {
                 dt = te - t;
                 limit = "end";
@@ -254,13 +348,12 @@ pub fn run_from<S: Scheme>(
             residuals: res,
             record: step % ctl.residual_every == 0,
         });
-        let by_steps = ctl.snapshot_interval.is_none()
-            && ctl.snapshot_every > 0
-            && step % ctl.snapshot_every == 0;
-        if hits_output || by_steps {
-            if let (true, Some(no), Some(iv)) = (hits_output, next_out, ctl.snapshot_interval) {
-                next_out = Some(no + iv);
-            }
+        let by_steps =
+            snapshot_interval.is_none() && ctl.snapshot_every > 0 && step % ctl.snapshot_every == 0;
+        if let (true, Some(no), Some(iv)) = (hits_output, next_out, snapshot_interval) {
+            next_out = Some(no + iv);
+        }
+        if (hits_output || by_steps) && obs.wants_snapshot() {
             let mut s = scheme.snapshot();
             s.step = step;
             s.time = t;
@@ -285,14 +378,20 @@ pub fn run_from<S: Scheme>(
             if residual < tol {
                 break end(
                     Status::Converged,
-                    Some(format!("residual {residual:.3e} below tolerance {tol:e}")),
+                    Some(if marching {
+                        format!("residual {residual:.3e} below tolerance {tol:e}")
+                    } else {
+                        format!(
+                            "residual {residual:.3e} below tolerance {tol:e} after {step} iterations"
+                        )
+                    }),
                     step,
                     t,
                     residual,
                 );
             }
         }
-        if let Some(te) = ctl.t_end {
+        if let Some(te) = t_end {
             if t >= te * (1.0 - TIME_EPS) {
                 let reason = if ctl.steady_tolerance.is_some() {
                     Some(format!(
@@ -308,6 +407,10 @@ pub fn run_from<S: Scheme>(
             checkpoint(scheme, obs, Moment::Interval, runner_state!());
         }
     };
+    let mut term = term;
+    if let Some(r) = scheme.finish() {
+        term.residual = r;
+    }
     snap = scheme.snapshot();
     snap.step = term.steps;
     snap.time = term.time;
@@ -331,10 +434,22 @@ pub fn run_from<S: Scheme>(
     (term, snap)
 }
 
+/// The first output time k·`interval` (k ≥ 1) after `time` (within the loop's time slack), s.
+fn first_output_after(time: f64, interval: f64) -> f64 {
+    let mut k = (time / interval).floor().max(0.0) + 1.0;
+    while k > 1.0 && (k - 1.0) * interval > time * (1.0 + TIME_EPS) {
+        k -= 1.0;
+    }
+    while k * interval <= time * (1.0 + TIME_EPS) {
+        k += 1.0;
+    }
+    k * interval
+}
+
 /// Fraction done: time-bounded runs by time, steady runs by the log of the residual drop.
 fn progress(t: f64, step: u64, residual: f64, r0: Option<f64>, ctl: &Control) -> f64 {
     let mut p = step as f64 / ctl.max_steps as f64;
-    if let Some(te) = ctl.t_end {
+    if let Some(te) = ctl.t_end.filter(|te| *te > 0.0 && te.is_finite()) {
         p = p.max(t / te);
     }
     if let (Some(tol), Some(r0)) = (ctl.steady_tolerance, r0) {

@@ -18,7 +18,7 @@ mod pairs;
 mod run;
 mod sim;
 
-pub use run::{FluidResiduals, RunControl, RESIDUAL_NAMES};
+pub use run::{FluidResiduals, RESIDUAL_NAMES};
 pub use sim::{FluidSim, FluidState};
 
 use crate::sph::boundary::seed_reflect::Aabb;
@@ -108,8 +108,6 @@ pub struct FluidParams {
     pub time_step: TimeStepControl,
     /// Divergence bound on max |ρ/ρ₀ − 1|. Default 0.2.
     pub max_density_deviation: f64,
-    /// Δt collapse: diverged when Δt < this fraction of the first step's Δt. Default 1e-3.
-    pub min_dt_fraction: f64,
     /// Verlet skin s as a fraction of h: neighbour lists hold pairs within (support + s) and
     /// are rebuilt only once some fluid particle has moved more than s/2 since the last build
     /// (Verlet 1967). Pairs beyond the support add exact zeros, so results do not depend on s.
@@ -160,7 +158,6 @@ impl Default for FluidParams {
             integrator: Integrator::Symplectic,
             time_step: TimeStepControl::default(),
             max_density_deviation: 0.2,
-            min_dt_fraction: 1e-3,
             neighbour_skin: 0.25,
             reorder: true,
             half_pairs: true,
@@ -274,7 +271,6 @@ impl FluidParams {
             positive("time_step.fixed", f)?;
         }
         positive("max_density_deviation", self.max_density_deviation)?;
-        non_negative("min_dt_fraction", self.min_dt_fraction)?;
         non_negative("neighbour_skin", self.neighbour_skin)?;
         if self.neighbour_skin > 2.0 {
             return Err(bad(

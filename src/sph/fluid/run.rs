@@ -1,12 +1,11 @@
-//! The step loop: Δt choice, integration, divergence detection, residuals, observers and
-//! cancellation.
+//! The fluid scene as a [`Scheme`] for the one run loop ([`crate::sph::runner`]): Δt choice,
+//! integration, divergence detection and the convergence residuals.
 
 use super::sim::FluidSim;
 use crate::sph::checkpoint::SchemeState;
 use crate::sph::integrate::timestep::{self, DtLimit};
 use crate::sph::kernel::Kernel;
 use crate::sph::neighbours::{CellGrid, NeighbourList};
-use crate::sph::observer::{CancelToken, Observer, RunInfo, Status, StepReport, Termination};
 use crate::sph::runner::Scheme;
 use crate::sph::snapshot::Snapshot;
 use crate::with_kernel;
@@ -14,39 +13,6 @@ use rayon::prelude::*;
 
 /// Names of the residuals in [`StepReport::residuals`], in order.
 pub const RESIDUAL_NAMES: [&str; 3] = ["velocity_change", "kinetic_energy", "density_deviation"];
-
-/// How long to run and when to record.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RunControl {
-    /// Case name for [`RunInfo`].
-    pub case: String,
-    /// Simulated end time, s.
-    pub t_end: f64,
-    /// Step budget.
-    pub max_steps: u64,
-    /// Simulated time between residual records (and snapshots), s.
-    pub output_interval: f64,
-    /// Stop as converged when the velocity-change residual (1/s) falls below this.
-    pub steady_tolerance: Option<f64>,
-    /// Do not declare steady state before this time, s.
-    pub steady_after: f64,
-    /// Reference speed U for the velocity residual, m/s.
-    pub u_ref: f64,
-}
-
-impl Default for RunControl {
-    fn default() -> Self {
-        Self {
-            case: String::new(),
-            t_end: 1.0,
-            max_steps: u64::MAX,
-            output_interval: 0.1,
-            steady_tolerance: None,
-            steady_after: 0.0,
-            u_ref: 1.0,
-        }
-    }
-}
 
 /// Fixed (Eulerian) probe points at which the velocity field is sampled for the steady-state
 /// residual: particles move along streamlines even in a steady flow, so their own velocity
@@ -245,153 +211,6 @@ impl FluidSim {
         let p = &self.params;
         timestep::choose(&p.time_step, p.h, p.c0, vmax, p.nu, amax)
     }
-
-    /// Runs from the current time to `ctl.t_end` (absolute), the step budget (absolute), steady state, divergence or cancellation.
-    pub fn run(
-        &mut self,
-        ctl: &RunControl,
-        obs: &mut dyn Observer,
-        cancel: &CancelToken,
-    ) -> Termination {
-        obs.on_start(&RunInfo {
-            case: ctl.case.clone(),
-            fluid_particles: self.nf,
-            boundary_particles: self.boundary_count(),
-            method: self.plan.describe(&self.params),
-            t_end: Some(ctl.t_end),
-            max_steps: ctl.max_steps,
-            residual_names: RESIDUAL_NAMES.iter().map(|s| s.to_string()).collect(),
-        });
-        let mut probes = Probes::new(self);
-        let (ke, dev) = self.energy_and_density();
-        let mut res = FluidResiduals {
-            velocity_change: f64::INFINITY,
-            kinetic_energy: ke,
-            density_deviation: dev,
-        };
-        let (mut t, mut step) = (self.time, self.steps);
-        let mut t_last_record = t;
-        let interval = if ctl.output_interval > 0.0 {
-            ctl.output_interval
-        } else {
-            ctl.t_end.max(f64::MIN_POSITIVE)
-        };
-        let mut next_out = t + interval;
-        let end = |status, reason: Option<String>, step, t, r: f64| Termination {
-            status,
-            reason,
-            steps: step,
-            time: t,
-            residual: r,
-        };
-        let term = loop {
-            if cancel.is_cancelled() {
-                let (status, reason) = cancel.stop_status(step);
-                break end(status, Some(reason), step, t, res.velocity_change);
-            }
-            if t >= ctl.t_end * (1.0 - 1e-12) {
-                break end(Status::Completed, None, step, t, res.velocity_change);
-            }
-            if step >= ctl.max_steps {
-                break end(
-                    Status::Completed,
-                    Some(format!("step budget of {} reached", ctl.max_steps)),
-                    step,
-                    t,
-                    res.velocity_change,
-                );
-            }
-            let (mut dt, mut lim) = self.stable_time_step();
-            let first = *self.dt_first.get_or_insert(dt);
-            if !(dt.is_finite() && dt > self.params.min_dt_fraction * first) {
-                break end(
-                    Status::Diverged,
-                    Some(format!(
-                        "step {step}: time step collapsed to {dt:.3e} s ({} limit; first step {first:.3e} s)",
-                        lim.as_str()
-                    )),
-                    step,
-                    t,
-                    res.velocity_change,
-                );
-            }
-            let target = next_out.min(ctl.t_end);
-            if t + dt >= target * (1.0 - 1e-12) {
-                dt = target - t;
-                lim = if target >= ctl.t_end {
-                    DtLimit::End
-                } else {
-                    DtLimit::Output
-                };
-            } else if t + 1.5 * dt > target {
-                // Avoid a sliver step before the output time: split the remainder evenly.
-                dt = 0.5 * (target - t);
-            }
-            self.params.integrator.step(self, dt);
-            t += dt;
-            step += 1;
-            self.time = t;
-            self.steps = step;
-            if let Some(why) = self.divergence() {
-                let term = end(
-                    Status::Diverged,
-                    Some(format!("step {step} (t = {t:.6e} s): {why}")),
-                    step,
-                    t,
-                    res.velocity_change,
-                );
-                obs.on_snapshot(&self.snapshot(step, t));
-                obs.on_end(&term);
-                return term;
-            }
-            let record = t >= next_out * (1.0 - 1e-12) || t >= ctl.t_end * (1.0 - 1e-12);
-            if record {
-                let span = (t - t_last_record).max(f64::MIN_POSITIVE);
-                let rms = probes.change(self);
-                let (ke, dev) = self.energy_and_density();
-                res = FluidResiduals {
-                    velocity_change: rms / ctl.u_ref / span,
-                    kinetic_energy: ke,
-                    density_deviation: dev,
-                };
-                t_last_record = t;
-                while next_out <= t * (1.0 + 1e-12) {
-                    next_out += interval;
-                }
-            }
-            obs.on_step(&StepReport {
-                step,
-                time: t,
-                dt,
-                dt_limit: lim.as_str(),
-                progress: (t / ctl.t_end).clamp(0.0, 1.0),
-                residuals: &res.as_array(),
-                record,
-            });
-            if record && obs.wants_snapshot() && t < ctl.t_end * (1.0 - 1e-12) {
-                obs.on_snapshot(&self.snapshot(step, t));
-            }
-            if record {
-                if let Some(tol) = ctl.steady_tolerance {
-                    if t >= ctl.steady_after && res.velocity_change < tol {
-                        break end(
-                            Status::Converged,
-                            Some(format!(
-                                "velocity-change residual {:.3e} 1/s below tolerance {tol:.3e} at t = {t:.6e} s",
-                                res.velocity_change
-                            )),
-                            step,
-                            t,
-                            res.velocity_change,
-                        );
-                    }
-                }
-            }
-        };
-        obs.on_snapshot(&self.snapshot(step, t));
-        obs.on_end(&term);
-        term
-    }
 }
 
 /// Residual sampling for the shared runner ([`Scheme`]), which asks for residuals every step:
@@ -433,6 +252,10 @@ impl Scheme for FluidSim {
     fn stable_dt(&mut self) -> (f64, &'static str) {
         let (dt, lim) = self.stable_time_step();
         (dt, lim.as_str())
+    }
+
+    fn clock(&self) -> (f64, u64) {
+        (self.time, self.steps)
     }
 
     fn advance(&mut self, dt: f64) -> Result<(), String> {

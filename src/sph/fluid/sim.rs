@@ -112,8 +112,6 @@ pub struct FluidSim {
     /// Simulated time reached, s, and steps taken (a later `run` continues from here).
     pub(crate) time: f64,
     pub(crate) steps: u64,
-    /// Δt of the first step, s (reference for Δt-collapse detection).
-    pub(crate) dt_first: Option<f64>,
     /// Residual sampling when driven by the shared runner.
     pub(crate) residual_state: Option<Box<super::run::ResidualState>>,
     /// Steps and last Δt of the Verlet scheme (its previous level's v and ρ are `vx0`, `vy0`,
@@ -220,7 +218,6 @@ impl FluidSim {
             guard_reflections: 0,
             time: 0.0,
             steps: 0,
-            dt_first: None,
             residual_state: None,
             verlet: verlet::History::default(),
             ad_prev: vec![[0.0; 2]; nf],

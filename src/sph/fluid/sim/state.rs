@@ -6,7 +6,8 @@
 //! in cell order as they move; `id` maps back), the start-of-step copies (the Verlet scheme's
 //! previous level lives in `vx0`, `vy0`, `rho0`), the Verlet history and lagged diffusive
 //! rates, the positions at the last neighbour rebuild (the skin's reference), time, step,
-//! the first Δt (Δt-collapse detection), counters, and the residual sampler. Not kept, because
+//! counters, and the residual sampler (the first Δt, for Δt-collapse detection, is the run
+//! loop's, in its own state). Not kept, because
 //! they are rebuilt exactly: the neighbour lists and half lists — a rebuild from the
 //! positions at the last rebuild (`xb`, `yb`, the walls' fixed positions) reproduces them, as
 //! they depend on those positions alone — and the per-evaluation scratch (`nbs`, `cbs`, `pos`),
@@ -51,7 +52,6 @@ pub struct FluidState {
     guard_reflections: u64,
     time: f64,
     steps: u64,
-    dt_first: Option<f64>,
     verlet: verlet::History,
     ad_prev: Vec<[f64; 2]>,
     dd_prev: Vec<f64>,
@@ -162,7 +162,6 @@ impl FluidSim {
             guard_reflections: self.guard_reflections,
             time: self.time,
             steps: self.steps,
-            dt_first: self.dt_first,
             verlet: self.verlet,
             ad_prev: self.ad_prev.clone(),
             dd_prev: self.dd_prev.clone(),
@@ -203,7 +202,6 @@ impl FluidSim {
         self.guard_reflections = s.guard_reflections;
         self.time = s.time;
         self.steps = s.steps;
-        self.dt_first = s.dt_first;
         self.verlet = s.verlet;
         self.ad_prev = s.ad_prev;
         self.dd_prev = s.dd_prev;
