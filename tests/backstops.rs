@@ -82,6 +82,7 @@ fn a_snapshot_is_encoded_once_for_any_number_of_clients_with_the_same_settings()
         time: 0.5,
         x: vec![0.0, 1.0],
         y: vec![0.0, 1.0],
+        z: Vec::new(),
         kind: vec![ParticleKind::Fluid; 2],
         fields: vec![Field::new("T", "degC", vec![1.0, 2.0])],
     };

@@ -232,6 +232,7 @@ fn dam_break_score_of_a_synthetic_front() {
                 // Two fluid particles and a wall particle further out: the front is the fluid's.
                 x: vec![0.1, z * stretch, 4.9],
                 y: vec![0.1, 0.02, 0.0],
+                z: Vec::new(),
                 kind: vec![
                     ParticleKind::Fluid,
                     ParticleKind::Fluid,

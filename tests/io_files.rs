@@ -42,6 +42,7 @@ fn snapshot(n: usize) -> Snapshot {
         time: 0.125 + 1e-12,
         x: f(1.0),
         y: f(-2.5),
+        z: Vec::new(),
         kind: (0..n)
             .map(|i| {
                 if i % 3 == 0 {
@@ -309,6 +310,7 @@ fn final_json_writes_null_for_non_finite_and_reads_nan() {
         time: 1.0,
         x: vec![0.0, 1.0, 2.0],
         y: vec![0.0, f64::INFINITY, 0.0],
+        z: Vec::new(),
         kind: vec![ParticleKind::Fluid; 3],
         fields: vec![Field::new(
             "p",
@@ -395,6 +397,7 @@ proptest! {
             time: vals[0],
             x: vals.clone(),
             y: vals.iter().rev().copied().collect(),
+            z: Vec::new(),
             kind: vec![ParticleKind::Boundary; n],
             fields: vec![Field::new("V", "m^2", vals.clone())],
         };
@@ -688,4 +691,28 @@ fn residual_log_survives_kill_9_with_whole_rows_up_to_the_last_second() {
         n > seen_before,
         "{n} rows at the kill, {seen_before} three seconds before"
     );
+}
+
+/// A 3D snapshot carries its z through `final.json` ("z" after "y", bit for bit) and the
+/// `.vtu` points (the third component); a 2D one writes no "z" key and z = 0 points, and reads
+/// back as 2D.
+#[test]
+fn the_third_coordinate_round_trips_and_2d_files_are_unchanged() {
+    let dir = tempfile::tempdir().unwrap();
+    let flat = snapshot(50);
+    let mut solid = flat.clone();
+    solid.z = solid.x.iter().map(|x| 0.5 - 0.25 * x).collect();
+    for (name, snap) in [("flat", &flat), ("solid", &solid)] {
+        let json = dir.path().join(format!("{name}.json"));
+        write_final_json(&json, snap).unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&fs::read(&json).unwrap()).unwrap();
+        assert_eq!(v["particles"].get("z").is_some(), snap.is_3d(), "{name}");
+        let back = read_final_json(&json).unwrap();
+        assert_eq!(bits(&back.z), bits(&snap.z), "{name}");
+        let vtu = dir.path().join(format!("{name}.vtu"));
+        write_vtu(&vtu, snap).unwrap();
+        let back = tait::io::vtk::read_vtu(&vtu, ParticleKind::Fluid).unwrap();
+        assert_eq!(bits(&back.z), bits(&snap.z), "{name}");
+        assert_eq!(back.is_3d(), snap.is_3d());
+    }
 }

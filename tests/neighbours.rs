@@ -1,7 +1,17 @@
-//! The cell-grid neighbour search returns exactly the pairs of the O(N²) search.
+//! The cell-grid neighbour search returns exactly the pairs of the O(N²) search, in 2D and 3D.
 
 use proptest::prelude::*;
-use tait::sph::neighbours::{brute_force, CellGrid, NeighbourList, Periodicity};
+use tait::sph::neighbours::{brute_force, brute_force_in, CellGrid, NeighbourList, Periodicity};
+
+/// A reproducible uniform [0, 1) sequence (64-bit LCG, Knuth's constants).
+fn uniform(mut s: u64) -> impl FnMut() -> f64 {
+    move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
 
 fn search(x: &[f64], y: &[f64], r: f64, per: &Periodicity) -> NeighbourList {
     let mut grid = CellGrid::new();
@@ -105,13 +115,7 @@ fn particles_exactly_on_cell_edges_are_found() {
 #[test]
 fn lists_are_deterministic_across_thread_counts() {
     let n = 5000;
-    let mut s = 12345u64;
-    let mut rnd = || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rnd = uniform(12345);
     let x: Vec<f64> = (0..n).map(|_| rnd()).collect();
     let y: Vec<f64> = (0..n).map(|_| rnd()).collect();
     let one = rayon::ThreadPoolBuilder::new()
@@ -126,4 +130,135 @@ fn lists_are_deterministic_across_thread_counts() {
     let b = two.install(|| search(&x, &y, 0.03, &Periodicity::NONE));
     assert_eq!(a, b);
     assert!(a.pairs() > n, "the test set must have neighbours");
+}
+
+/// The 3D cell grid's lists (split into a first group and walls when `split` < N).
+fn search_3d(p: [&[f64]; 3], r: f64, per: [Option<(f64, f64)>; 3], split: usize) -> NeighbourList {
+    let mut grid = CellGrid::<3>::new();
+    let mut out = NeighbourList::default();
+    grid.build_split_in(p, r, per, split, &mut out);
+    out
+}
+
+/// Brute-force lists with wall–wall pairs (both indices ≥ `split`) removed.
+fn expected_3d(
+    p: [&[f64]; 3],
+    r: f64,
+    per: [Option<(f64, f64)>; 3],
+    split: usize,
+) -> NeighbourList {
+    let bf = brute_force_in(p, r, per);
+    let mut out = NeighbourList {
+        offsets: vec![0],
+        indices: vec![],
+    };
+    for a in 0..p[0].len() {
+        out.indices.extend(
+            bf.of(a)
+                .iter()
+                .filter(|&&b| a < split || (b as usize) < split),
+        );
+        out.offsets.push(out.indices.len() as u32);
+    }
+    out
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// 3D, any combination of periodic axes (box 1 × 2 × 1.5 m), with and without a wall
+    /// group, in arbitrary order and after renumbering each group in cell order.
+    #[test]
+    fn cell_grid_3d_equals_brute_force_with_periodic_axes_and_walls(
+        pts in prop::collection::vec((0.0f64..1.0, 0.0f64..2.0, 0.0f64..1.5), 0..300),
+        r in 0.05f64..0.6,
+        periodic in prop::array::uniform3(any::<bool>()),
+        split_frac in 0.0f64..=1.0,
+    ) {
+        let len = [1.0, 2.0, 1.5];
+        let per: [Option<(f64, f64)>; 3] = std::array::from_fn(|k| periodic[k].then_some((0.0, len[k])));
+        let split = ((pts.len() as f64) * split_frac) as usize;
+        let mut x: Vec<f64> = pts.iter().map(|p| p.0).collect();
+        let mut y: Vec<f64> = pts.iter().map(|p| p.1).collect();
+        let mut z: Vec<f64> = pts.iter().map(|p| p.2).collect();
+        prop_assert_eq!(
+            search_3d([&x, &y, &z], r, per, split),
+            expected_3d([&x, &y, &z], r, per, split)
+        );
+        let mut grid = CellGrid::<3>::new();
+        grid.bin_in([&x, &y, &z], r, per, split);
+        let order = grid.cell_order().to_vec();
+        let perm: Vec<usize> = order.iter().map(|&i| i as usize).filter(|&i| i < split)
+            .chain(order.iter().map(|&i| i as usize).filter(|&i| i >= split)).collect();
+        x = perm.iter().map(|&i| x[i]).collect();
+        y = perm.iter().map(|&i| y[i]).collect();
+        z = perm.iter().map(|&i| z[i]).collect();
+        let mut got = NeighbourList::default();
+        grid.build_split_in([&x, &y, &z], r, per, split, &mut got);
+        prop_assert!(grid.is_ordered());
+        prop_assert_eq!(got, expected_3d([&x, &y, &z], r, per, split));
+    }
+}
+
+/// A cubic lattice whose spacing equals the radius (every nearest pair at exactly r, excluded)
+/// and at 0.5 r, periodic in x: the 3D grid matches brute force on the cell edges too.
+#[test]
+fn particles_exactly_on_cell_edges_are_found_in_3d() {
+    for spacing in [0.25, 0.125] {
+        let (mut x, mut y, mut z) = (Vec::new(), Vec::new(), Vec::new());
+        for i in 0..8 {
+            for j in 0..7 {
+                for k in 0..6 {
+                    x.push(i as f64 * spacing);
+                    y.push(j as f64 * spacing);
+                    z.push(k as f64 * spacing);
+                }
+            }
+        }
+        let per = [Some((0.0, 8.0 * spacing)), None, None];
+        for r in [0.25, 0.2500000001, 0.3] {
+            assert_eq!(
+                search_3d([&x, &y, &z], r, per, x.len()),
+                brute_force_in([&x, &y, &z], r, per),
+                "spacing {spacing}, r {r}"
+            );
+        }
+    }
+}
+
+/// The 3D grid in 2D: with every z = 0 (one plane of cells) it finds the 2D search's pairs.
+#[test]
+fn a_flat_3d_set_has_the_2d_lists() {
+    let mut rnd = uniform(99);
+    let x: Vec<f64> = (0..2000).map(|_| rnd()).collect();
+    let y: Vec<f64> = (0..2000).map(|_| rnd()).collect();
+    let z = vec![0.0; x.len()];
+    let per = Periodicity {
+        x: Some((0.0, 1.0)),
+        y: None,
+    };
+    assert_eq!(
+        search_3d([&x, &y, &z], 0.05, [per.x, per.y, None], x.len()),
+        search(&x, &y, 0.05, &per)
+    );
+}
+
+#[test]
+fn lists_are_deterministic_across_thread_counts_in_3d() {
+    let n = 20_000;
+    let mut rnd = uniform(777);
+    let p: Vec<Vec<f64>> = (0..3).map(|_| (0..n).map(|_| rnd()).collect()).collect();
+    let pos = [&p[0][..], &p[1][..], &p[2][..]];
+    let per = [None, Some((0.0, 1.0)), None];
+    let pool = |t| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .unwrap()
+    };
+    let a = pool(1).install(|| search_3d(pos, 0.06, per, n));
+    let b = pool(2).install(|| search_3d(pos, 0.06, per, n));
+    assert_eq!(a, b);
+    // About (4/3)π·0.06³·n ≈ 18 neighbours each: the set is not trivially sparse.
+    assert!(a.pairs() > 10 * n, "{}", a.pairs());
 }

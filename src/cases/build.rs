@@ -2,8 +2,11 @@
 
 use super::heat::{HeatEdge, HeatSpec, Laplacian, WallTreatment};
 use super::model::{Case, Domain, Edge};
-use crate::sph::boundary::antisymmetric_ghosts::{mirror_ghosts, WallValue, Walls};
+use crate::sph::boundary::antisymmetric_ghosts::{
+    mirror_ghosts, mirror_ghosts_3d, WallValue, Walls, Walls3,
+};
 use crate::sph::heat::{ConductionForm, FixedParticle, HeatSetup};
+use crate::sph::kernel::KernelKind;
 
 /// Cell-centred lattice filling `[min, max]` at spacing `dx`: `((i + ½)dx, (j + ½)dx)`, row by
 /// row from the bottom (y outer, x inner).
@@ -19,6 +22,73 @@ pub fn lattice(min: [f64; 2], max: [f64; 2], dx: f64) -> (Vec<f64>, Vec<f64>) {
         }
     }
     (x, y)
+}
+
+/// Particles at the centres of cubic cells of side `dx` filling the box [min, max] (m), x
+/// fastest, then y, then z.
+pub fn lattice_3d(min: [f64; 3], max: [f64; 3], dx: f64) -> [Vec<f64>; 3] {
+    let n: [usize; 3] = std::array::from_fn(|k| ((max[k] - min[k]) / dx).round().max(0.0) as usize);
+    let mut p: [Vec<f64>; 3] = Default::default();
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                p[0].push(min[0] + (i as f64 + 0.5) * dx);
+                p[1].push(min[1] + (j as f64 + 0.5) * dx);
+                p[2].push(min[2] + (k as f64 + 0.5) * dx);
+            }
+        }
+    }
+    p
+}
+
+/// The heat cube (`cases::reference::heat_cube`): `n`³ particles in the cube of side `side` (m),
+/// one material (ρ kg/m³, c J/(kg·K), k W/(m·K)), the face z = 0 at `t_hot` and the other five
+/// at `t_cold` (°C) through antisymmetric mirror ghosts, initially at `t_cold`; Cleary–Monaghan
+/// conduction with `kernel` at h = `h_over_dx`·dx. (The 3D case file that will lay this out
+/// from JSON is issue #14's next step.)
+#[allow(clippy::too_many_arguments)]
+pub fn heat_cube_setup(
+    n: usize,
+    side: f64,
+    kernel: KernelKind,
+    h_over_dx: f64,
+    material: [f64; 3],
+    t_hot: f64,
+    t_cold: f64,
+) -> HeatSetup {
+    let dx = side / n as f64;
+    let h = h_over_dx * dx;
+    let [x, y, z] = lattice_3d([0.0; 3], [side; 3], dx);
+    let cold = Some(WallValue::Dirichlet(t_cold));
+    let walls = Walls3 {
+        min: [0.0; 3],
+        max: [side; 3],
+        faces: [
+            [cold, cold],
+            [cold, cold],
+            [Some(WallValue::Dirichlet(t_hot)), cold],
+        ],
+    };
+    let ghosts = mirror_ghosts_3d([&x, &y, &z], &walls, kernel.support() * h);
+    let count = x.len();
+    let [density, specific_heat, conductivity] = material;
+    HeatSetup {
+        volume: vec![dx * dx * dx; count],
+        density: vec![density; count],
+        specific_heat: vec![specific_heat; count],
+        conductivity: vec![conductivity; count],
+        temperature: vec![t_cold; count],
+        x,
+        y,
+        z,
+        ghosts,
+        fixed: Vec::new(),
+        kernel,
+        h,
+        form: ConductionForm::ClearyMonaghan,
+        length_scale: side,
+        temperature_scale: (t_hot - t_cold).abs().max(f64::MIN_POSITIVE),
+    }
 }
 
 /// The particle spacing of a (valid) case, m.
@@ -92,6 +162,7 @@ pub fn heat_setup(case: &Case, spec: &HeatSpec) -> HeatSetup {
         temperature: vec![spec.initial_temperature; n],
         x,
         y,
+        z: Vec::new(),
         ghosts,
         fixed,
         kernel: case.kernel.kind,

@@ -78,6 +78,14 @@ pub fn read_final_json(path: &Path) -> Result<Snapshot> {
         .kind
         .ok_or_else(|| IoError::invalid(path, "missing \"particles.kind\""))?;
     let n = x.len();
+    // A 2D file has no "z"; a 3D one has one value per particle.
+    let z = p.z.unwrap_or_default();
+    if !z.is_empty() && z.len() != n {
+        return Err(IoError::invalid(
+            path,
+            format!("particles.z has {} values for {n} particles", z.len()),
+        ));
+    }
     if y.len() != n || kind.len() != n {
         return Err(IoError::invalid(
             path,
@@ -107,6 +115,7 @@ pub fn read_final_json(path: &Path) -> Result<Snapshot> {
             .unwrap_or(f64::NAN),
         x,
         y,
+        z,
         kind,
         fields: p.fields,
     })
@@ -144,9 +153,13 @@ struct Particles<'a>(&'a Snapshot);
 impl Serialize for Particles<'_> {
     fn serialize<S: Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
         let snap = self.0;
-        let mut m = s.serialize_map(Some(3 + snap.fields.len()))?;
+        let dims = if snap.is_3d() { 4 } else { 3 };
+        let mut m = s.serialize_map(Some(dims + snap.fields.len()))?;
         m.serialize_entry("x", &Floats(&snap.x))?;
         m.serialize_entry("y", &Floats(&snap.y))?;
+        if snap.is_3d() {
+            m.serialize_entry("z", &Floats(&snap.z))?;
+        }
         m.serialize_entry("kind", &Kinds(&snap.kind))?;
         for f in &snap.fields {
             m.serialize_entry(&f.name, &Floats(&f.values))?;
@@ -187,6 +200,7 @@ fn some_nullable<'de, D: Deserializer<'de>>(
 struct ParticlesIn {
     x: Option<Vec<f64>>,
     y: Option<Vec<f64>>,
+    z: Option<Vec<f64>>,
     kind: Option<Vec<ParticleKind>>,
     fields: Vec<Field>,
 }
@@ -213,6 +227,7 @@ impl<'de> Visitor<'de> for ParticlesVisitor {
         let mut out = ParticlesIn {
             x: None,
             y: None,
+            z: None,
             kind: None,
             fields: Vec::new(),
         };
@@ -220,6 +235,7 @@ impl<'de> Visitor<'de> for ParticlesVisitor {
             match key.as_str() {
                 "x" => out.x = Some(map.next_value_seed(NullableFloats)?),
                 "y" => out.y = Some(map.next_value_seed(NullableFloats)?),
+                "z" => out.z = Some(map.next_value_seed(NullableFloats)?),
                 "kind" => out.kind = Some(map.next_value()?),
                 _ => {
                     if out.fields.iter().any(|f| f.name == key) {

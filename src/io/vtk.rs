@@ -168,10 +168,10 @@ fn write_vtu_body<W: Write>(w: &mut W, snap: &Snapshot) -> std::io::Result<()> {
 
     array_open(w, "Float64", "Points", 3)?;
     let mut b = B64::new(w, n * 24);
-    for (&x, &y) in snap.x.iter().zip(&snap.y) {
+    for (i, (&x, &y)) in snap.x.iter().zip(&snap.y).enumerate() {
         b.push(&x.to_le_bytes())?;
         b.push(&y.to_le_bytes())?;
-        b.push(&0f64.to_le_bytes())?;
+        b.push(&snap.z_of(i).to_le_bytes())?;
     }
     b.finish()?;
     array_close(w)?;
@@ -637,6 +637,12 @@ pub fn read_vtu(path: &Path, default_kind: ParticleKind) -> Result<Snapshot> {
         time: time.unwrap_or(0.0),
         x: pts.iter().step_by(3).copied().collect(),
         y: pts.iter().skip(1).step_by(3).copied().collect(),
+        // A plane z = 0 is a 2D snapshot (what the 2D writer puts there).
+        z: if pts.iter().skip(2).step_by(3).any(|&z| z != 0.0) {
+            pts.iter().skip(2).step_by(3).copied().collect()
+        } else {
+            Vec::new()
+        },
         kind: vec![default_kind; n],
         fields: Vec::new(),
     };
@@ -749,6 +755,7 @@ mod tests {
             time: 0.1 + 0.2,
             x: (0..n).map(|i| i as f64 / 3.0).collect(),
             y: (0..n).map(|i| -(i as f64) * 1e-300).collect(),
+            z: Vec::new(),
             kind: (0..n)
                 .map(|i| {
                     if i % 3 == 0 {

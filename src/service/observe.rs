@@ -337,6 +337,11 @@ pub fn decimate(snap: &Snapshot, max_points: usize, fields: Option<&[String]>) -
         time: snap.time,
         x: pick(&snap.x),
         y: pick(&snap.y),
+        z: if snap.is_3d() {
+            pick(&snap.z)
+        } else {
+            Vec::new()
+        },
         kind: idx.iter().map(|&i| snap.kind[i]).collect(),
         fields: snap
             .fields

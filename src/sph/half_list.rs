@@ -7,10 +7,12 @@
 //! the kernel evaluations, distances and divisions — at the price of writes to the neighbour.
 //!
 //! Parallel writes to neighbours are kept race-free and reproducible by *stripes*: the first
-//! group's particles are stored in cell order (row-major cells of side ≥ the list's reach, see
-//! [`CellGrid::cell_order`](super::neighbours::CellGrid::cell_order)), and stripes are runs of whole cell rows, so a
-//! neighbour of a particle lies in its own stripe or the next (except across a periodic y
-//! boundary). Each particle a keeps:
+//! group's particles are stored in cell order (cells of side ≥ the list's reach, numbered with
+//! the last axis outermost, see
+//! [`CellGrid::cell_order`](super::neighbours::CellGrid::cell_order)), and stripes are runs of
+//! whole cell rows in 2D, whole cell planes along z in 3D
+//! ([`CellGrid::slab_of`](super::neighbours::CellGrid::slab_of)), so a neighbour of a particle
+//! lies in its own stripe or the next (except across a periodic boundary of the last axis). Each particle a keeps:
 //! - *near* neighbours: b > a in stripe s(a) or s(a) + 1 — the pair is evaluated here only,
 //!   both a and b are updated;
 //! - *far* neighbours: first-group b with |s(b) − s(a)| ≥ 2 (pairs across a periodic y boundary)
@@ -285,6 +287,60 @@ mod tests {
         (grid, nl)
     }
 
+    /// Asserts that every unordered first-group pair of `nl` is visited exactly once as near or
+    /// twice as far (once from each side) and every second-group neighbour once.
+    fn assert_every_pair_once(h: &HalfList, nl: &NeighbourList, split: usize) {
+        let mut seen = std::collections::HashMap::<(usize, usize), u32>::new();
+        for a in 0..split {
+            for &b in h.near(a) {
+                assert!((b as usize) > a && (b as usize) < split);
+                *seen.entry((a, b as usize)).or_default() += 10;
+            }
+            for &b in h.far(a) {
+                let (p, q) = (a.min(b as usize), a.max(b as usize));
+                *seen.entry((p, q)).or_default() += 1;
+            }
+            assert_eq!(
+                h.second(a).len(),
+                nl.of(a).iter().filter(|&&b| b as usize >= split).count()
+            );
+        }
+        let mut want = 0;
+        for a in 0..split {
+            for &b in nl.of(a) {
+                let b = b as usize;
+                if b < split && a < b {
+                    want += 1;
+                    let v = seen.get(&(a, b)).copied().unwrap_or(0);
+                    assert!(v == 10 || v == 2, "pair ({a},{b}) visited {v}");
+                }
+            }
+        }
+        assert_eq!(seen.len(), want);
+    }
+
+    /// Neighbour counts by a parallel sweep on `threads` threads (one integer per near pair to
+    /// each side, far and wall pairs to a only).
+    fn sweep_counts(h: &HalfList, split: usize, threads: usize) -> Vec<u64> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut c = vec![0u64; split];
+            h.sweep(&mut c, &|a, win: &mut [u64], off| {
+                let mut mine = win[a - off];
+                for &b in h.near(a) {
+                    mine += 1;
+                    win[b as usize - off] += 1;
+                }
+                mine += (h.far(a).len() + h.second(a).len()) as u64;
+                win[a - off] = mine;
+            });
+            c
+        })
+    }
+
     /// Every unordered pair of the full list is evaluated exactly once as near, or twice as far
     /// (once from each side), and every second-group neighbour once: the half list loses no pair
     /// and duplicates none — on a closed box and on a doubly periodic one.
@@ -303,33 +359,7 @@ mod tests {
             let row = |a: usize| grid.row_of(a);
             assert!(h.build(&nl, split, row));
             assert!(h.stripes() >= 3, "stripes {}", h.stripes());
-            let mut seen = std::collections::HashMap::<(usize, usize), u32>::new();
-            for a in 0..split {
-                for &b in h.near(a) {
-                    assert!((b as usize) > a && (b as usize) < split);
-                    *seen.entry((a, b as usize)).or_default() += 10;
-                }
-                for &b in h.far(a) {
-                    let (p, q) = (a.min(b as usize), a.max(b as usize));
-                    *seen.entry((p, q)).or_default() += 1;
-                }
-                assert_eq!(
-                    h.second(a).len(),
-                    nl.of(a).iter().filter(|&&b| b as usize >= split).count()
-                );
-            }
-            let mut want = 0;
-            for a in 0..split {
-                for &b in nl.of(a) {
-                    let b = b as usize;
-                    if b < split && a < b {
-                        want += 1;
-                        let v = seen.get(&(a, b)).copied().unwrap_or(0);
-                        assert!(v == 10 || v == 2, "pair ({a},{b}) visited {v}");
-                    }
-                }
-            }
-            assert_eq!(seen.len(), want);
+            assert_every_pair_once(&h, &nl, split);
             if per.y.is_some() {
                 assert!(
                     (0..split).any(|a| !h.far(a).is_empty()),
@@ -353,30 +383,69 @@ mod tests {
         let (grid, nl) = in_cell_order(lattice(60, 0.3), 0.05, &per, split);
         let mut h = HalfList::new();
         assert!(h.build(&nl, split, |a| grid.row_of(a)));
-        let count = |threads: usize| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            pool.install(|| {
-                let mut c = vec![0u64; split];
-                h.sweep(&mut c, &|a, win: &mut [u64], off| {
-                    let mut mine = win[a - off];
-                    for &b in h.near(a) {
-                        mine += 1;
-                        win[b as usize - off] += 1;
-                    }
-                    mine += (h.far(a).len() + h.second(a).len()) as u64;
-                    win[a - off] = mine;
-                });
-                c
-            })
-        };
-        let one = count(1);
+        let one = sweep_counts(&h, split, 1);
         for a in 0..split {
             assert_eq!(one[a], nl.of(a).len() as u64, "particle {a}");
         }
-        assert_eq!(one, count(2));
+        assert_eq!(one, sweep_counts(&h, split, 2));
+    }
+
+    /// In 3D, stripes are runs of whole cell planes along z (`CellGrid::<3>::slab_of`): on a
+    /// jittered 14³ lattice periodic in z, with the top plane as walls, every pair is visited
+    /// once as near or from both sides as far (across the periodic z boundary), and the sweep
+    /// counts each particle's neighbours exactly, the same on 1 and 2 threads.
+    #[test]
+    fn stripes_of_cell_planes_cover_every_pair_in_3d() {
+        let n = 14;
+        let mut s = 4242u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut p = [Vec::new(), Vec::new(), Vec::new()];
+        for k in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    for (axis, c) in [i, j, k].into_iter().enumerate() {
+                        p[axis].push((c as f64 + 0.5 + 0.5 * rnd()) / n as f64);
+                    }
+                }
+            }
+        }
+        let r = 0.15;
+        let per = [None, None, Some((0.0, 1.0))];
+        let split = n * n * (n - 1);
+        let mut grid = CellGrid::<3>::new();
+        grid.bin_in([&p[0], &p[1], &p[2]], r, per, split);
+        let order = grid.cell_order().to_vec();
+        let perm: Vec<usize> = order
+            .iter()
+            .map(|&i| i as usize)
+            .filter(|&i| i < split)
+            .chain(order.iter().map(|&i| i as usize).filter(|&i| i >= split))
+            .collect();
+        let q: Vec<Vec<f64>> = p
+            .iter()
+            .map(|v| perm.iter().map(|&i| v[i]).collect())
+            .collect();
+        let mut nl = NeighbourList::default();
+        grid.build_split_in([&q[0], &q[1], &q[2]], r, per, split, &mut nl);
+        assert!(grid.is_ordered());
+        let mut h = HalfList::new();
+        assert!(h.build(&nl, split, |a| grid.slab_of(a)));
+        assert!(h.stripes() >= 2, "stripes {}", h.stripes());
+        assert_every_pair_once(&h, &nl, split);
+        assert!(
+            (0..split).any(|a| !h.far(a).is_empty()),
+            "periodic z gives far pairs"
+        );
+        let one = sweep_counts(&h, split, 1);
+        for a in 0..split {
+            assert_eq!(one[a], nl.of(a).len() as u64, "particle {a}");
+        }
+        assert_eq!(one, sweep_counts(&h, split, 2));
     }
 
     /// Particles out of cell order: the build refuses rather than produce lists whose writes

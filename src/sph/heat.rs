@@ -11,7 +11,7 @@
 
 use super::boundary::antisymmetric_ghosts::Ghost;
 use super::checkpoint::SchemeState;
-use super::kernel::KernelKind;
+use super::kernel::{Dim, KernelKind};
 use super::neighbours::{CellGrid, NeighbourList, Periodicity};
 use super::physics::cleary1999_conduction as cond;
 use super::runner::{Scheme, Stepping};
@@ -42,10 +42,11 @@ pub struct FixedParticle {
 /// Everything the heat scene needs, as plain arrays. Units SI, temperatures °C.
 #[derive(Debug, Clone)]
 pub struct HeatSetup {
-    /// Inner (unknown-temperature) particles: positions, m.
+    /// Inner (unknown-temperature) particles: positions, m; `z` is empty in a 2D scene.
     pub x: Vec<f64>,
     pub y: Vec<f64>,
-    /// Volumes, m² (per unit depth).
+    pub z: Vec<f64>,
+    /// Volumes, m² per unit depth in 2D, m³ in 3D.
     pub volume: Vec<f64>,
     /// Density ρ, kg/m³.
     pub density: Vec<f64>,
@@ -78,6 +79,8 @@ pub enum HeatError {
     Empty,
     #[error("particle {0}: {1} must be > 0")]
     NonPositive(usize, &'static str),
+    #[error("fixed-temperature particles are 2D only (use mirror ghosts in 3D)")]
+    FixedIn3d,
 }
 
 /// One assembled operator row: merged off-diagonal (column, coefficient) pairs, diagonal, source.
@@ -118,8 +121,13 @@ impl HeatProblem {
         if n == 0 {
             return Err(HeatError::Empty);
         }
+        let three_d = !setup.z.is_empty();
+        if three_d && !setup.fixed.is_empty() {
+            return Err(HeatError::FixedIn3d);
+        }
         for (name, len) in [
             ("y", setup.y.len()),
+            ("z", if three_d { setup.z.len() } else { n }),
             ("volume", setup.volume.len()),
             ("density", setup.density.len()),
             ("specific_heat", setup.specific_heat.len()),
@@ -150,15 +158,33 @@ impl HeatProblem {
         py.extend(setup.ghosts.iter().map(|g| g.y));
         px.extend(setup.fixed.iter().map(|f| f.x));
         py.extend(setup.fixed.iter().map(|f| f.y));
+        // z of every point in 3D; in 2D all zero, which adds an exact 0 to every r².
+        let pz: Vec<f64> = if three_d {
+            let mut z = setup.z.clone();
+            z.extend(setup.ghosts.iter().map(|g| g.z));
+            z
+        } else {
+            vec![0.0; px.len()]
+        };
 
-        let mut grid = CellGrid::new();
         let mut nl = NeighbourList::default();
         let radius = setup.kernel.support() * setup.h;
-        grid.build(&px, &py, radius, &Periodicity::NONE, &mut nl);
+        let dim = if three_d { Dim::Three } else { Dim::Two };
+        if three_d {
+            CellGrid::<3>::new().build_split_in(
+                [&px, &py, &pz],
+                radius,
+                [None; 3],
+                px.len(),
+                &mut nl,
+            );
+        } else {
+            CellGrid::new().build(&px, &py, radius, &Periodicity::NONE, &mut nl);
+        }
 
         let s = &setup;
         // Per inner row: (column, coefficient) pairs merged by column, plus diag and b.
-        let rows: Vec<Row> = with_kernel!(s.kernel, s.h, |k| {
+        let rows: Vec<Row> = with_kernel!(s.kernel, s.h, dim, |k| {
             (0..n)
                 .into_par_iter()
                 .map(|a| {
@@ -169,8 +195,8 @@ impl HeatProblem {
                         if j >= n + ng && a >= n {
                             continue;
                         }
-                        let (dx, dy) = (px[a] - px[j], py[a] - py[j]);
-                        let r = (dx * dx + dy * dy).sqrt();
+                        let (dx, dy, dz) = (px[a] - px[j], py[a] - py[j], pz[a] - pz[j]);
+                        let r = (dx * dx + dy * dy + dz * dz).sqrt();
                         let f = cond::pair_factor(&k, r);
                         // Properties of the neighbour (ghosts carry their source's).
                         let (vb, kb) = if j < n {
@@ -571,11 +597,21 @@ impl Scheme for HeatProblem {
             t.push(f.temperature);
             kind.push(ParticleKind::Boundary);
         }
+        // 3D scenes have no fixed particles (HeatError::FixedIn3d).
+        let z = if s.z.is_empty() {
+            Vec::new()
+        } else {
+            s.z.iter()
+                .copied()
+                .chain(s.ghosts.iter().map(|g| g.z))
+                .collect()
+        };
         Snapshot {
             step: 0,
             time: 0.0,
             x,
             y,
+            z,
             kind,
             fields: vec![Field::new("T", "degC", t)],
         }

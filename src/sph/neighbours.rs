@@ -1,7 +1,9 @@
 //! Cell-linked-list neighbour search producing flat CSR neighbour lists.
 //!
-//! Particles are binned into square cells of side ≥ the cut-off radius by a counting sort; each
-//! particle then gathers the candidates of its 3×3 block of cells. Lists are built in parallel
+//! Particles are binned into square (2D) or cubic (3D) cells of side ≥ the cut-off radius by a
+//! counting sort; each particle then gathers the candidates of its 3×3 (3×3×3) block of cells.
+//! One dimension-generic grid ([`CellGrid<D>`]); the 2D methods take `x`, `y` and a
+//! [`Periodicity`]. Lists are built in parallel
 //! (rayon) over fixed chunks and concatenated in particle order, so the result is deterministic
 //! and independent of the thread count. Periodic axes use the minimum-image convention.
 //!
@@ -127,13 +129,14 @@ impl NeighbourList {
     }
 }
 
-/// A uniform grid of cells with particles binned by counting sort; reusable across rebuilds so
-/// no allocation happens once the buffers have grown.
-#[derive(Debug, Default, Clone)]
-pub struct CellGrid {
-    origin: [f64; 2],
+/// A uniform grid of cells in D = 2 or 3 dimensions with particles binned by counting sort;
+/// reusable across rebuilds so no allocation happens once the buffers have grown. Cells are
+/// numbered with axis 0 fastest: c = i₀ + n₀(i₁ + n₁·i₂).
+#[derive(Debug, Clone)]
+pub struct CellGrid<const D: usize = 2> {
+    origin: [f64; D],
     cell: f64,
-    dims: [usize; 2],
+    dims: [usize; D],
     /// `cell_start[c]..cell_start[c + 1]` indexes `sorted` for cell c.
     cell_start: Vec<u32>,
     /// Particle indices sorted by cell (stable: ascending index within a cell).
@@ -151,6 +154,24 @@ pub struct CellGrid {
     fill: Vec<u32>,
     /// Per-chunk gather buffers (counts, indices, scratch), reused across rebuilds.
     chunks: Vec<ChunkBuf>,
+}
+
+impl<const D: usize> Default for CellGrid<D> {
+    fn default() -> Self {
+        Self {
+            origin: [0.0; D],
+            cell: 0.0,
+            dims: [0; D],
+            cell_start: Vec::new(),
+            sorted: Vec::new(),
+            cell_first: Vec::new(),
+            cell_of: Vec::new(),
+            split: 0,
+            ordered: false,
+            fill: Vec::new(),
+            chunks: Vec::new(),
+        }
+    }
 }
 
 /// One parallel chunk's output: neighbour counts per particle and their concatenated indices.
@@ -177,13 +198,61 @@ fn add_headroom(v: &mut Vec<u32>) {
 /// Particles per parallel chunk when gathering neighbour lists.
 const CHUNK: usize = 512;
 
-impl CellGrid {
+/// Periodic axes as the dimension-generic grid takes them: `(min, length)` per periodic axis, m.
+pub type Axes<const D: usize> = [Option<(f64, f64)>; D];
+
+impl CellGrid<2> {
+    /// Bins particles at `(x[i], y[i])` into cells of side ≥ `radius`; particles from `split`
+    /// on form the second group. [`CellGrid::cell_order`] then gives the particles in cell order.
+    pub fn bin(&mut self, x: &[f64], y: &[f64], radius: f64, per: &Periodicity, split: usize) {
+        self.bin_in([x, y], radius, [per.x, per.y], split);
+    }
+
+    /// Builds the neighbour lists of all particles: pairs with separation r < `radius`
+    /// (minimum image on periodic axes), self excluded, each list ascending.
+    pub fn build(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        radius: f64,
+        per: &Periodicity,
+        out: &mut NeighbourList,
+    ) {
+        self.build_split(x, y, radius, per, x.len(), out);
+    }
+
+    /// Like [`CellGrid::build`], for a scene whose particles from `split` on are fixed (walls)
+    /// and interact only with the first group: their lists hold first-group neighbours only,
+    /// the first group's lists hold both groups. Lists stay ascending; when each group is
+    /// stored in cell order (see [`CellGrid::cell_order`]) they come out ascending without a
+    /// per-particle sort.
+    pub fn build_split(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        radius: f64,
+        per: &Periodicity,
+        split: usize,
+        out: &mut NeighbourList,
+    ) {
+        assert_eq!(x.len(), y.len(), "x and y must have equal length");
+        self.build_split_in([x, y], radius, [per.x, per.y], split, out);
+    }
+
+    /// Cell row (along y) of particle `i` at the last binning.
+    #[inline]
+    pub fn row_of(&self, i: usize) -> usize {
+        self.slab_of(i)
+    }
+}
+
+impl<const D: usize> CellGrid<D> {
     pub fn new() -> Self {
         Self::default()
     }
 
-    /// Cells along x and y of the last build.
-    pub fn dims(&self) -> [usize; 2] {
+    /// Cells along each axis of the last build.
+    pub fn dims(&self) -> [usize; D] {
         self.dims
     }
 
@@ -192,10 +261,13 @@ impl CellGrid {
         &self.sorted
     }
 
-    /// Cell row (along y) of particle `i` at the last binning.
+    /// The slab of particle `i` at the last binning: its cell's index along the last axis (the
+    /// row along y in 2D, the plane along z in 3D). Neighbours lie in the same or an adjacent
+    /// slab, which is what the half lists' stripes rely on.
     #[inline]
-    pub fn row_of(&self, i: usize) -> usize {
-        self.cell_of[i] as usize / self.dims[0]
+    pub fn slab_of(&self, i: usize) -> usize {
+        let below: usize = self.dims[..D - 1].iter().product();
+        self.cell_of[i] as usize / below
     }
 
     /// Whether the last binning found every group in cell order (lists then need no sort).
@@ -203,27 +275,26 @@ impl CellGrid {
         self.ordered
     }
 
-    /// Bins particles at `(x[i], y[i])` into cells of side ≥ `radius`; particles from `split`
-    /// on form the second group. [`CellGrid::cell_order`] then gives the particles in cell order.
-    pub fn bin(&mut self, x: &[f64], y: &[f64], radius: f64, per: &Periodicity, split: usize) {
-        let n = x.len();
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for i in 0..n {
-            lo[0] = lo[0].min(x[i]);
-            lo[1] = lo[1].min(y[i]);
-            hi[0] = hi[0].max(x[i]);
-            hi[1] = hi[1].max(y[i]);
+    /// [`CellGrid::bin`] in D dimensions: positions `pos[axis][i]`, periodic axes `per`.
+    pub fn bin_in(&mut self, pos: [&[f64]; D], radius: f64, per: Axes<D>, split: usize) {
+        let n = pos[0].len();
+        let (mut lo, mut hi) = ([f64::INFINITY; D], [f64::NEG_INFINITY; D]);
+        for (axis, p) in pos.iter().enumerate() {
+            for &v in p.iter() {
+                lo[axis] = lo[axis].min(v);
+                hi[axis] = hi[axis].max(v);
+            }
         }
         if n == 0 {
-            lo = [0.0; 2];
-            hi = [0.0; 2];
+            lo = [0.0; D];
+            hi = [0.0; D];
         }
-        let mut dims = [1usize; 2];
-        for (axis, p) in [per.x, per.y].into_iter().enumerate() {
+        let mut dims = [1usize; D];
+        for (axis, p) in per.into_iter().enumerate() {
             match p {
                 Some((m, l)) => {
-                    // Cells tile the period exactly; fewer than 3 would make the 3×3 block visit a
-                    // cell twice, so small periods fall back to a single cell on that axis.
+                    // Cells tile the period exactly; fewer than 3 would make the 3-cell block
+                    // visit a cell twice, so small periods fall back to a single cell.
                     let k = (l / radius).floor() as usize;
                     dims[axis] = if k >= 3 { k } else { 1 };
                     lo[axis] = m;
@@ -238,7 +309,7 @@ impl CellGrid {
         // Guard against absurd grids (a particle flung far away): cap the cell count, coarsening
         // cells; correctness only needs cell side ≥ radius.
         const MAX_CELLS: usize = 1 << 26;
-        while dims[0] * dims[1] > MAX_CELLS {
+        while dims.iter().product::<usize>() > MAX_CELLS {
             for d in dims.iter_mut() {
                 *d = (*d / 2).max(1);
             }
@@ -246,26 +317,27 @@ impl CellGrid {
         self.origin = lo;
         self.dims = dims;
         // Side actually used per axis (≥ radius).
-        let side = [
-            if per.x.is_some() {
-                (hi[0] - lo[0]) / dims[0] as f64
+        let mut side = [0.0; D];
+        for axis in 0..D {
+            let even = (hi[axis] - lo[axis]) / dims[axis] as f64;
+            side[axis] = if per[axis].is_some() {
+                even
             } else {
-                radius.max((hi[0] - lo[0]) / dims[0] as f64)
-            },
-            if per.y.is_some() {
-                (hi[1] - lo[1]) / dims[1] as f64
-            } else {
-                radius.max((hi[1] - lo[1]) / dims[1] as f64)
-            },
-        ];
-        self.cell = side[0].min(side[1]);
-        let ncell = dims[0] * dims[1];
+                radius.max(even)
+            };
+        }
+        self.cell = side.iter().copied().fold(f64::INFINITY, f64::min);
+        let ncell: usize = dims.iter().product();
         self.cell_of.resize(n, 0);
         let cell_of = &mut self.cell_of;
         cell_of.par_iter_mut().enumerate().for_each(|(i, c)| {
-            let cx = (((x[i] - lo[0]) / side[0]) as usize).min(dims[0] - 1);
-            let cy = (((y[i] - lo[1]) / side[1]) as usize).min(dims[1] - 1);
-            *c = (cy * dims[0] + cx) as u32;
+            // Axis D−1 outermost: c = ((i_{D−1})·n_{D−2} + …)·n₀ + i₀.
+            let mut idx = 0usize;
+            for axis in (0..D).rev() {
+                let k = (((pos[axis][i] - lo[axis]) / side[axis]) as usize).min(dims[axis] - 1);
+                idx = idx * dims[axis] + k;
+            }
+            *c = idx as u32;
         });
         self.cell_start.clear();
         self.cell_start.resize(ncell + 1, 0);
@@ -297,42 +369,29 @@ impl CellGrid {
         self.ordered = ordered;
     }
 
-    /// Builds the neighbour lists of all particles: pairs with separation r < `radius`
-    /// (minimum image on periodic axes), self excluded, each list ascending.
-    pub fn build(
+    /// [`CellGrid::build_split`] in D dimensions: positions `pos[axis][i]`, periodic axes `per`.
+    pub fn build_split_in(
         &mut self,
-        x: &[f64],
-        y: &[f64],
+        pos: [&[f64]; D],
         radius: f64,
-        per: &Periodicity,
-        out: &mut NeighbourList,
-    ) {
-        self.build_split(x, y, radius, per, x.len(), out);
-    }
-
-    /// Like [`CellGrid::build`], for a scene whose particles from `split` on are fixed (walls)
-    /// and interact only with the first group: their lists hold first-group neighbours only,
-    /// the first group's lists hold both groups. Lists stay ascending; when each group is
-    /// stored in cell order (see [`CellGrid::cell_order`]) they come out ascending without a
-    /// per-particle sort.
-    pub fn build_split(
-        &mut self,
-        x: &[f64],
-        y: &[f64],
-        radius: f64,
-        per: &Periodicity,
+        per: Axes<D>,
         split: usize,
         out: &mut NeighbourList,
     ) {
-        let n = x.len();
-        assert_eq!(n, y.len(), "x and y must have equal length");
-        self.bin(x, y, radius, per, split);
+        let n = pos[0].len();
+        assert!(
+            pos.iter().all(|p| p.len() == n),
+            "every coordinate array must have the same length"
+        );
+        self.bin_in(pos, radius, per, split);
         let split = self.split;
         let r2 = radius * radius;
         let dims = self.dims;
-        let wrap = [per.x.is_some(), per.y.is_some()];
+        let wrap = per.map(|p| p.is_some());
         let ordered = self.ordered;
-        let img = per.min_image();
+        // Minimum image per axis, resolved once (period 0: the identity), as in [`MinImage`].
+        let l = per.map(|p| p.map_or(0.0, |(_, l)| l));
+        let half = l.map(|l| 0.5 * l);
 
         let mut chunks = std::mem::take(&mut self.chunks);
         chunks.resize_with(n.div_ceil(CHUNK), ChunkBuf::default);
@@ -356,8 +415,8 @@ impl CellGrid {
                     list.clear();
                 }
                 let c = grid.cell_of[a] as usize;
-                let block = Block::around(c, dims, wrap);
-                let (xa, ya) = (x[a], y[a]);
+                let block = Block::<D>::around(c, dims, wrap);
+                let xa: [f64; D] = std::array::from_fn(|k| pos[k][a]);
                 // Branch-free append: every candidate is written, the length advances only
                 // for a neighbour (about 1 candidate in 3 is one: a test would mispredict).
                 let visit = |range: &[u32], list: &mut Vec<u32>| {
@@ -366,20 +425,25 @@ impl CellGrid {
                     let mut len = base;
                     for &b in range {
                         let bu = b as usize;
-                        let (dx, dy) = img.delta(xa - x[bu], ya - y[bu]);
+                        let d = select_image(xa[0] - pos[0][bu], l[0], half[0]);
+                        let mut d2 = d * d;
+                        for k in 1..D {
+                            let d = select_image(xa[k] - pos[k][bu], l[k], half[k]);
+                            d2 += d * d;
+                        }
                         list[len] = b;
-                        len += ((dx * dx + dy * dy < r2) & (bu != a)) as usize;
+                        len += ((d2 < r2) & (bu != a)) as usize;
                     }
                     list.truncate(len);
                 };
                 // First group, then (for first-group particles) the second group, each over
                 // the block's cells in ascending cell order.
-                for cell in block.cells() {
+                for &cell in block.cells() {
                     let s = grid.cell_start[cell] as usize;
                     visit(&grid.sorted[s..s + grid.cell_first[cell] as usize], list);
                 }
                 if a < split {
-                    for cell in block.cells() {
+                    for &cell in block.cells() {
                         let s = grid.cell_start[cell] as usize + grid.cell_first[cell] as usize;
                         let e = grid.cell_start[cell + 1] as usize;
                         visit(&grid.sorted[s..e], list);
@@ -420,25 +484,22 @@ impl CellGrid {
     }
 }
 
-/// The (up to) 3×3 block of cells around a cell, in ascending cell index: rows and columns are
-/// sorted after periodic wrapping, so a group stored in cell order is visited in index order.
-struct Block {
-    rows: [usize; 3],
-    cols: [usize; 3],
-    nr: usize,
-    nc: usize,
-    width: usize,
+/// The (up to) 3^D block of cells around a cell, in ascending cell index: each axis's (up to
+/// three) indices are sorted after periodic wrapping, and the last axis is outermost, so a
+/// group stored in cell order is visited in index order.
+struct Block<const D: usize> {
+    cells: [usize; 27],
+    len: usize,
 }
 
-impl Block {
+impl<const D: usize> Block<D> {
     #[inline]
-    fn around(c: usize, dims: [usize; 2], wrap: [bool; 2]) -> Self {
+    fn around(c: usize, dims: [usize; D], wrap: [bool; D]) -> Self {
         let axis = |i: usize, n: usize, periodic: bool| {
             let mut v = [0usize; 3];
             let mut k = 0;
             if n == 1 {
                 // A single cell on this axis (periodic or not): visit it once.
-                v[0] = 0;
                 return (v, 1);
             }
             for o in -1isize..=1 {
@@ -450,24 +511,38 @@ impl Block {
             v[..k].sort_unstable();
             (v, k)
         };
-        let (cols, nc) = axis(c % dims[0], dims[0], wrap[0]);
-        let (rows, nr) = axis(c / dims[0], dims[1], wrap[1]);
-        Self {
-            rows,
-            cols,
-            nr,
-            nc,
-            width: dims[0],
+        let mut per_axis = [([0usize; 3], 0usize); D];
+        let mut rest = c;
+        for (k, slot) in per_axis.iter_mut().enumerate() {
+            *slot = axis(rest % dims[k], dims[k], wrap[k]);
+            rest /= dims[k];
         }
+        // Odometer with axis 0 fastest: ascending cell index.
+        let mut cells = [0usize; 27];
+        let mut len = 0;
+        let mut at = [0usize; D];
+        'all: loop {
+            let mut idx = 0;
+            for k in (0..D).rev() {
+                idx = idx * dims[k] + per_axis[k].0[at[k]];
+            }
+            cells[len] = idx;
+            len += 1;
+            for k in 0..D {
+                at[k] += 1;
+                if at[k] < per_axis[k].1 {
+                    continue 'all;
+                }
+                at[k] = 0;
+            }
+            break;
+        }
+        Self { cells, len }
     }
 
     #[inline]
-    fn cells(&self) -> impl Iterator<Item = usize> + '_ {
-        self.rows[..self.nr].iter().flat_map(move |&r| {
-            self.cols[..self.nc]
-                .iter()
-                .map(move |&c| r * self.width + c)
-        })
+    fn cells(&self) -> &[usize] {
+        &self.cells[..self.len]
     }
 }
 
@@ -483,10 +558,16 @@ fn wrap_axis(i: isize, n: usize, periodic: bool) -> Option<usize> {
     }
 }
 
-/// The O(N²) reference search the cell grid is tested against.
-pub fn brute_force(x: &[f64], y: &[f64], radius: f64, per: &Periodicity) -> NeighbourList {
-    let n = x.len();
+/// The O(N²) reference search in D dimensions (positions `pos[axis][i]`, periodic axes `per`,
+/// minimum image), which the cell grid is tested against.
+pub fn brute_force_in<const D: usize>(
+    pos: [&[f64]; D],
+    radius: f64,
+    per: Axes<D>,
+) -> NeighbourList {
+    let n = pos[0].len();
     let r2 = radius * radius;
+    let l = per.map(|p| p.map_or(0.0, |(_, l)| l));
     let mut out = NeighbourList {
         offsets: vec![0],
         indices: Vec::new(),
@@ -496,12 +577,19 @@ pub fn brute_force(x: &[f64], y: &[f64], radius: f64, per: &Periodicity) -> Neig
             if a == b {
                 continue;
             }
-            let (dx, dy) = per.delta(x[a] - x[b], y[a] - y[b]);
-            if dx * dx + dy * dy < r2 {
+            let d2: f64 = (0..D)
+                .map(|k| select_image(pos[k][a] - pos[k][b], l[k], 0.5 * l[k]).powi(2))
+                .sum();
+            if d2 < r2 {
                 out.indices.push(b as u32);
             }
         }
         out.offsets.push(out.indices.len() as u32);
     }
     out
+}
+
+/// The O(N²) reference search the cell grid is tested against (2D: [`brute_force_in`]).
+pub fn brute_force(x: &[f64], y: &[f64], radius: f64, per: &Periodicity) -> NeighbourList {
+    brute_force_in([x, y], radius, [per.x, per.y])
 }

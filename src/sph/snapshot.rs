@@ -55,6 +55,9 @@ pub struct Snapshot {
     pub x: Vec<f64>,
     /// y coordinates, m.
     pub y: Vec<f64>,
+    /// z coordinates, m, of a 3D snapshot; empty for a 2D one (every consumer then writes the
+    /// plane z = 0, and 2D files and messages are unchanged).
+    pub z: Vec<f64>,
     pub kind: Vec<ParticleKind>,
     pub fields: Vec<Field>,
 }
@@ -69,6 +72,7 @@ impl Snapshot {
             .iter()
             .zip(&other.x)
             .chain(self.y.iter().zip(&other.y))
+            .chain(self.z.iter().zip(&other.z))
         {
             d = d.max((u - v).abs());
         }
@@ -109,6 +113,11 @@ impl Snapshot {
             time: self.time,
             x: pick(&self.x),
             y: pick(&self.y),
+            z: if self.z.is_empty() {
+                Vec::new()
+            } else {
+                pick(&self.z)
+            },
             kind: idx.iter().map(|&i| self.kind[i]).collect(),
             fields: self
                 .fields
@@ -120,6 +129,17 @@ impl Snapshot {
                 })
                 .collect(),
         }
+    }
+
+    /// Whether the snapshot is of a 3D scene (it has z coordinates).
+    pub fn is_3d(&self) -> bool {
+        !self.z.is_empty()
+    }
+
+    /// z of particle `i`, m (0 in a 2D snapshot).
+    #[inline]
+    pub fn z_of(&self, i: usize) -> f64 {
+        self.z.get(i).copied().unwrap_or(0.0)
     }
 
     /// Particles of `kind`.

@@ -2,6 +2,7 @@
 
 pub mod couette;
 pub mod ghia1982;
+pub mod heat_cube;
 pub mod heat_plate;
 pub mod martin_moyce;
 pub mod poiseuille;

@@ -311,6 +311,7 @@ impl FluidSim {
             time,
             x: vec![0.0; n],
             y: vec![0.0; n],
+            z: Vec::new(),
             kind: vec![ParticleKind::Fluid; n],
             fields: Vec::new(),
         };

@@ -1,11 +1,12 @@
-use super::Kernel;
+use super::{Dim, Kernel};
 use std::f64::consts::PI;
 
 /// Cubic B-spline (Monaghan & Lattanzio 1985; Monaghan 1992, Eq. 2.6), support 2h.
 ///
-/// W = σ(1 − 1.5q² + 0.75q³) for 0 ≤ q < 1, σ·0.25(2 − q)³ for 1 ≤ q < 2, with q = r/h and the 2D
-/// normalisation σ = 10/(7πh²). (The seed report's Eq. 1 prints the equivalent form
-/// 15/(7πh²)·(2/3 − q² + q³/2) with the wrong sign on q³/2 and σ multiplied instead of divided.)
+/// W = σ(1 − 1.5q² + 0.75q³) for 0 ≤ q < 1, σ·0.25(2 − q)³ for 1 ≤ q < 2, with q = r/h and the
+/// normalisation σ = 10/(7πh²) in 2D, 1/(πh³) in 3D (Monaghan 1992, Eq. 2.6 and after). (The
+/// seed report's Eq. 1 prints the equivalent 2D form 15/(7πh²)·(2/3 − q² + q³/2) with the wrong
+/// sign on q³/2 and σ multiplied instead of divided.)
 #[derive(Debug, Clone, Copy)]
 pub struct CubicSpline {
     h: f64,
@@ -17,12 +18,15 @@ pub struct CubicSpline {
 impl Kernel for CubicSpline {
     const SUPPORT: f64 = 2.0;
 
-    fn new(h: f64) -> Self {
+    fn new_in(h: f64, dim: Dim) -> Self {
         Self {
             h,
             radius: Self::SUPPORT * h,
             inv_h: 1.0 / h,
-            sigma: 10.0 / (7.0 * PI * h * h),
+            sigma: match dim {
+                Dim::Two => 10.0 / (7.0 * PI * h * h),
+                Dim::Three => 1.0 / (PI * h * h * h),
+            },
         }
     }
 

@@ -1,8 +1,10 @@
-//! Smoothing kernels in 2D.
+//! Smoothing kernels in 2D and 3D.
 //!
-//! Each kernel is a small value type built for one smoothing length `h` (m), holding its 2D
-//! normalisation σ (1/m²) so that ∫W dA = 1. `w(r)` is W (1/m²), `dw(r)` is dW/dr (1/m³, ≤ 0).
-//! The gradient is ∇_a W_ab = dW/dr · x_ab / r (see `grad`). Support radius is `support · h`.
+//! Each kernel is a small value type built for one smoothing length `h` (m) and one dimension D
+//! ([`Dim`]), holding its normalisation σ (1/m^D) so that ∫W dV = 1 over the plane or space:
+//! the shape in q = r/h is the same in both, σ is the only per-dimension constant.
+//! `w(r)` is W (1/m^D), `dw(r)` is dW/dr (1/m^(D+1), ≤ 0). The gradient is
+//! ∇_a W_ab = dW/dr · x_ab / r (`grad`, `grad3`). Support radius is `support · h`.
 //!
 //! Kernels are selected once per run by [`KernelKind`] and then used monomorphised through
 //! [`with_kernel!`](crate::with_kernel), so no pair loop branches on the kernel type.
@@ -17,21 +19,43 @@ pub use wendland_c2::WendlandC2;
 
 use serde::{Deserialize, Serialize};
 
-/// A radially symmetric 2D smoothing kernel with compact support.
+/// The spatial dimension of a scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Dim {
+    Two,
+    Three,
+}
+
+impl Dim {
+    /// 2 or 3.
+    pub fn n(self) -> usize {
+        match self {
+            Dim::Two => 2,
+            Dim::Three => 3,
+        }
+    }
+}
+
+/// A radially symmetric smoothing kernel with compact support, in 2D or 3D.
 pub trait Kernel: Copy + Send + Sync + std::fmt::Debug {
     /// Support radius in units of h (2 for cubic spline and Wendland C2, 3 for the quintic).
     const SUPPORT: f64;
 
-    /// The kernel for smoothing length `h` (m).
-    fn new(h: f64) -> Self;
+    /// The kernel for smoothing length `h` (m) in dimension `dim`.
+    fn new_in(h: f64, dim: Dim) -> Self;
+
+    /// The 2D kernel for smoothing length `h` (m).
+    fn new(h: f64) -> Self {
+        Self::new_in(h, Dim::Two)
+    }
 
     /// Smoothing length h, m.
     fn h(&self) -> f64;
 
-    /// W(r), 1/m².
+    /// W(r), 1/m^D.
     fn w(&self, r: f64) -> f64;
 
-    /// dW/dr at r, 1/m³. Zero at r = 0 and beyond the support.
+    /// dW/dr at r, 1/m^(D+1). Zero at r = 0 and beyond the support.
     fn dw(&self, r: f64) -> f64;
 
     /// Support radius, m.
@@ -40,7 +64,7 @@ pub trait Kernel: Copy + Send + Sync + std::fmt::Debug {
         Self::SUPPORT * self.h()
     }
 
-    /// dW/dr / r (1/m⁴), the factor that turns x_ab into ∇_a W_ab. Finite at r = 0 for these
+    /// dW/dr / r (1/m^(D+2)), the factor that turns x_ab into ∇_a W_ab. Finite at r = 0 for these
     /// kernels (returns 0 there: the self term never contributes a gradient).
     #[inline]
     fn dw_over_r(&self, r: f64) -> f64 {
@@ -51,12 +75,20 @@ pub trait Kernel: Copy + Send + Sync + std::fmt::Debug {
         }
     }
 
-    /// ∇_a W_ab for the separation x_ab = (dx, dy), 1/m³.
+    /// ∇_a W_ab for the separation x_ab = (dx, dy), 1/m³ (a 2D kernel).
     #[inline]
     fn grad(&self, dx: f64, dy: f64) -> [f64; 2] {
         let r = (dx * dx + dy * dy).sqrt();
         let f = self.dw_over_r(r);
         [f * dx, f * dy]
+    }
+
+    /// ∇_a W_ab for the separation x_ab = (dx, dy, dz), 1/m⁴ (a 3D kernel).
+    #[inline]
+    fn grad3(&self, dx: f64, dy: f64, dz: f64) -> [f64; 3] {
+        let r = (dx * dx + dy * dy + dz * dz).sqrt();
+        let f = self.dw_over_r(r);
+        [f * dx, f * dy, f * dz]
     }
 }
 
@@ -91,8 +123,8 @@ impl KernelKind {
     }
 }
 
-/// Runs `$body` with `$k` bound to the concrete kernel chosen by `$kind` for length `$h`,
-/// monomorphising the body once per kernel type.
+/// Runs `$body` with `$k` bound to the concrete kernel chosen by `$kind` for length `$h` (in 2D,
+/// or in the [`Dim`] `$dim` when given), monomorphising the body once per kernel type.
 #[macro_export]
 macro_rules! with_kernel {
     ($kind:expr, $h:expr, |$k:ident| $body:expr) => {
@@ -108,6 +140,29 @@ macro_rules! with_kernel {
             $crate::sph::kernel::KernelKind::Quintic => {
                 let $k =
                     <$crate::sph::kernel::QuinticSpline as $crate::sph::kernel::Kernel>::new($h);
+                $body
+            }
+        }
+    };
+    ($kind:expr, $h:expr, $dim:expr, |$k:ident| $body:expr) => {
+        match $kind {
+            $crate::sph::kernel::KernelKind::CubicSpline => {
+                let $k = <$crate::sph::kernel::CubicSpline as $crate::sph::kernel::Kernel>::new_in(
+                    $h, $dim,
+                );
+                $body
+            }
+            $crate::sph::kernel::KernelKind::WendlandC2 => {
+                let $k = <$crate::sph::kernel::WendlandC2 as $crate::sph::kernel::Kernel>::new_in(
+                    $h, $dim,
+                );
+                $body
+            }
+            $crate::sph::kernel::KernelKind::Quintic => {
+                let $k =
+                    <$crate::sph::kernel::QuinticSpline as $crate::sph::kernel::Kernel>::new_in(
+                        $h, $dim,
+                    );
                 $body
             }
         }

@@ -1,10 +1,11 @@
-use super::Kernel;
+use super::{Dim, Kernel};
 use std::f64::consts::PI;
 
 /// Quintic spline (Morris, Fox & Zhu 1997, Eq. 25), support 3h.
 ///
 /// W = σ[(3 − q)⁵ − 6(2 − q)⁵ + 15(1 − q)⁵], each bracket only while its base is positive,
-/// q = r/h, σ = 7/(478πh²) in 2D.
+/// q = r/h, σ = 7/(478πh²) in 2D and 1/(120πh³) in 3D (4π∫q²[…]dq = 120π; the 3/(359πh³)
+/// often quoted for 3D integrates to 1.003, `tests/kernels.rs`).
 #[derive(Debug, Clone, Copy)]
 pub struct QuinticSpline {
     h: f64,
@@ -28,12 +29,15 @@ impl QuinticSpline {
 impl Kernel for QuinticSpline {
     const SUPPORT: f64 = 3.0;
 
-    fn new(h: f64) -> Self {
+    fn new_in(h: f64, dim: Dim) -> Self {
         Self {
             h,
             radius: Self::SUPPORT * h,
             inv_h: 1.0 / h,
-            sigma: 7.0 / (478.0 * PI * h * h),
+            sigma: match dim {
+                Dim::Two => 7.0 / (478.0 * PI * h * h),
+                Dim::Three => 1.0 / (120.0 * PI * h * h * h),
+            },
         }
     }
 

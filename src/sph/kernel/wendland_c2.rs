@@ -1,9 +1,10 @@
-use super::Kernel;
+use super::{Dim, Kernel};
 use std::f64::consts::PI;
 
 /// Wendland (1995) C2 kernel in the scaling of Dehnen & Aly (2012), support 2h.
 ///
-/// W = σ(1 − q/2)⁴(1 + 2q) for 0 ≤ q < 2, q = r/h, σ = 7/(4πh²) in 2D.
+/// W = σ(1 − q/2)⁴(1 + 2q) for 0 ≤ q < 2, q = r/h, σ = 7/(4πh²) in 2D and 21/(16πh³) in 3D
+/// (the same polynomial is C2 and positive definite in both; Dehnen & Aly 2012, Table 1).
 #[derive(Debug, Clone, Copy)]
 pub struct WendlandC2 {
     h: f64,
@@ -15,12 +16,15 @@ pub struct WendlandC2 {
 impl Kernel for WendlandC2 {
     const SUPPORT: f64 = 2.0;
 
-    fn new(h: f64) -> Self {
+    fn new_in(h: f64, dim: Dim) -> Self {
         Self {
             h,
             radius: Self::SUPPORT * h,
             inv_h: 1.0 / h,
-            sigma: 7.0 / (4.0 * PI * h * h),
+            sigma: match dim {
+                Dim::Two => 7.0 / (4.0 * PI * h * h),
+                Dim::Three => 21.0 / (16.0 * PI * h * h * h),
+            },
         }
     }
 
