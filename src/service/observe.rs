@@ -13,7 +13,7 @@ use super::model::{Metrics, Particles};
 use crate::cases::model::Case;
 use crate::run::live::{LiveScore, LiveScorer};
 use crate::sph::observer::{Observer, OwnedStep, Resumed, RunInfo, StepReport, Termination};
-use crate::sph::snapshot::{Field, Snapshot};
+use crate::sph::snapshot::Snapshot;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -331,23 +331,7 @@ pub fn decimate(snap: &Snapshot, max_points: usize, fields: Option<&[String]>) -
     } else {
         (0..m).map(|i| i * n / m).collect()
     };
-    let pick = |v: &[f64]| idx.iter().map(|&i| v[i]).collect::<Vec<f64>>();
-    Snapshot {
-        step: snap.step,
-        time: snap.time,
-        x: pick(&snap.x),
-        y: pick(&snap.y),
-        z: if snap.is_3d() {
-            pick(&snap.z)
-        } else {
-            Vec::new()
-        },
-        kind: idx.iter().map(|&i| snap.kind[i]).collect(),
-        fields: snap
-            .fields
-            .iter()
-            .filter(|f| fields.is_none_or(|want| want.contains(&f.name)))
-            .map(|f| Field::new(&f.name, &f.unit, pick(&f.values)))
-            .collect(),
-    }
+    snap.select_fields(&idx, |name| {
+        fields.is_none_or(|want| want.iter().any(|w| w == name))
+    })
 }

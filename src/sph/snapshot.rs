@@ -107,6 +107,12 @@ impl Snapshot {
 
     /// The particles at `idx` (each < `len()`), in that order, with every field.
     pub fn select(&self, idx: &[usize]) -> Snapshot {
+        self.select_fields(idx, |_| true)
+    }
+
+    /// The particles at `idx` (each < `len()`), in that order, with the fields whose name
+    /// `keep` accepts (the others are not copied).
+    pub fn select_fields(&self, idx: &[usize], keep: impl Fn(&str) -> bool) -> Snapshot {
         let pick = |v: &[f64]| idx.iter().map(|&i| v[i]).collect::<Vec<f64>>();
         Snapshot {
             step: self.step,
@@ -122,6 +128,7 @@ impl Snapshot {
             fields: self
                 .fields
                 .iter()
+                .filter(|f| keep(&f.name))
                 .map(|f| Field {
                     name: f.name.clone(),
                     unit: f.unit.clone(),
