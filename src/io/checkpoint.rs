@@ -1,7 +1,7 @@
 //! Checkpoint files: one per checkpoint, in a run's `checkpoints/` folder, written atomically
 //! ([`super::atomic::write_atomic`]: temporary file, fsync, rename, fsync of the folder).
 //!
-//! # Format (version 1)
+//! # Format (version 2)
 //!
 //! | offset | bytes | content |
 //! |-------:|------:|---------|
@@ -31,8 +31,9 @@ use std::path::{Path, PathBuf};
 
 /// The file's first 8 bytes.
 pub const MAGIC: &[u8; 8] = b"TAITCKPT";
-/// The payload layout this build reads and writes.
-pub const FORMAT_VERSION: u32 = 1;
+/// The payload layout this build reads and writes. Version 2: the fluid state no longer holds
+/// the first Δt (the run loop's state does, as it did already); version 1 files are refused.
+pub const FORMAT_VERSION: u32 = 2;
 /// Header bytes before the payload.
 pub const HEADER_LEN: usize = 56;
 /// A finished run's end state.
@@ -234,11 +235,12 @@ mod tests {
             assert!(e.contains("checksum"), "{at}: {e}");
         }
         let mut b = bytes.clone();
-        b[8] = 2;
+        let other = FORMAT_VERSION + 1;
+        b[8..12].copy_from_slice(&other.to_le_bytes());
         assert!(decode::<Thing>(p, &b)
             .unwrap_err()
             .to_string()
-            .contains("version 2"));
+            .contains(&format!("version {other}")));
         b = bytes.clone();
         b[0] = b'X';
         assert!(decode::<Thing>(p, &b)
