@@ -84,7 +84,8 @@ where
 /// this process: `pid` is another process's, or it is this process's id but `n` is a number this
 /// process has not handed out yet (a previous process that had the same id, as a container's
 /// PID 1 always does). Returns how many files were deleted. Call it when no other process writes
-/// under `dir` (the service does, at start, on its jobs folder).
+/// under `dir` (the service does, at start, on each job folder no other process may be writing
+/// in: not on the folders of jobs still running on Slurm).
 pub fn remove_stale_temps(dir: &Path) -> std::io::Result<usize> {
     let me = std::process::id();
     let issued = COUNTER.load(Ordering::Relaxed);

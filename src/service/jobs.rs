@@ -157,6 +157,33 @@ pub struct JobManager {
     particle_steps_total: AtomicU64,
 }
 
+/// Removes the temporary files of dead writers ([`crate::io::atomic::remove_stale_temps`]) in
+/// every job folder under `jobs_dir`, except the folders of jobs for which `runs_elsewhere` holds:
+/// another process (a Slurm job that outlived this server) may be writing there right now, and
+/// its temporary file is a write in flight, not debris. Such a job sweeps its own folder when it
+/// resumes. Returns how many files were deleted.
+fn remove_stale_temps_of_jobs(
+    jobs_dir: &Path,
+    runs_elsewhere: impl Fn(Uuid) -> bool,
+) -> std::io::Result<usize> {
+    let mut removed = 0;
+    for entry in std::fs::read_dir(jobs_dir)? {
+        let entry = entry?;
+        if !entry.file_type()?.is_dir() {
+            continue;
+        }
+        let id = entry
+            .file_name()
+            .to_str()
+            .and_then(|n| Uuid::parse_str(n).ok());
+        if id.is_some_and(&runs_elsewhere) {
+            continue;
+        }
+        removed += crate::io::atomic::remove_stale_temps(&entry.path())?;
+    }
+    Ok(removed)
+}
+
 impl JobManager {
     /// Opens the store under `data_dir`, recovers from an unclean stop (running → failed,
     /// accepted → queued again) and starts `workers` workers. Call inside a tokio runtime.
@@ -174,8 +201,9 @@ impl JobManager {
             ))
         })?;
         let store = Store::open(&data_dir.join("tait.sqlite"))?;
-        // Temporary files of writers that died mid-write (a crash, kill -9) are never finished.
-        match crate::io::atomic::remove_stale_temps(&jobs_dir) {
+        // Temporary files of writers that died mid-write (a crash, kill -9) are never finished;
+        // those of a job still running elsewhere (on Slurm) are writes in flight and stay.
+        match remove_stale_temps_of_jobs(&jobs_dir, |id| executor.runs_elsewhere(id)) {
             Ok(0) => {}
             Ok(n) => tracing::info!(
                 "removed {n} stale temporary file(s) under {}",
@@ -1038,4 +1066,39 @@ async fn pump(mut taps: Taps, job: Arc<LiveJob>, dir: PathBuf) {
     publish_latest(&mut last, &taps);
     publish_score(&mut last_score, &taps);
     lagged(&taps);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Defect (CI, stop 23): a server restarted while a Slurm job ran deleted that job's
+    /// snapshot temporary file mid-write (another process's id looks like a dead writer's), and
+    /// the job failed on its rename. The folders of jobs running elsewhere are now left alone.
+    #[test]
+    fn the_start_sweep_spares_the_folders_of_jobs_running_elsewhere() {
+        let dir = tempfile::tempdir().unwrap();
+        let (away, here) = (Uuid::new_v4(), Uuid::new_v4());
+        let temp = |id: Uuid| {
+            let snaps = dir.path().join(id.to_string()).join("snapshots");
+            std::fs::create_dir_all(&snaps).unwrap();
+            // A process id that is not this one: to the sweep, a dead writer's.
+            let f = snaps.join(format!(".c_00001.vtu.tmp-{}-0", std::process::id() + 1));
+            std::fs::write(&f, b"half").unwrap();
+            f
+        };
+        let (in_flight, debris) = (temp(away), temp(here));
+        // A stray file beside the job folders is not a job and is not swept into.
+        std::fs::write(dir.path().join("notes.txt"), b"x").unwrap();
+        let removed = remove_stale_temps_of_jobs(dir.path(), |id| id == away).unwrap();
+        assert_eq!(removed, 1);
+        assert!(
+            in_flight.exists(),
+            "the running job's write in flight was deleted"
+        );
+        assert!(
+            !debris.exists(),
+            "the dead writer's temporary file is still there"
+        );
+    }
 }
