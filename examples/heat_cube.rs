@@ -1,19 +1,18 @@
-//! The heat cube's convergence table: steady conduction in the unit cube (face z = 0 at
-//! 100 °C, the others at 0 °C) solved directly at n³ for each n given (default 10 20 30 40),
-//! with the RMS error against the double Fourier series away from the hot face's edges, the
-//! observed order between successive sizes, the CG iterations and the wall time.
+//! The heat cube's convergence table: `cases/heat_cube.json` (steady conduction in the unit cube,
+//! face z = 0 at 100 °C, the others at 0 °C) run at n³ for each n given (default 10 20 30 40),
+//! through `run_case` as `tait run` runs it, with the RMS error the summary reports (against the
+//! double Fourier series away from the hot face's edges), the observed order between successive
+//! sizes, the CG iterations and the wall time.
 //!
 //! `cargo run --release --example heat_cube -- 10 20 40`
 
 use std::time::Instant;
-use tait::cases::build::heat_cube_setup;
-use tait::cases::reference::heat_cube::CubeReference;
-use tait::sph::heat::HeatProblem;
-use tait::sph::kernel::KernelKind;
-use tait::sph::runner::{self, Control};
+use tait::cases::{parse_case, shipped::shipped};
+use tait::run::{run_case, RunOptions};
+use tait::sph::observer::{CancelToken, NoObserver};
 
 fn main() {
-    let sizes: Vec<usize> = std::env::args()
+    let sizes: Vec<u32> = std::env::args()
         .skip(1)
         .filter_map(|a| a.parse().ok())
         .collect();
@@ -22,60 +21,52 @@ fn main() {
     } else {
         sizes
     };
-    let exact = CubeReference {
-        a: 1.0,
-        t_hot: 100.0,
-        t_cold: 0.0,
+    let Some(json) = shipped("heat_cube") else {
+        eprintln!("heat_cube is not shipped");
+        return;
+    };
+    let base = match parse_case(json) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("heat_cube: {e}");
+            return;
+        }
     };
     println!("| n³ | inner + ghosts | CG iterations | RMS °C | observed order | wall s |");
     println!("|---|---|---|---|---|---|");
-    let mut prev: Option<(usize, f64)> = None;
+    let mut prev: Option<(u32, f64)> = None;
     for n in sizes {
+        let mut case = base.clone();
+        case.resolution.nx = Some(n);
+        case.output.vtk = false;
+        let dir = match tempfile::tempdir() {
+            Ok(d) => d,
+            Err(e) => {
+                eprintln!("temporary folder: {e}");
+                return;
+            }
+        };
         let started = Instant::now();
-        let setup = heat_cube_setup(
-            n,
-            1.0,
-            KernelKind::CubicSpline,
-            1.3,
-            [2700.0, 897.0, 237.0],
-            100.0,
-            0.0,
-        );
-        let (x, y, z) = (setup.x.clone(), setup.y.clone(), setup.z.clone());
-        let ghosts = setup.ghosts.len();
-        let mut p = match HeatProblem::new(setup, 0.9) {
-            Ok(p) => p,
+        let s = match run_case(
+            &case,
+            &RunOptions::new(dir.path()),
+            &mut NoObserver,
+            &CancelToken::new(),
+        ) {
+            Ok(s) => s,
             Err(e) => {
                 eprintln!("{n}³: {e}");
                 return;
             }
         };
-        let term = runner::run_quiet(
-            &mut p.steady_solve(),
-            &Control {
-                steady_tolerance: Some(1e-9),
-                max_steps: 1_000_000,
-                ..Control::default()
-            },
-        );
-        let t = p.temperatures();
-        let (mut s2, mut count) = (0.0, 0usize);
-        for i in 0..t.len() {
-            if exact.scored(x[i], y[i], z[i]) {
-                s2 += (t[i] - exact.steady(x[i], y[i], z[i])).powi(2);
-                count += 1;
-            }
-        }
-        let rms = (s2 / count.max(1) as f64).sqrt();
+        let wall = started.elapsed().as_secs_f64();
+        let rms = s.errors.get("rms_T").copied().unwrap_or(f64::NAN);
         let order = prev.map_or(String::from("–"), |(m, e)| {
             format!("{:.2}", (e / rms).ln() / (n as f64 / m as f64).ln())
         });
         println!(
-            "| {n}³ | {} + {ghosts} | {} ({:?}) | {rms:.5} | {order} | {:.2} |",
-            t.len(),
-            term.steps,
-            term.status,
-            started.elapsed().as_secs_f64()
+            "| {n}³ | {} + {} | {} ({:?}) | {rms:.5} | {order} | {wall:.2} |",
+            s.particles.fluid, s.particles.boundary, s.steps, s.status,
         );
         prev = Some((n, rms));
     }

@@ -173,7 +173,7 @@ fn estimate_counts_equal_the_built_scenes() {
     // Exact equality on every shipped case, plus layouts the shipped ones do not cover.
     let mut cases: Vec<Case> = SHIPPED.iter().map(|(n, _)| case(n)).collect();
     let mut odd = case("heat_plate");
-    odd.domain.max = [1.3, 0.7];
+    odd.domain.max = [1.3, 0.7].into();
     odd.resolution.nx = Some(13);
     odd.kernel.h_over_dx = 2.1;
     cases.push(odd);

@@ -243,3 +243,98 @@ fn neighbour_skin_is_checked_and_fluid_only() {
     assert_eq!(heat.len(), 1, "{heat:?}");
     assert!(heat[0].contains("fluid cases only"), "{heat:?}");
 }
+
+/// A 3D case (issue #14): three coordinates on both corners, six faces; the dimensions must
+/// agree and each mistake is named with its path — a mismatched corner, a z face on a 2D case,
+/// a 3D case missing one, the 2D-only seed walls, a region with the wrong dimension, a spacing
+/// that does not divide the depth, and 3D fluids (not supported yet).
+#[test]
+fn three_dimensional_cases_are_checked_with_their_paths() {
+    const CUBE: &str = include_str!("../cases/heat_cube.json");
+    let cube = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v: serde_json::Value = serde_json::from_str(CUBE).unwrap();
+        f(&mut v);
+        v.to_string()
+    };
+    let c = parse_case(CUBE).expect("the cube parses");
+    assert_eq!(c.domain.dim(), 3);
+    assert_eq!(c.domain.depth(), 1.0);
+    // Round trip: a 3D corner serialises as three numbers, a 2D one as two.
+    let back = serde_json::to_value(&c).unwrap();
+    assert_eq!(back["domain"]["max"], serde_json::json!([1.0, 1.0, 1.0]));
+    let plate = parse_case(GOOD).unwrap();
+    assert_eq!(
+        serde_json::to_value(&plate).unwrap()["domain"]["max"],
+        serde_json::json!([1.0, 1.0])
+    );
+
+    let e = errors(&cube(&|v| {
+        v["domain"]["max"] = serde_json::json!([1.0, 1.0])
+    }));
+    assert!(
+        e.iter()
+            .any(|m| m.starts_with("domain.max: must have as many coordinates as domain.min (3)")),
+        "{e:?}"
+    );
+    let e = errors(&cube(&|v| v["domain"]["min"] = serde_json::json!([0.0])));
+    assert!(
+        e.iter()
+            .any(|m| m.starts_with("domain.min: expected 2 or 3 coordinates")),
+        "{e:?}"
+    );
+    let e = errors(&cube(&|v| {
+        v["physics"]["heat"]["edges"]
+            .as_object_mut()
+            .unwrap()
+            .remove("z_max");
+    }));
+    assert_eq!(
+        e,
+        vec!["physics.heat.edges: a 3D domain needs the face z_max (z = max)"]
+    );
+    let e = errors(&edit(|v| {
+        v["physics"]["heat"]["edges"]["z_min"] = serde_json::json!("insulated")
+    }));
+    assert_eq!(
+        e,
+        vec!["physics.heat.edges.z_min: is a face of a 3D domain; this case is 2D (domain.min has 2 coordinates)"]
+    );
+    let e = errors(&cube(&|v| v["physics"]["heat"]["walls"] = "seed".into()));
+    assert!(
+        e.iter()
+            .any(|m| m.starts_with("physics.heat.walls: the seed wall treatment")),
+        "{e:?}"
+    );
+    let e = errors(&cube(
+        &|v| {
+            v["physics"]["heat"]["regions"] =
+                serde_json::json!([{"min": [0.0, 0.0], "max": [0.5, 0.5], "conductivity": 1.0}])
+        },
+    ));
+    assert_eq!(e.len(), 2, "{e:?}");
+    assert!(e[0].starts_with("physics.heat.regions[0].min: must have 3 coordinates"));
+    let e = errors(&cube(&|v| v["domain"]["max"][2] = 1.02.into()));
+    assert!(
+        e.iter()
+            .any(|m| m.contains("must divide the domain depth 1.02 m")),
+        "{e:?}"
+    );
+    let e = errors(&cube(&|v| v["domain"]["max"][2] = (-1.0).into()));
+    assert!(
+        e.iter()
+            .any(|m| m.starts_with("domain.max[2]: must exceed")),
+        "{e:?}"
+    );
+    // A fluid case with a 3D domain is refused by name, not run as a 2D one.
+    let mut dam: serde_json::Value =
+        serde_json::from_str(include_str!("../cases/dam_break.json")).unwrap();
+    let (lo, hi) = (dam["domain"]["min"].clone(), dam["domain"]["max"].clone());
+    dam["domain"]["min"] = serde_json::json!([lo[0], lo[1], 0.0]);
+    dam["domain"]["max"] = serde_json::json!([hi[0], hi[1], hi[1]]);
+    let e = errors(&dam.to_string());
+    assert!(
+        e.iter()
+            .any(|m| m.starts_with("domain.min: 3D fluid cases are not supported yet")),
+        "{e:?}"
+    );
+}

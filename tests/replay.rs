@@ -74,6 +74,7 @@ async fn check_job(s: &TestServer, id: &str, job_dir: &Path, pvd: &str) -> usize
             }
             vtu.x.extend(&bvtu.x);
             vtu.y.extend(&bvtu.y);
+            vtu.z.extend(&bvtu.z);
             vtu.kind.extend(&bvtu.kind);
         }
         assert_eq!(e["step"].as_u64().unwrap(), vtu.step);
@@ -95,6 +96,14 @@ async fn check_job(s: &TestServer, id: &str, job_dir: &Path, pvd: &str) -> usize
             same(get("x"), &vtu.x) && same(get("y"), &vtu.y),
             "positions"
         );
+        // A 3D job's frames carry z right after y; a 2D job's have none.
+        let names: Vec<&str> = arrays.iter().map(|(a, _)| a.as_str()).collect();
+        if vtu.is_3d() {
+            assert_eq!(&names[..3], ["x", "y", "z"]);
+            assert!(same(get("z"), &vtu.z), "z");
+        } else {
+            assert!(!names.contains(&"z"), "a 2D frame has no z: {names:?}");
+        }
         for f in &vtu.fields {
             assert!(same(get(&f.name), &f.values), "field {}", f.name);
         }
@@ -158,13 +167,18 @@ async fn stored_snapshots_replay_as_stream_frames() {
     let mut novtk = heat_plate();
     novtk["output"]["vtk"] = false.into();
     let plain = s.submit(&novtk).await;
-    for id in [&heat, &cav, &plain] {
+    let mut cube: Value =
+        serde_json::from_str(tait::cases::shipped::shipped("heat_cube").unwrap()).unwrap();
+    cube["resolution"]["nx"] = 6.into();
+    let cube = s.submit(&cube).await;
+    for id in [&heat, &cav, &plain, &cube] {
         s.wait_status(id, "successful", Duration::from_secs(120))
             .await;
     }
     let jobs = dir.path().join("jobs");
     assert!(check_job(&s, &heat, &jobs.join(&heat), "heat_plate.pvd").await >= 1);
     assert!(check_job(&s, &cav, &jobs.join(&cav), "lid_driven_cavity.pvd").await >= 3);
+    assert!(check_job(&s, &cube, &jobs.join(&cube), "heat_cube.pvd").await >= 1);
     // Without VTK output: an empty list.
     assert_eq!(
         s.get_json(&format!("/jobs/{plain}/snapshots")).await,

@@ -74,6 +74,11 @@ export function fromJsonSnapshot(message) {
   const arrays = { x: Float32Array.from(d.x || []), y: Float32Array.from(d.y || []) };
   const units = { x: d.units?.x || 'm', y: d.units?.y || 'm' };
   const names = ['x', 'y'];
+  if (Array.isArray(d.z)) { // a 3D state: z, drawn as a colourable field of the x–y view
+    arrays.z = Float32Array.from(d.z);
+    units.z = d.units?.z || 'm';
+    names.push('z');
+  }
   for (const [name, values] of Object.entries(d.fields || {})) {
     arrays[name] = Float32Array.from(values);
     units[name] = d.units?.[name] || '';

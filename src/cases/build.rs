@@ -6,7 +6,6 @@ use crate::sph::boundary::antisymmetric_ghosts::{
     mirror_ghosts, mirror_ghosts_3d, WallValue, Walls, Walls3,
 };
 use crate::sph::heat::{ConductionForm, FixedParticle, HeatSetup};
-use crate::sph::kernel::KernelKind;
 
 /// Cell-centred lattice filling `[min, max]` at spacing `dx`: `((i + ½)dx, (j + ½)dx)`, row by
 /// row from the bottom (y outer, x inner).
@@ -41,56 +40,6 @@ pub fn lattice_3d(min: [f64; 3], max: [f64; 3], dx: f64) -> [Vec<f64>; 3] {
     p
 }
 
-/// The heat cube (`cases::reference::heat_cube`): `n`³ particles in the cube of side `side` (m),
-/// one material (ρ kg/m³, c J/(kg·K), k W/(m·K)), the face z = 0 at `t_hot` and the other five
-/// at `t_cold` (°C) through antisymmetric mirror ghosts, initially at `t_cold`; Cleary–Monaghan
-/// conduction with `kernel` at h = `h_over_dx`·dx. (The 3D case file that will lay this out
-/// from JSON is issue #14's next step.)
-#[allow(clippy::too_many_arguments)]
-pub fn heat_cube_setup(
-    n: usize,
-    side: f64,
-    kernel: KernelKind,
-    h_over_dx: f64,
-    material: [f64; 3],
-    t_hot: f64,
-    t_cold: f64,
-) -> HeatSetup {
-    let dx = side / n as f64;
-    let h = h_over_dx * dx;
-    let [x, y, z] = lattice_3d([0.0; 3], [side; 3], dx);
-    let cold = Some(WallValue::Dirichlet(t_cold));
-    let walls = Walls3 {
-        min: [0.0; 3],
-        max: [side; 3],
-        faces: [
-            [cold, cold],
-            [cold, cold],
-            [Some(WallValue::Dirichlet(t_hot)), cold],
-        ],
-    };
-    let ghosts = mirror_ghosts_3d([&x, &y, &z], &walls, kernel.support() * h);
-    let count = x.len();
-    let [density, specific_heat, conductivity] = material;
-    HeatSetup {
-        volume: vec![dx * dx * dx; count],
-        density: vec![density; count],
-        specific_heat: vec![specific_heat; count],
-        conductivity: vec![conductivity; count],
-        temperature: vec![t_cold; count],
-        x,
-        y,
-        z,
-        ghosts,
-        fixed: Vec::new(),
-        kernel,
-        h,
-        form: ConductionForm::ClearyMonaghan,
-        length_scale: side,
-        temperature_scale: (t_hot - t_cold).abs().max(f64::MIN_POSITIVE),
-    }
-}
-
 /// The particle spacing of a (valid) case, m.
 pub fn spacing(case: &Case) -> f64 {
     case.resolution.spacing(case.domain.width())
@@ -101,53 +50,76 @@ pub fn smoothing_length(case: &Case, dx: f64) -> f64 {
     case.kernel.h_over_dx * dx
 }
 
-/// Lays out a heat case: inner particles, ghosts or fixed wall particles, materials.
+/// Lays out a heat case: inner particles, ghosts or fixed wall particles, materials. A 3D case
+/// (three-coordinate domain) fills the box with [`lattice_3d`] and mirrors it across its six
+/// faces ([`mirror_ghosts_3d`]: face, edge and corner images).
 pub fn heat_setup(case: &Case, spec: &HeatSpec) -> HeatSetup {
     let d = case.domain;
-    let (x, y, dx, fixed) = match spec.walls {
-        WallTreatment::AntisymmetricGhosts => {
-            let dx = spacing(case);
-            let (x, y) = lattice(d.min, d.max, dx);
-            (x, y, dx, Vec::new())
+    let wall = |e: &HeatEdge| match e {
+        HeatEdge::Temperature(value) => WallValue::Dirichlet(*value),
+        HeatEdge::Insulated => WallValue::Neumann,
+    };
+    let (x, y, z, dx, fixed) = if d.dim() == 3 {
+        let dx = spacing(case);
+        let [x, y, z] = lattice_3d(d.min.to_xyz(), d.max.to_xyz(), dx);
+        (x, y, z, dx, Vec::new())
+    } else {
+        match spec.walls {
+            WallTreatment::AntisymmetricGhosts => {
+                let dx = spacing(case);
+                let (x, y) = lattice(d.min.to_xy(), d.max.to_xy(), dx);
+                (x, y, Vec::new(), dx, Vec::new())
+            }
+            WallTreatment::Seed => {
+                let (x, y, dx, fixed) = seed_lattice(&d, case.resolution.nx.unwrap_or(20), spec);
+                (x, y, Vec::new(), dx, fixed)
+            }
         }
-        WallTreatment::Seed => seed_lattice(&d, case.resolution.nx.unwrap_or(20), spec),
     };
     let h = smoothing_length(case, dx);
+    let depth = case.kernel.kind.support() * h;
     let n = x.len();
     let conductivity: Vec<f64> = (0..n)
         .map(|i| {
+            let p = [x[i], y[i], z.get(i).copied().unwrap_or(0.0)];
             spec.regions
                 .iter()
                 .rev()
-                .find(|r| {
-                    x[i] >= r.min[0] && x[i] <= r.max[0] && y[i] >= r.min[1] && y[i] <= r.max[1]
-                })
+                .find(|r| r.contains(&p[..d.dim()]))
                 .map_or(spec.material.conductivity, |r| r.conductivity)
         })
         .collect();
-    let ghosts = match spec.walls {
-        WallTreatment::AntisymmetricGhosts => {
-            let value = |e: Edge| match spec.edges.get(e) {
-                HeatEdge::Temperature(value) => Some(WallValue::Dirichlet(*value)),
-                HeatEdge::Insulated => Some(WallValue::Neumann),
-            };
-            let walls = Walls {
-                min: d.min,
-                max: d.max,
-                bottom: value(Edge::Bottom),
-                top: value(Edge::Top),
-                left: value(Edge::Left),
-                right: value(Edge::Right),
-            };
-            mirror_ghosts(&x, &y, &walls, case.kernel.kind.support() * h)
+    let ghosts = if d.dim() == 3 {
+        let walls = Walls3 {
+            min: d.min.to_xyz(),
+            max: d.max.to_xyz(),
+            faces: std::array::from_fn(|axis| {
+                [false, true].map(|high| spec.edges.face(axis, high).map(wall))
+            }),
+        };
+        mirror_ghosts_3d([&x, &y, &z], &walls, depth)
+    } else {
+        match spec.walls {
+            WallTreatment::AntisymmetricGhosts => {
+                let value = |e: Edge| Some(wall(spec.edges.get(e)));
+                let walls = Walls {
+                    min: d.min.to_xy(),
+                    max: d.max.to_xy(),
+                    bottom: value(Edge::Bottom),
+                    top: value(Edge::Top),
+                    left: value(Edge::Left),
+                    right: value(Edge::Right),
+                };
+                mirror_ghosts(&x, &y, &walls, depth)
+            }
+            WallTreatment::Seed => Vec::new(),
         }
-        WallTreatment::Seed => Vec::new(),
     };
-    let temps: Vec<f64> = Edge::ALL
-        .iter()
-        .filter_map(|e| match spec.edges.get(*e) {
-            HeatEdge::Temperature(value) => Some(*value),
-            HeatEdge::Insulated => None,
+    let temps: Vec<f64> = (0..d.dim())
+        .flat_map(|axis| [false, true].map(|high| spec.edges.face(axis, high)))
+        .filter_map(|e| match e {
+            Some(HeatEdge::Temperature(value)) => Some(*value),
+            _ => None,
         })
         .chain(std::iter::once(spec.initial_temperature))
         .collect();
@@ -155,14 +127,14 @@ pub fn heat_setup(case: &Case, spec: &HeatSpec) -> HeatSetup {
     let t_min = temps.iter().copied().fold(f64::MAX, f64::min);
     let temperature_scale = if t_max > t_min { t_max - t_min } else { 1.0 };
     HeatSetup {
-        volume: vec![dx * dx; n],
+        volume: vec![dx.powi(d.dim() as i32); n],
         density: vec![spec.material.density; n],
         specific_heat: vec![spec.material.specific_heat; n],
         conductivity,
         temperature: vec![spec.initial_temperature; n],
         x,
         y,
-        z: Vec::new(),
+        z,
         ghosts,
         fixed,
         kernel: case.kernel.kind,

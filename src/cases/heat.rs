@@ -1,9 +1,10 @@
-//! Heat-conduction cases: a solid rectangle with a temperature or insulation on each edge.
+//! Heat-conduction cases: a solid rectangle (box) with a temperature or insulation on each edge
+//! (face).
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use super::model::Edges;
+use super::model::{Edges, Point};
 
 /// A conducting solid.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -11,12 +12,13 @@ use super::model::Edges;
 pub struct HeatSpec {
     /// Material of the whole domain (regions may override the conductivity).
     pub material: HeatMaterial,
-    /// Sub-rectangles with their own conductivity (later entries win), for composite solids.
+    /// Sub-rectangles (sub-boxes) with their own conductivity (later entries win), for
+    /// composite solids.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub regions: Vec<ConductivityRegion>,
     /// Initial temperature of every inner particle, °C.
     pub initial_temperature: f64,
-    /// Boundary condition of each edge.
+    /// Boundary condition of each edge (in 3D also `z_min` and `z_max`).
     pub edges: Edges<HeatEdge>,
     /// Wall treatment (default `antisymmetric_ghosts`).
     #[serde(default)]
@@ -45,14 +47,14 @@ impl HeatMaterial {
     }
 }
 
-/// A rectangle of different conductivity.
+/// A rectangle (box) of different conductivity, with as many coordinates as the domain.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ConductivityRegion {
-    /// Lower-left corner, m.
-    pub min: [f64; 2],
-    /// Upper-right corner, m.
-    pub max: [f64; 2],
+    /// Lower corner, m.
+    pub min: Point,
+    /// Upper corner, m.
+    pub max: Point,
     /// Thermal conductivity k, W/(m·K).
     pub conductivity: f64,
 }
@@ -89,6 +91,16 @@ pub enum Laplacian {
     ClearyMonaghan,
     /// Brookshaw (1985), the seed's Eq. 5, with the particle's own diffusivity.
     Brookshaw,
+}
+
+impl ConductivityRegion {
+    /// Whether the point `p` (as many coordinates as the region) lies in the region, faces
+    /// included.
+    pub fn contains(&self, p: &[f64]) -> bool {
+        p.iter()
+            .enumerate()
+            .all(|(k, &v)| v >= self.min[k] && v <= self.max[k])
+    }
 }
 
 impl WallTreatment {

@@ -2,8 +2,9 @@
 //! types (unknown fields are rejected) and then validated with field paths
 //! ([`super::validate`]). The JSON Schema at `api/case.schema.json` is generated from them.
 //!
-//! Geometry is declarative: a rectangular domain, a particle spacing (`dx`) or count (`nx`), and
-//! per-edge boundary conditions; the builders lay the particles out.
+//! Geometry is declarative: a rectangular (2D) or box (3D) domain, a particle spacing (`dx`) or
+//! count (`nx`), and per-edge (per-face) boundary conditions; the builders lay the particles out.
+//! The dimension is the length of `domain.min`: `[x, y]` or `[x, y, z]`.
 
 use super::fluid::FluidSpec;
 use super::heat::HeatSpec;
@@ -20,9 +21,10 @@ pub struct Case {
     /// What the case is and where its parameters come from.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub description: Option<String>,
-    /// The rectangle the particles fill, m.
+    /// The rectangle (2D) or box (3D) the particles fill, m.
     pub domain: Domain,
-    /// Particle spacing: give exactly one of `nx` (particles across the domain in x) or `dx` (m).
+    /// Particle spacing, the same along every axis: give exactly one of `nx` (particles across
+    /// the domain in x) or `dx` (m); it must divide the domain's extent along each axis.
     pub resolution: Resolution,
     /// Smoothing kernel and smoothing length.
     #[serde(default)]
@@ -36,26 +38,136 @@ pub struct Case {
     pub output: OutputSpec,
 }
 
-/// An axis-aligned rectangle, m.
+/// An axis-aligned rectangle `[x, y]` or box `[x, y, z]`, m.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Domain {
-    /// Lower-left corner `[x, y]`, m.
-    pub min: [f64; 2],
-    /// Upper-right corner `[x, y]`, m.
-    pub max: [f64; 2],
+    /// Lower corner `[x, y]` or `[x, y, z]`, m.
+    pub min: Point,
+    /// Upper corner, with as many coordinates as `min`, m.
+    pub max: Point,
 }
 
 impl Domain {
+    /// 2 or 3: the number of coordinates of `min` (validation checks `max` has as many).
+    pub fn dim(&self) -> usize {
+        self.min.dim()
+    }
     pub fn width(&self) -> f64 {
         self.max[0] - self.min[0]
     }
     pub fn height(&self) -> f64 {
         self.max[1] - self.min[1]
     }
-    /// The longer side, m: the length scale of dimensionless residuals.
+    /// Extent along z, m (0 for a 2D domain).
+    pub fn depth(&self) -> f64 {
+        if self.dim() == 3 {
+            self.max[2] - self.min[2]
+        } else {
+            0.0
+        }
+    }
+    /// The longest side, m: the length scale of dimensionless residuals.
     pub fn length_scale(&self) -> f64 {
-        self.width().max(self.height())
+        self.width().max(self.height()).max(self.depth())
+    }
+}
+
+/// A point, m: `[x, y]` (2D) or `[x, y, z]` (3D). In JSON an array of two or three numbers.
+/// Indexing past its dimension reads 0 (a 2D point lies in the plane z = 0).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Point {
+    coords: [f64; 3],
+    dim: u8,
+}
+
+impl Point {
+    /// A 2D point.
+    pub fn xy(x: f64, y: f64) -> Self {
+        Self {
+            coords: [x, y, 0.0],
+            dim: 2,
+        }
+    }
+    /// A 3D point.
+    pub fn xyz(x: f64, y: f64, z: f64) -> Self {
+        Self {
+            coords: [x, y, z],
+            dim: 3,
+        }
+    }
+    /// 2 or 3.
+    pub fn dim(&self) -> usize {
+        self.dim as usize
+    }
+    /// The coordinates, as many as the dimension.
+    pub fn as_slice(&self) -> &[f64] {
+        &self.coords[..self.dim()]
+    }
+    pub fn iter(&self) -> std::slice::Iter<'_, f64> {
+        self.as_slice().iter()
+    }
+    /// `[x, y]`.
+    pub fn to_xy(self) -> [f64; 2] {
+        [self.coords[0], self.coords[1]]
+    }
+    /// `[x, y, z]` (z = 0 for a 2D point).
+    pub fn to_xyz(self) -> [f64; 3] {
+        self.coords
+    }
+}
+
+impl From<[f64; 2]> for Point {
+    fn from(p: [f64; 2]) -> Self {
+        Self::xy(p[0], p[1])
+    }
+}
+
+impl From<[f64; 3]> for Point {
+    fn from(p: [f64; 3]) -> Self {
+        Self::xyz(p[0], p[1], p[2])
+    }
+}
+
+impl std::ops::Index<usize> for Point {
+    type Output = f64;
+    fn index(&self, i: usize) -> &f64 {
+        &self.coords[i]
+    }
+}
+
+impl Serialize for Point {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.as_slice().serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for Point {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v = Vec::<f64>::deserialize(d)?;
+        match v[..] {
+            [x, y] => Ok(Self::xy(x, y)),
+            [x, y, z] => Ok(Self::xyz(x, y, z)),
+            _ => Err(serde::de::Error::custom(format!(
+                "expected 2 or 3 coordinates ([x, y] or [x, y, z]), got {}",
+                v.len()
+            ))),
+        }
+    }
+}
+
+impl JsonSchema for Point {
+    fn schema_name() -> std::borrow::Cow<'static, str> {
+        "Point".into()
+    }
+    fn json_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        schemars::json_schema!({
+            "description": "[x, y] (2D) or [x, y, z] (3D), m",
+            "type": "array",
+            "items": { "type": "number", "format": "double" },
+            "minItems": 2,
+            "maxItems": 3
+        })
     }
 }
 
@@ -114,6 +226,9 @@ impl Default for KernelSpec {
 /// (Externally tagged, so a parse error inside it keeps its full field path.)
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
+// A case is parsed once per run and never held in bulk: the fluid variant's size costs nothing,
+// and a Box would only add noise to every match on it.
+#[allow(clippy::large_enum_variant)]
 pub enum Physics {
     /// Heat conduction in a solid (no flow).
     Heat(HeatSpec),
@@ -121,7 +236,8 @@ pub enum Physics {
     Fluid(FluidSpec),
 }
 
-/// The four edges of the domain.
+/// The four edges of a 2D domain (bottom and top: y = min and max; left and right: x = min and
+/// max). A 3D domain's x and y faces are these, its z faces [`Edges::z_min`] and `z_max`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Edge {
@@ -143,17 +259,39 @@ impl Edge {
     }
 }
 
-/// A value per edge.
+/// A value per edge of a 2D domain, or per face of a 3D one: `bottom`/`top` are the faces
+/// y = min/max, `left`/`right` x = min/max, and in 3D `z_min`/`z_max` the faces z = min/max.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Edges<T> {
+    /// y = min.
     pub bottom: T,
+    /// y = max.
     pub top: T,
+    /// x = min.
     pub left: T,
+    /// x = max.
     pub right: T,
+    /// z = min: 3D domains only (required there).
+    #[serde(
+        default = "Edges::<T>::no_face",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub z_min: Option<T>,
+    /// z = max: 3D domains only (required there).
+    #[serde(
+        default = "Edges::<T>::no_face",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub z_max: Option<T>,
 }
 
 impl<T> Edges<T> {
+    /// The default of an absent z face (a function, so that `T` needs no `Default`).
+    fn no_face() -> Option<T> {
+        None
+    }
+
     pub fn get(&self, e: Edge) -> &T {
         match e {
             Edge::Bottom => &self.bottom,
@@ -161,6 +299,32 @@ impl<T> Edges<T> {
             Edge::Left => &self.left,
             Edge::Right => &self.right,
         }
+    }
+
+    /// The face across `axis` (0 = x, 1 = y, 2 = z) at its low (`high` false) or high end;
+    /// `None` for a z face a 2D case does not give.
+    pub fn face(&self, axis: usize, high: bool) -> Option<&T> {
+        match (axis, high) {
+            (0, false) => Some(&self.left),
+            (0, true) => Some(&self.right),
+            (1, false) => Some(&self.bottom),
+            (1, true) => Some(&self.top),
+            (2, false) => self.z_min.as_ref(),
+            (2, true) => self.z_max.as_ref(),
+            _ => None,
+        }
+    }
+}
+
+/// The name of the face [`Edges::face`] returns, as in the case file.
+pub fn face_name(axis: usize, high: bool) -> &'static str {
+    match (axis, high) {
+        (0, false) => "left",
+        (0, true) => "right",
+        (1, false) => "bottom",
+        (1, true) => "top",
+        (2, false) => "z_min",
+        _ => "z_max",
     }
 }
 

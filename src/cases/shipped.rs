@@ -4,6 +4,7 @@
 /// `(name, JSON text)` of every shipped case, in listing order.
 pub const SHIPPED: &[(&str, &str)] = &[
     ("heat_plate", include_str!("../../cases/heat_plate.json")),
+    ("heat_cube", include_str!("../../cases/heat_cube.json")),
     (
         "heat_plate_seed",
         include_str!("../../cases/heat_plate_seed.json"),

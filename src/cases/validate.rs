@@ -91,23 +91,39 @@ pub fn validate(case: &Case) -> Vec<FieldError> {
         );
     }
     let d = &case.domain;
-    for (i, v) in d.min.iter().chain(d.max.iter()).enumerate() {
-        let field = if i < 2 { "min" } else { "max" };
-        c.finite(&format!("domain.{field}[{}]", i % 2), *v);
+    for (field, p) in [("min", &d.min), ("max", &d.max)] {
+        for (k, v) in p.iter().enumerate() {
+            c.finite(&format!("domain.{field}[{k}]"), *v);
+        }
     }
-    let (w, hgt) = (d.width(), d.height());
-    if w.is_nan() || w <= 0.0 {
+    if d.max.dim() != d.min.dim() {
         c.fail(
-            "domain.max[0]",
-            format!("must exceed domain.min[0] = {}, got {}", d.min[0], d.max[0]),
+            "domain.max",
+            format!(
+                "must have as many coordinates as domain.min ({}), got {}",
+                d.min.dim(),
+                d.max.dim()
+            ),
         );
     }
-    if hgt.is_nan() || hgt <= 0.0 {
-        c.fail(
-            "domain.max[1]",
-            format!("must exceed domain.min[1] = {}, got {}", d.min[1], d.max[1]),
-        );
+    // Per axis: (name, extent), for the axes both corners give.
+    let axes: Vec<(&str, f64)> = ["width", "height", "depth"]
+        .into_iter()
+        .zip(0..d.min.dim().min(d.max.dim()))
+        .map(|(name, k)| (name, d.max[k] - d.min[k]))
+        .collect();
+    for (k, (_, len)) in axes.iter().enumerate() {
+        if len.is_nan() || *len <= 0.0 {
+            c.fail(
+                format!("domain.max[{k}]"),
+                format!(
+                    "must exceed domain.min[{k}] = {}, got {}",
+                    d.min[k], d.max[k]
+                ),
+            );
+        }
     }
+    let w = d.width();
     match (case.resolution.nx, case.resolution.dx) {
         (Some(_), Some(_)) => c.fail("resolution", "give exactly one of nx or dx, got both"),
         (None, None) => c.fail("resolution", "give exactly one of nx or dx, got neither"),
@@ -121,17 +137,18 @@ pub fn validate(case: &Case) -> Vec<FieldError> {
         }
     }
     let dx = case.resolution.spacing(w);
-    if dx.is_finite() && dx > 0.0 && w > 0.0 && hgt > 0.0 {
-        for (path, len) in [("domain width", w), ("domain height", hgt)] {
+    if dx.is_finite() && dx > 0.0 && axes.iter().all(|(_, len)| *len > 0.0) {
+        let mut count = 1.0;
+        for (name, len) in &axes {
             let n = len / dx;
             if (n - n.round()).abs() > 1e-6 * n.max(1.0) {
                 c.fail(
                     "resolution",
-                    format!("spacing {dx} m must divide the {path} {len} m into whole particles, got {n:.6}"),
+                    format!("spacing {dx} m must divide the domain {name} {len} m into whole particles, got {n:.6}"),
                 );
             }
+            count *= n.round();
         }
-        let count = (w / dx).round() * (hgt / dx).round();
         if count > MAX_PARTICLES as f64 {
             c.fail(
                 "resolution",
@@ -199,7 +216,21 @@ pub fn validate(case: &Case) -> Vec<FieldError> {
 
     match &case.physics {
         Physics::Heat(h) => validate_heat(h, case, &mut c),
-        Physics::Fluid(f) => validate_fluid(f, &mut c),
+        Physics::Fluid(f) => {
+            if d.dim() == 3 {
+                c.fail(
+                    "domain.min",
+                    "3D fluid cases are not supported yet (issue #14): only heat cases take [x, y, z]",
+                );
+            }
+            if f.edges.z_min.is_some() || f.edges.z_max.is_some() {
+                c.fail(
+                    "physics.fluid.edges",
+                    "z_min and z_max are faces of a 3D domain; this case is 2D",
+                );
+            }
+            validate_fluid(f, &mut c)
+        }
     }
     c.errors
 }
@@ -210,12 +241,21 @@ fn validate_heat(h: &HeatSpec, case: &Case, c: &mut Checker) {
     c.positive("physics.heat.material.specific_heat", m.specific_heat);
     c.positive("physics.heat.material.conductivity", m.conductivity);
     c.finite("physics.heat.initial_temperature", h.initial_temperature);
+    let dim = case.domain.dim();
     for (i, r) in h.regions.iter().enumerate() {
         c.positive(
             &format!("physics.heat.regions[{i}].conductivity"),
             r.conductivity,
         );
-        for ax in 0..2 {
+        for (field, p) in [("min", &r.min), ("max", &r.max)] {
+            if p.dim() != dim {
+                c.fail(
+                    format!("physics.heat.regions[{i}].{field}"),
+                    format!("must have {dim} coordinates as the domain, got {}", p.dim()),
+                );
+            }
+        }
+        for ax in 0..dim.min(r.min.dim()).min(r.max.dim()) {
             if r.max[ax].is_nan() || r.max[ax] <= r.min[ax] {
                 c.fail(
                     format!("physics.heat.regions[{i}].max[{ax}]"),
@@ -224,21 +264,48 @@ fn validate_heat(h: &HeatSpec, case: &Case, c: &mut Checker) {
             }
         }
     }
-    for e in super::model::Edge::ALL {
-        match h.edges.get(e) {
-            HeatEdge::Temperature(value) => c.finite(
-                &format!("physics.heat.edges.{}.temperature", e.as_str()),
-                *value,
-            ),
-            HeatEdge::Insulated => {
-                if h.walls == WallTreatment::Seed {
+    for axis in 0..3 {
+        for high in [false, true] {
+            let name = super::model::face_name(axis, high);
+            let Some(edge) = h.edges.face(axis, high) else {
+                if axis < dim {
                     c.fail(
-                        format!("physics.heat.edges.{}", e.as_str()),
-                        "the seed wall treatment supports only fixed temperatures",
+                        "physics.heat.edges",
+                        format!(
+                            "a 3D domain needs the face {name} (z = {})",
+                            if high { "max" } else { "min" }
+                        ),
                     );
+                }
+                continue;
+            };
+            if axis >= dim {
+                c.fail(
+                    format!("physics.heat.edges.{name}"),
+                    "is a face of a 3D domain; this case is 2D (domain.min has 2 coordinates)",
+                );
+                continue;
+            }
+            match edge {
+                HeatEdge::Temperature(value) => {
+                    c.finite(&format!("physics.heat.edges.{name}.temperature"), *value)
+                }
+                HeatEdge::Insulated => {
+                    if h.walls == WallTreatment::Seed {
+                        c.fail(
+                            format!("physics.heat.edges.{name}"),
+                            "the seed wall treatment supports only fixed temperatures",
+                        );
+                    }
                 }
             }
         }
+    }
+    if h.walls == WallTreatment::Seed && dim == 3 {
+        c.fail(
+            "physics.heat.walls",
+            "the seed wall treatment is the 2D report's set-up: 3D cases take antisymmetric_ghosts",
+        );
     }
     if h.walls == WallTreatment::Seed && case.resolution.dx.is_some() {
         c.fail(

@@ -105,7 +105,13 @@ fn write_vtu_body<W: Write>(w: &mut W, snap: &Snapshot) -> std::io::Result<()> {
         let unit = vx.map(|f| f.unit.as_str()).unwrap_or("");
         write!(w, " velocity={}", comment_safe(unit))?;
     }
-    w.write_all(b"; kind: 0=fluid 1=boundary; points: x y z=0 in m -->\n")?;
+    // A 2D state lies in the plane z = 0; a 3D one carries its z.
+    let points = if snap.z.is_empty() {
+        "x y z=0"
+    } else {
+        "x y z"
+    };
+    writeln!(w, "; kind: 0=fluid 1=boundary; points: {points} in m -->")?;
     w.write_all(
         b"<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" \
           header_type=\"UInt64\">\n  <UnstructuredGrid>\n    <FieldData>\n",

@@ -475,7 +475,7 @@ pub(crate) fn figures(
         FluidReference::None => {}
         FluidReference::Ghia1982Re100 | FluidReference::Ghia1982Re1000 => {
             let re = spec.reference.ghia().expect("a Ghia reference");
-            let (e, r) = ghia1982::score(last, d.min, d.width(), u, dx, re);
+            let (e, r) = ghia1982::score(last, d.min.to_xy(), d.width(), u, dx, re);
             errors.extend(e);
             rows = r;
         }

@@ -175,21 +175,26 @@ pub fn run(
 
 /// The errors of a heat state against the plate's exact solution, as the summary reports them:
 /// steady for `run.stop = steady`, else the transient at the state's time (°C, see
-/// [`heat_plate::score`]). The live score ([`super::live::live_score`]) calls this too.
+/// [`heat_plate::score`]); for a 3D case, the cube's steady series
+/// ([`crate::cases::reference::heat_cube::score`]). The live score ([`super::live::live_score`]) calls this too.
 pub(crate) fn errors(
     case: &Case,
     spec: &HeatSpec,
     snap: &crate::sph::snapshot::Snapshot,
 ) -> std::collections::BTreeMap<String, f64> {
+    if case.domain.dim() == 3 {
+        return crate::cases::reference::heat_cube::score(case, spec, snap);
+    }
     let steady = case.run.stop == StopRule::Steady;
     heat_plate::score(case, spec, snap, steady, spacing(case))
 }
 
 /// The particle counts [`crate::cases::build::heat_setup`] produces, without laying anything
-/// out: the lattice's rows × columns (or the seed layout's n × m inner and 2(n + m) wall
-/// particles), and for antisymmetric ghosts, per inner particle one mirror per wall within the
-/// kernel's reach and one corner image per pair of them. The rows and columns within reach are
-/// counted with the builder's own comparisons, O(reach/dx) work, O(1) memory.
+/// out: the lattice's rows × columns (× planes in 3D; or the seed layout's n × m inner and
+/// 2(n + m) wall particles), and for antisymmetric ghosts, per inner particle one mirror per wall
+/// within the kernel's reach and one image per pair (in 3D, triple) of them. The rows, columns
+/// and planes within reach are counted with the builder's own comparisons, O(reach/dx) work,
+/// O(1) memory.
 pub(crate) fn count_particles(case: &Case, spec: &HeatSpec) -> ParticleCounts {
     use crate::cases::heat::WallTreatment;
     let d = case.domain;
@@ -205,12 +210,10 @@ pub(crate) fn count_particles(case: &Case, spec: &HeatSpec) -> ParticleCounts {
         }
         WallTreatment::AntisymmetricGhosts => {
             let dx = spacing(case);
-            let nx = ((d.max[0] - d.min[0]) / dx).round().max(0.0) as u64;
-            let ny = ((d.max[1] - d.min[1]) / dx).round().max(0.0) as u64;
             let depth =
                 case.kernel.kind.support() * crate::cases::build::smoothing_length(case, dx);
-            // Rows (columns) whose centre is within `depth` of the low / high wall, with the
-            // expressions `lattice` and `mirror_ghosts` evaluate.
+            // Rows (columns, planes) whose centre is within `depth` of the low / high wall, with
+            // the expressions `lattice` and `mirror_ghosts` evaluate.
             let near = |n: u64, lo: f64, hi: f64| -> u64 {
                 let mut c = 0;
                 let mut j = 0;
@@ -225,15 +228,18 @@ pub(crate) fn count_particles(case: &Case, spec: &HeatSpec) -> ParticleCounts {
                 }
                 c
             };
-            let sy = near(ny, d.min[1], d.max[1]);
-            let sx = near(nx, d.min[0], d.max[0]);
-            let ghosts = nx
-                .saturating_mul(sy)
-                .saturating_add(ny.saturating_mul(sx))
-                .saturating_add(sx.saturating_mul(sy));
+            // The images of a particle are every combination of "itself or its mirror across
+            // a wall within reach" per axis, so the particles with their images number
+            // Π_axes (n + near) and the ghosts that minus the Π n particles themselves.
+            let (mut all, mut inner) = (1u64, 1u64);
+            for k in 0..d.dim() {
+                let n = ((d.max[k] - d.min[k]) / dx).round().max(0.0) as u64;
+                all = all.saturating_mul(n.saturating_add(near(n, d.min[k], d.max[k])));
+                inner = inner.saturating_mul(n);
+            }
             ParticleCounts {
-                fluid: nx.saturating_mul(ny) as usize,
-                boundary: ghosts as usize,
+                fluid: inner as usize,
+                boundary: (all - inner) as usize,
             }
         }
     }

@@ -452,6 +452,10 @@ pub(crate) fn steady_score(
 > {
     let dx = crate::cases::build::spacing(case);
     match &case.physics {
+        Physics::Heat(spec) if case.domain.dim() == 3 => Ok((
+            crate::cases::reference::heat_cube::score_steady(case, spec, snap),
+            Vec::new(),
+        )),
         Physics::Heat(spec) => Ok((
             crate::cases::reference::heat_plate::score(case, spec, snap, true, dx),
             Vec::new(),
@@ -461,7 +465,7 @@ pub(crate) fn steady_score(
                 let d = case.domain;
                 Ok(crate::cases::reference::ghia1982::score(
                     snap,
-                    d.min,
+                    d.min.to_xy(),
                     d.width(),
                     spec.reference_velocity,
                     dx,

@@ -58,6 +58,25 @@ pub fn entries() -> Vec<Entry> {
             full_limits: None,
         },
         Entry {
+            label: "heat cube 20³ (steady, CG)",
+            case: "heat_cube",
+            coarse: |_| {},
+            full: |_| {},
+            // Issue #14 target: ≤ 0.05 °C RMS at 20³ away from the hot face's edges (measured
+            // 0.0052 °C).
+            limits: &[("rms_T", 0.05)],
+            full_limits: None,
+        },
+        Entry {
+            label: "heat cube 40³",
+            case: "heat_cube",
+            coarse: |c| nx(c, 40),
+            full: |c| nx(c, 40),
+            // Order ≥ 1.8 (the issue's) from 0.05 °C at 20³: 0.05/2^1.8 = 0.0144 °C.
+            limits: &[("rms_T", 0.0144)],
+            full_limits: None,
+        },
+        Entry {
             label: "heat plate, seed set-up (400 + 80)",
             case: "heat_plate_seed",
             coarse: |_| {},

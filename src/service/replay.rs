@@ -109,9 +109,14 @@ fn read_one(dir: &FsPath, file: &str, kind: ParticleKind) -> Result<Snapshot, St
     read_vtu(&path, kind).map_err(|e| e.to_string())
 }
 
-/// Appends `b`'s particles to `a`; a field `b` lacks is NaN there.
+/// Appends `b`'s particles to `a`; a field `b` lacks is NaN there. If either is 3D the merged
+/// one is (a file read back as 2D lies in the plane z = 0).
 fn merge(mut a: Snapshot, b: Snapshot) -> Snapshot {
-    let nb = b.len();
+    let (na, nb) = (a.len(), b.len());
+    if a.is_3d() || b.is_3d() {
+        a.z.resize(na, 0.0);
+        a.z.extend((0..nb).map(|i| b.z_of(i)));
+    }
     for f in &mut a.fields {
         match b.field(&f.name) {
             Some(g) => f.values.extend_from_slice(&g.values),

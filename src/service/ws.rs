@@ -274,15 +274,22 @@ fn snapshot_message(job: Uuid, seq: u64, frame: &SnapFrame, opts: &Opts) -> Mess
     let mut units = serde_json::Map::new();
     units.insert("x".into(), "m".into());
     units.insert("y".into(), "m".into());
+    if s.is_3d() {
+        units.insert("z".into(), "m".into());
+    }
     for f in &s.fields {
         fields.insert(f.name.clone(), json!(f32s(&f.values)));
         units.insert(f.name.clone(), json!(f.unit));
     }
     let kind: Vec<u8> = s.kind.iter().map(|&k| kind_code(k) as u8).collect();
-    let data = json!({
+    let mut data = json!({
         "step": s.step, "time": s.time, "count": s.len(), "total": frame.total,
         "x": f32s(&s.x), "y": f32s(&s.y), "fields": fields, "units": units, "kind": kind,
     });
+    // A 3D state's third coordinate; 2D messages are unchanged.
+    if s.is_3d() {
+        data["z"] = json!(f32s(&s.z));
+    }
     Message::Text(render(job, Kind::Snapshot, seq, &data).into())
 }
 
@@ -293,6 +300,11 @@ pub fn encode_binary(job: Uuid, seq: u64, s: &Snapshot, total: usize) -> Vec<u8>
         json!({"name": "x", "unit": "m"}),
         json!({"name": "y", "unit": "m"}),
     ];
+    // A 3D state's z follows y; 2D frames are unchanged.
+    let z: &[f64] = if s.is_3d() { &s.z } else { &[] };
+    if s.is_3d() {
+        arrays.push(json!({"name": "z", "unit": "m"}));
+    }
     arrays.extend(
         s.fields
             .iter()
@@ -309,12 +321,12 @@ pub fn encode_binary(job: Uuid, seq: u64, s: &Snapshot, total: usize) -> Vec<u8>
         header.push(b' ');
     }
     let n = s.len();
-    let mut buf = Vec::with_capacity(4 + header.len() + 4 * n * (3 + s.fields.len()));
+    let mut buf = Vec::with_capacity(4 + header.len() + 4 * n * (4 + s.fields.len()));
     buf.extend_from_slice(&(header.len() as u32).to_le_bytes());
     buf.extend_from_slice(&header);
-    for v in [&s.x, &s.y]
+    for v in [&s.x[..], &s.y[..], z]
         .into_iter()
-        .chain(s.fields.iter().map(|f| &f.values))
+        .chain(s.fields.iter().map(|f| &f.values[..]))
     {
         for &x in v.iter() {
             buf.extend_from_slice(&(x as f32).to_le_bytes());

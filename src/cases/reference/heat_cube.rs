@@ -8,6 +8,10 @@
 //! the double Fourier sine series of θ = 1 on the hot face times the decaying sinh. The sinh
 //! ratio is evaluated as e^{−kz}(1 − e^{−2k(a−z)})/(1 − e^{−2ka}), which never overflows.
 
+use crate::cases::heat::{HeatEdge, HeatSpec};
+use crate::cases::model::{Case, StopRule};
+use crate::sph::snapshot::{ParticleKind, Snapshot};
+use std::collections::BTreeMap;
 use std::f64::consts::PI;
 
 /// Terms whose decay e^{−kz} is below this are dropped (e⁻⁴⁰ ≈ 4·10⁻¹⁸ of ΔT).
@@ -82,6 +86,121 @@ impl CubeReference {
             .iter()
             .all(|&d| d.hypot(z) > r)
     }
+}
+
+/// The cube problem a case poses, placed in the case's frame: which face is hot and where the
+/// cube sits. Any of the six faces may be the hot one (the series is symmetric in the two axes
+/// along it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CubeCase {
+    /// The problem in the cube's own frame (hot face ζ = 0).
+    pub reference: CubeReference,
+    /// The axis across the hot face (0 = x, 1 = y, 2 = z), and whether it is that axis' high end.
+    hot_axis: usize,
+    hot_high: bool,
+    min: [f64; 3],
+}
+
+impl CubeCase {
+    /// Recognises the problem: a 3D domain with equal sides, every face at a fixed temperature,
+    /// exactly one differing from the five others (which agree), one material.
+    pub fn from_case(case: &Case, spec: &HeatSpec) -> Option<Self> {
+        let d = case.domain;
+        if d.dim() != 3 || !spec.regions.is_empty() {
+            return None;
+        }
+        let a = d.width();
+        if (d.height() - a).abs() > 1e-9 * a || (d.depth() - a).abs() > 1e-9 * a {
+            return None;
+        }
+        let mut faces = Vec::with_capacity(6);
+        for axis in 0..3 {
+            for high in [false, true] {
+                match spec.edges.face(axis, high)? {
+                    HeatEdge::Temperature(t) => faces.push((axis, high, *t)),
+                    HeatEdge::Insulated => return None,
+                }
+            }
+        }
+        let odd = |f: &(usize, bool, f64)| faces.iter().filter(|g| g.2 == f.2).count() == 1;
+        let &(hot_axis, hot_high, t_hot) = faces.iter().find(|f| odd(f))?;
+        let others: Vec<f64> = faces
+            .iter()
+            .filter(|f| (f.0, f.1) != (hot_axis, hot_high))
+            .map(|f| f.2)
+            .collect();
+        if others.iter().any(|t| *t != others[0]) {
+            return None;
+        }
+        Some(Self {
+            reference: CubeReference {
+                a,
+                t_hot,
+                t_cold: others[0],
+            },
+            hot_axis,
+            hot_high,
+            min: d.min.to_xyz(),
+        })
+    }
+
+    /// The cube frame's (ξ, η, ζ) of the case's point p: ζ the distance from the hot face, ξ and
+    /// η the other two coordinates from the cube's corner, m.
+    pub fn local(&self, p: [f64; 3]) -> [f64; 3] {
+        let r = [p[0] - self.min[0], p[1] - self.min[1], p[2] - self.min[2]];
+        let (i, j) = match self.hot_axis {
+            0 => (1, 2),
+            1 => (0, 2),
+            _ => (0, 1),
+        };
+        let zeta = if self.hot_high {
+            self.reference.a - r[self.hot_axis]
+        } else {
+            r[self.hot_axis]
+        };
+        [r[i], r[j], zeta]
+    }
+
+    /// Errors of a steady run's final state, °C: `rms_T` and `max_T` over the inner particles
+    /// [`CubeReference::scored`] keeps (all but those near the hot face's edges).
+    pub fn score(&self, snap: &Snapshot) -> Option<(f64, f64, usize)> {
+        let t = snap.field("T")?;
+        if snap.z.len() != snap.len() {
+            return None;
+        }
+        let (mut s2, mut mx, mut n) = (0.0, 0.0f64, 0usize);
+        for i in 0..snap.len() {
+            let [u, v, w] = self.local([snap.x[i], snap.y[i], snap.z[i]]);
+            if snap.kind[i] != ParticleKind::Fluid || !self.reference.scored(u, v, w) {
+                continue;
+            }
+            let e = t.values[i] - self.reference.steady(u, v, w);
+            s2 += e * e;
+            mx = mx.max(e.abs());
+            n += 1;
+        }
+        (n > 0).then(|| ((s2 / n as f64).sqrt(), mx, n))
+    }
+}
+
+/// Errors of a heat cube run (`cases/heat_cube.json`) against the series, °C: `rms_T`, `max_T`
+/// for a steady run (`run.stop = steady`) of a case [`CubeCase::from_case`] recognises; empty
+/// otherwise (no transient reference in 3D).
+pub fn score(case: &Case, spec: &HeatSpec, snap: &Snapshot) -> BTreeMap<String, f64> {
+    if case.run.stop != StopRule::Steady {
+        return BTreeMap::new();
+    }
+    score_steady(case, spec, snap)
+}
+
+/// [`score`] whatever the case's stop rule: the state taken as the steady one.
+pub fn score_steady(case: &Case, spec: &HeatSpec, snap: &Snapshot) -> BTreeMap<String, f64> {
+    let mut out = BTreeMap::new();
+    if let Some((rms, mx, _)) = CubeCase::from_case(case, spec).and_then(|c| c.score(snap)) {
+        out.insert("rms_T".to_owned(), rms);
+        out.insert("max_T".to_owned(), mx);
+    }
+    out
 }
 
 #[cfg(test)]

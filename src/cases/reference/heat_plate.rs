@@ -93,11 +93,11 @@ pub struct PlateReference {
 }
 
 impl PlateReference {
-    /// Recognises the problem: all four edges at fixed temperatures, exactly one differing from
-    /// the other three, uniform material. (The transient also needs T(0) = T₀: see
-    /// [`Self::transient_applies`].)
+    /// Recognises the problem: a 2D domain, all four edges at fixed temperatures, exactly one
+    /// differing from the other three, uniform material. (The transient also needs T(0) = T₀:
+    /// see [`Self::transient_applies`].)
     pub fn from_case(case: &Case, spec: &HeatSpec) -> Option<Self> {
-        if !spec.regions.is_empty() {
+        if !spec.regions.is_empty() || case.domain.dim() != 2 {
             return None;
         }
         let mut temps = Vec::new();
@@ -117,8 +117,8 @@ impl PlateReference {
         }
         Some(Self {
             hot: hot.0,
-            min: case.domain.min,
-            max: case.domain.max,
+            min: case.domain.min.to_xy(),
+            max: case.domain.max.to_xy(),
             t0: others[0],
             t1: hot.1,
             alpha: spec.material.diffusivity(),
