@@ -3,7 +3,7 @@
 
 import { getJson, request, sendJson, withAccessToken, ApiError } from './api.js';
 import { JobStream } from './stream.js';
-import { decodeBinarySnapshot, fromJsonSnapshot, fieldsOf, fieldValues, fluidRange } from './snapshot.js';
+import { decodeBinarySnapshot, fromJsonSnapshot, fieldsOf, fieldValues, fluidRange, zSlices, sliceIndices, pick } from './snapshot.js';
 import { ParticleView, cssGradient } from './particles.js';
 import { drawResidualPlot, drawProfilePlot, SERIES_COLOURS } from './plots.js';
 import { h, fmtError, fmtNumber, fmtDuration, fmtClock, fmtBytes, TERMINAL } from './util.js';
@@ -28,6 +28,7 @@ export function renderJobPage(main, state, id) {
     snapshot: null, // {step, time, count, total, fields, hasKind, source: "stream" | "replay"}
     field: null,
     hideWalls: false,
+    slice: null, // 3D states: {levels, index, z, count} of the z slice drawn
     progress: null,
     lastScore: null,
     scoreCount: 0,
@@ -76,6 +77,10 @@ export function renderJobPage(main, state, id) {
             $('div', { class: 'group' },
               $('input', { id: 'hide-walls', type: 'checkbox', name: 'hide-walls' }),
               $('label', { for: 'hide-walls' }, 'Hide walls')),
+            $('div', { id: 'slice-group', class: 'group', hidden: true },
+              $('label', { for: 'slice-z' }, 'Slice z'),
+              $('input', { id: 'slice-z', type: 'range', min: 0, max: 0, step: 1, value: 0 }),
+              $('output', { id: 'slice-info', for: 'slice-z', class: 'mono' })),
             $('div', { class: 'group', role: 'group', 'aria-label': 'Zoom' },
               $('button', { id: 'zoom-out', type: 'button', class: 'secondary', 'aria-label': 'Zoom out' }, '−'),
               $('button', { id: 'zoom-in', type: 'button', class: 'secondary', 'aria-label': 'Zoom in' }, '+'),
@@ -159,8 +164,26 @@ export function renderJobPage(main, state, id) {
 
     const kind = snap.arrays.kind || null;
     const values = job.field ? fieldValues(snap, job.field) : new Float32Array(snap.count);
+    // The colour range spans the whole state, so that every slice of a 3D one shares it.
     const [lo, hi] = fluidRange(values, kind);
-    view.setData(snap.arrays.x, snap.arrays.y, values, kind, lo, hi);
+    // A 3D state is drawn one z slice at a time (its fluid's planes, walls included).
+    const slices = zSlices(snap.arrays.z, kind);
+    el['slice-group'].hidden = !slices;
+    if (slices) {
+      const n = slices.levels.length;
+      if (!job.slice || job.slice.levels !== n) job.slice = { levels: n, index: Math.floor(n / 2) };
+      const k = Math.min(job.slice.index, n - 1);
+      const level = slices.levels[k];
+      const idx = sliceIndices(snap.arrays.z, level, slices.half);
+      el['slice-z'].max = String(n - 1);
+      el['slice-z'].value = String(k);
+      el['slice-info'].textContent = `z = ${fmtNumber(level)} m (${k + 1} of ${n})`;
+      job.slice = { levels: n, index: k, z: level, count: idx.length };
+      view.setData(pick(snap.arrays.x, idx), pick(snap.arrays.y, idx), pick(values, idx), pick(kind, idx), lo, hi);
+    } else {
+      job.slice = null;
+      view.setData(snap.arrays.x, snap.arrays.y, values, kind, lo, hi);
+    }
     const unit = fields.find((f) => f.name === job.field)?.unit || '';
     el['colorbar-hi'].textContent = fmtNumber(hi);
     el['colorbar-lo'].textContent = fmtNumber(lo);
@@ -171,7 +194,8 @@ export function renderJobPage(main, state, id) {
     el['snapshot-info'].textContent =
       `${source === 'replay' ? 'Replay: ' : ''}step ${snap.step}, t = ${fmtNumber(snap.time)} s, ` +
       `${snap.count.toLocaleString('en')} of ${Number(snap.total).toLocaleString('en')} particles` +
-      (kind ? '' : ' (no wall flag in this stream)');
+      (kind ? '' : ' (no wall flag in this stream)') +
+      (job.slice ? `; slice z = ${fmtNumber(job.slice.z)} m: ${job.slice.count.toLocaleString('en')} drawn` : '');
     job.snapshot = {
       step: snap.step, time: snap.time, count: snap.count, total: snap.total,
       fields: names, hasKind: !!kind, range: [lo, hi], unit, source,
@@ -180,6 +204,11 @@ export function renderJobPage(main, state, id) {
 
   el['field-select'].addEventListener('change', () => {
     job.field = el['field-select'].value;
+    if (shown) showSnapshot(shown, job.snapshot?.source || 'stream');
+  });
+  el['slice-z'].addEventListener('input', () => {
+    if (!job.slice) return;
+    job.slice.index = Number(el['slice-z'].value);
     if (shown) showSnapshot(shown, job.snapshot?.source || 'stream');
   });
   el['hide-walls'].addEventListener('change', () => {

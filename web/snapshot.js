@@ -142,3 +142,50 @@ export function fluidRange(values, kind) {
   }
   return [lo, hi];
 }
+
+/**
+ * The z slices of a 3D snapshot's view: the distinct z of its fluid particles (a lattice's
+ * planes) when there are at most `maxLevels` of them, else `maxLevels` equal slabs over their
+ * range; each with the half-thickness that keeps neighbouring slices apart. `null` for a 2D
+ * snapshot (no z array).
+ * @returns {{levels: number[], half: number} | null}
+ */
+export function zSlices(z, kind, maxLevels = 256) {
+  if (!z || z.length === 0) return null;
+  const seen = new Set();
+  let lo = Infinity, hi = -Infinity;
+  for (let i = 0; i < z.length; i++) {
+    if (kind && kind[i] !== 0) continue;
+    const v = z[i];
+    if (!Number.isFinite(v)) continue;
+    if (v < lo) lo = v;
+    if (v > hi) hi = v;
+    if (seen.size <= maxLevels) seen.add(v);
+  }
+  if (lo === Infinity) return null;
+  if (seen.size <= maxLevels) {
+    const levels = [...seen].sort((a, b) => a - b);
+    let gap = Infinity;
+    for (let k = 1; k < levels.length; k++) gap = Math.min(gap, levels[k] - levels[k - 1]);
+    const half = Number.isFinite(gap) ? gap / 2 : Math.max(Math.abs(lo), 1) * 1e-6;
+    return { levels, half };
+  }
+  const step = (hi - lo) / maxLevels;
+  return { levels: Array.from({ length: maxLevels }, (_, k) => lo + (k + 0.5) * step), half: step / 2 };
+}
+
+/** Indices of the particles (fluid and walls) with |z − level| < half. */
+export function sliceIndices(z, level, half) {
+  const out = [];
+  for (let i = 0; i < z.length; i++) if (Math.abs(z[i] - level) < half) out.push(i);
+  return out;
+}
+
+/** `arr` at `idx`, as a Float32Array (null stays null). */
+export function pick(arr, idx) {
+  if (!arr) return null;
+  const out = new Float32Array(idx.length);
+  for (let k = 0; k < idx.length; k++) out[k] = arr[idx[k]];
+  return out;
+}
+

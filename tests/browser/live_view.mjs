@@ -287,6 +287,24 @@ async function main() {
       await replayCheck(heat, 'heat_plate');
     }
 
+    // 1b. heat cube: a 3D state, drawn one z slice at a time -------------------
+    await submitCase('heat_cube', (doc) => { doc.resolution.nx = 8; }, 'heat_cube');
+    const cube = await waitJob((j) => j.status === 'successful' && !j.stale && j.drawnPoints > 0 && j.slice && j.snapshot?.step > 0,
+      'heat_cube: successful, a z slice drawn', 60000);
+    check(await page.isVisible('#slice-z'), 'heat_cube: z slider', 'the z slider is hidden for a 3D job');
+    check(cube.slice.levels === 8, 'heat_cube: z slider', `${cube.slice.levels} slices; the 8³ lattice has 8 planes`);
+    // One plane: 8 × 8 inner particles and, in the same plane, the ghosts of the four side faces
+    // (3 rows each within 2h = 2.6 dx): (8 + 6)² − 64 = 132. The z faces' ghosts lie between planes.
+    check(cube.slice.count === 64 + 132, 'heat_cube: z slider', `the slice holds ${cube.slice.count} particles, not 64 + 132`);
+    check(cube.drawnPoints === cube.slice.count, 'heat_cube: z slider', `${cube.drawnPoints} drawn, the slice holds ${cube.slice.count}`);
+    await page.focus('#slice-z');
+    await page.keyboard.press('Home');
+    const first = await waitJob((j) => j.slice && j.slice.index === 0, 'heat_cube: slider Home', 10000);
+    check(first.slice.z < cube.slice.z && first.drawnPoints === first.slice.count, 'heat_cube: slider Home',
+      `slice ${JSON.stringify(first.slice)} after ${JSON.stringify(cube.slice)}`);
+    await page.screenshot({ path: path.join(SHOTS, 'heat_cube.png'), fullPage: true });
+    pass('heat_cube: z slider', `${cube.slice.levels} planes of ${cube.slice.count} particles; Home → z = ${first.slice.z} m; ${path.join(SHOTS, 'heat_cube.png')}`);
+
     // 2. cavity ----------------------------------------------------------------
     const cavityId = await submitCase('lid_driven_cavity', (doc) => { doc.run.t_end = CAVITY_T_END; }, 'cavity');
     let cav = await waitJob((j) => j.status === 'running' && !j.stale && j.drawnPoints > 0 && j.residualPoints >= 1 && j.progress,
