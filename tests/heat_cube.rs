@@ -153,3 +153,37 @@ fn the_estimated_particle_counts_of_a_3d_case_are_the_built_ones() {
         );
     }
 }
+
+/// The transient: from 0 °C with the hot face switched on at t = 0, marched explicitly to
+/// τ = αt/a² = 0.05 (t = 510 s in aluminium) and scored against the triple series
+/// (`CubeReference::transient`). Measured: 10³ 0.039 °C, 20³ 0.0058 °C (order 2.75). Before the
+/// conduction operator's lattice correction (`physics::cleary1999_conduction::lattice_correction`)
+/// the 3D operator diffused 1.5 % slowly and the error stayed near 0.075 °C at 10³, 20³ and 40³:
+/// this test failed on both counts. Bounds: the steady targets', 0.05 °C at 20³ and order ≥ 1.8.
+#[test]
+#[cfg_attr(debug_assertions, ignore)]
+fn the_cube_transient_converges_at_second_order() {
+    use tait::cases::model::StopRule;
+    let mut errs = Vec::new();
+    for n in [10, 20] {
+        let mut c = cube(n);
+        c.run.stop = StopRule::Time;
+        c.run.t_end = Some(510.0);
+        c.output.vtk = false;
+        let (s, fin) = run(&c);
+        assert_eq!(s.status, "completed", "{n}³: {:?}", s.reason);
+        assert!(
+            (fin.time - 510.0).abs() < 1e-9,
+            "ends at t_end: {}",
+            fin.time
+        );
+        eprintln!(
+            "heat cube transient {n}³: RMS {:.5} °C after {} steps",
+            s.errors["rms_T"], s.steps
+        );
+        errs.push(s.errors["rms_T"]);
+    }
+    let order = (errs[0] / errs[1]).log2();
+    assert!(errs[1] < 0.05, "20³ transient RMS {} °C", errs[1]);
+    assert!(order >= 1.8, "observed order {order} ({errs:?})");
+}

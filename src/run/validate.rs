@@ -28,6 +28,12 @@ fn nx(c: &mut Case, n: u32) {
     c.resolution.dx = None;
 }
 
+/// The heat cube marched from 0 °C to τ = αt/a² = 0.05 (510 s in aluminium).
+fn cube_transient(c: &mut Case) {
+    c.run.stop = crate::cases::model::StopRule::Time;
+    c.run.t_end = Some(510.0);
+}
+
 /// The suite. Fluid entries join as the fluid solver lands.
 pub fn entries() -> Vec<Entry> {
     vec![
@@ -74,6 +80,15 @@ pub fn entries() -> Vec<Entry> {
             full: |c| nx(c, 40),
             // Order ≥ 1.8 (the issue's) from 0.05 °C at 20³: 0.05/2^1.8 = 0.0144 °C.
             limits: &[("rms_T", 0.0144)],
+            full_limits: None,
+        },
+        Entry {
+            label: "heat cube 20³ transient (τ = 0.05)",
+            case: "heat_cube",
+            coarse: cube_transient,
+            full: cube_transient,
+            // The steady target at 20³ (measured 0.0058 °C against the triple series).
+            limits: &[("rms_T", 0.05)],
             full_limits: None,
         },
         Entry {

@@ -190,6 +190,14 @@ impl HeatProblem {
                 .map(|a| {
                     let mut entries: Vec<(u32, f64)> = Vec::new();
                     let (mut diag, mut b) = (0.0, 0.0);
+                    // The particles sit on a lattice of spacing V^(1/d): its moment correction
+                    // (the same number on every row of a uniform lattice, so symmetry holds).
+                    let spacing = if three_d {
+                        s.volume[a].cbrt()
+                    } else {
+                        s.volume[a].sqrt()
+                    };
+                    let lattice = cond::lattice_correction(&k, spacing, three_d);
                     for &j in nl.of(a) {
                         let j = j as usize;
                         if j >= n + ng && a >= n {
@@ -223,6 +231,7 @@ impl HeatProblem {
                                 f,
                             ),
                         };
+                        let c = c * lattice;
                         // c·(T_j − T_a), with T_j expressed in the unknowns.
                         diag -= c;
                         if j < n {

@@ -7,6 +7,16 @@
 //!
 //! the double Fourier sine series of θ = 1 on the hot face times the decaying sinh. The sinh
 //! ratio is evaluated as e^{−kz}(1 − e^{−2k(a−z)})/(1 − e^{−2ka}), which never overflows.
+//!
+//! From θ = 0 everywhere at t = 0 (the hot face switched on), with τ = αt/a² and (u, v, w) the
+//! position over a,
+//!
+//! θ(t) = θ_steady − Σ_{m, n odd} Σ_{p ≥ 1} 16/(π² m n) · 2pπ/(K² + p²π²)
+//!        · sin(mπu) sin(nπv) sin(pπw) · e^{−(K² + p²π²)τ},  K = π√(m² + n²),
+//!
+//! the eigenfunction expansion of the difference from the steady state (2pπ/(K² + p²π²) is the
+//! sine coefficient of sinh(K(1 − w))/sinh(K) on [0, 1], as in the plate's series:
+//! `super::heat_plate`).
 
 use crate::cases::heat::{HeatEdge, HeatSpec};
 use crate::cases::model::{Case, StopRule};
@@ -16,6 +26,11 @@ use std::f64::consts::PI;
 
 /// Terms whose decay e^{−kz} is below this are dropped (e⁻⁴⁰ ≈ 4·10⁻¹⁸ of ΔT).
 const DECAY_CUTOFF: f64 = 40.0;
+
+/// Earliest τ = αt/a² the transient series is summed for: there it needs
+/// about ¼·(40/(π²τ))^{3/2} ≈ 2000 terms per point (every term with decay e^{−40} or more); earlier
+/// states are not scored.
+pub const TRANSIENT_MIN_TAU: f64 = 0.01;
 
 /// Distance from the hot face's four edges inside which a point is not scored, as a fraction of
 /// the side: the exact solution jumps from T₁ to T₀ along them (as the plate's corners do,
@@ -78,6 +93,46 @@ impl CubeReference {
         self.t_cold + (self.t_hot - self.t_cold) * theta
     }
 
+    /// The temperature at (x, y, z) at time t (s) after the hot face was switched on, °C, in a
+    /// material of diffusivity `alpha` (m²/s) that was at T₀ throughout: the series of the module
+    /// doc. `None` before [`TRANSIENT_MIN_TAU`].
+    pub fn transient(&self, x: f64, y: f64, z: f64, alpha: f64, t: f64) -> Option<f64> {
+        let a = self.a;
+        let tau = alpha * t / (a * a);
+        // (A NaN time or diffusivity fails this too.)
+        if tau.is_nan() || tau < TRANSIENT_MIN_TAU {
+            return None;
+        }
+        let steady = self.steady(x, y, z);
+        let (u, v, w) = (x / a, y / a, z / a);
+        if !(u > 0.0 && u < 1.0 && v > 0.0 && v < 1.0 && w > 0.0 && w < 1.0) {
+            return Some(steady);
+        }
+        // Terms with (m² + n² + p²)π²τ > DECAY_CUTOFF are dropped.
+        let limit = DECAY_CUTOFF / (PI * PI * tau);
+        let top = limit.sqrt().ceil() as usize + 1;
+        let sines = |t: f64| -> Vec<f64> { (0..=top).map(|k| (k as f64 * PI * t).sin()).collect() };
+        let (su, sv, sw) = (sines(u), sines(v), sines(w));
+        let mut sum = 0.0;
+        let mut m = 1;
+        while ((m * m) as f64) < limit {
+            let mut n = 1;
+            while ((m * m + n * n) as f64) < limit {
+                let k2 = PI * PI * (m * m + n * n) as f64;
+                let amn = 16.0 / (PI * PI * (m * n) as f64) * su[m] * sv[n];
+                let mut p = 1;
+                while ((m * m + n * n + p * p) as f64) < limit {
+                    let pp = p as f64 * PI;
+                    sum += amn * 2.0 * pp / (k2 + pp * pp) * sw[p] * (-(k2 + pp * pp) * tau).exp();
+                    p += 1;
+                }
+                n += 2;
+            }
+            m += 2;
+        }
+        Some(steady - (self.t_hot - self.t_cold) * sum)
+    }
+
     /// Whether a point is scored: farther than [`EDGE_EXCLUSION`]·a from each of the hot face's
     /// four edges (the lines z = 0 with x or y at 0 or a).
     pub fn scored(&self, x: f64, y: f64, z: f64) -> bool {
@@ -99,6 +154,10 @@ pub struct CubeCase {
     hot_axis: usize,
     hot_high: bool,
     min: [f64; 3],
+    /// Thermal diffusivity, m²/s.
+    pub alpha: f64,
+    /// Whether the case starts at T₀ throughout (what the transient series assumes).
+    pub starts_cold: bool,
 }
 
 impl CubeCase {
@@ -141,6 +200,8 @@ impl CubeCase {
             hot_axis,
             hot_high,
             min: d.min.to_xyz(),
+            alpha: spec.material.diffusivity(),
+            starts_cold: spec.initial_temperature == others[0],
         })
     }
 
@@ -161,9 +222,29 @@ impl CubeCase {
         [r[i], r[j], zeta]
     }
 
-    /// Errors of a steady run's final state, °C: `rms_T` and `max_T` over the inner particles
+    /// Errors of a steady run's final state, °C: (RMS, max, count) over the inner particles
     /// [`CubeReference::scored`] keeps (all but those near the hot face's edges).
     pub fn score(&self, snap: &Snapshot) -> Option<(f64, f64, usize)> {
+        self.score_against(snap, |u, v, w| Some(self.reference.steady(u, v, w)))
+    }
+
+    /// [`Self::score`] against the transient series at the snapshot's time; `None` when the case
+    /// does not start at T₀ or the time is before [`TRANSIENT_MIN_TAU`].
+    pub fn score_transient(&self, snap: &Snapshot) -> Option<(f64, f64, usize)> {
+        if !self.starts_cold {
+            return None;
+        }
+        let t = snap.time;
+        self.score_against(snap, |u, v, w| {
+            self.reference.transient(u, v, w, self.alpha, t)
+        })
+    }
+
+    fn score_against(
+        &self,
+        snap: &Snapshot,
+        exact: impl Fn(f64, f64, f64) -> Option<f64>,
+    ) -> Option<(f64, f64, usize)> {
         let t = snap.field("T")?;
         if snap.z.len() != snap.len() {
             return None;
@@ -174,7 +255,7 @@ impl CubeCase {
             if snap.kind[i] != ParticleKind::Fluid || !self.reference.scored(u, v, w) {
                 continue;
             }
-            let e = t.values[i] - self.reference.steady(u, v, w);
+            let e = t.values[i] - exact(u, v, w)?;
             s2 += e * e;
             mx = mx.max(e.abs());
             n += 1;
@@ -183,14 +264,22 @@ impl CubeCase {
     }
 }
 
-/// Errors of a heat cube run (`cases/heat_cube.json`) against the series, °C: `rms_T`, `max_T`
-/// for a steady run (`run.stop = steady`) of a case [`CubeCase::from_case`] recognises; empty
-/// otherwise (no transient reference in 3D).
+/// Errors of a heat cube run (`cases/heat_cube.json`) against the series, °C: `rms_T`, `max_T`,
+/// for a case [`CubeCase::from_case`] recognises — against the steady series for
+/// `run.stop = steady`, else against the transient one at the state's time (from
+/// [`TRANSIENT_MIN_TAU`] on, for a case that starts at T₀); empty otherwise.
 pub fn score(case: &Case, spec: &HeatSpec, snap: &Snapshot) -> BTreeMap<String, f64> {
-    if case.run.stop != StopRule::Steady {
-        return BTreeMap::new();
+    if case.run.stop == StopRule::Steady {
+        return score_steady(case, spec, snap);
     }
-    score_steady(case, spec, snap)
+    let mut out = BTreeMap::new();
+    if let Some((rms, mx, _)) =
+        CubeCase::from_case(case, spec).and_then(|c| c.score_transient(snap))
+    {
+        out.insert("rms_T".to_owned(), rms);
+        out.insert("max_T".to_owned(), mx);
+    }
+    out
 }
 
 /// [`score`] whatever the case's stop rule: the state taken as the steady one.
@@ -241,6 +330,59 @@ mod tests {
                 / (h * h);
             // Truncation O(h²·T⁗) ≈ 1e-6·O(10), rounding 1e-16/h² = 1e-10: 1e-3 is generous.
             assert!(lap.abs() < 1e-3, "Laplacian {lap} at ({x}, {y}, {z})");
+        }
+    }
+
+    /// The transient series solves the heat equation and meets its limits: θ_t = α∇²θ by
+    /// finite differences at interior points (truncation O(δ²) of a field whose derivatives are
+    /// O(10): 1e-4 of the terms' size is generous, a wrong coefficient or exponent is off by
+    /// O(1)); the steady series once the transient has decayed (τ = 3: e^{−3π²·3} ≈ 1e-39); the
+    /// far faces still at T₀ at the first scored time (the centre is 0.5 a from the hot face,
+    /// ≈ 5 diffusion lengths √(ατ)·a: erfc(2.5) ≈ 4e-4).
+    #[test]
+    fn the_transient_series_solves_the_heat_equation_and_meets_its_limits() {
+        let c = CubeReference {
+            a: 1.0,
+            t_hot: 1.0,
+            t_cold: 0.0,
+        };
+        let alpha = 1e-4;
+        let at = |tau: f64| tau / alpha;
+        assert!(c
+            .transient(0.5, 0.5, 0.5, alpha, at(0.5 * TRANSIENT_MIN_TAU))
+            .is_none());
+        let centre = c
+            .transient(0.5, 0.5, 0.5, alpha, at(TRANSIENT_MIN_TAU))
+            .unwrap();
+        assert!(
+            centre.abs() < 1e-3,
+            "centre at the first scored time: {centre}"
+        );
+        for &(x, y, z) in &[(0.5, 0.5, 0.1), (0.3, 0.6, 0.25), (0.8, 0.2, 0.5)] {
+            let late = c.transient(x, y, z, alpha, at(3.0)).unwrap();
+            assert!((late - c.steady(x, y, z)).abs() < 1e-12, "late {late}");
+            let t = at(0.03);
+            let (d, dt) = (1e-3, at(1e-5));
+            let f = |dx: f64, dy: f64, dz: f64, dtt: f64| {
+                c.transient(x + dx, y + dy, z + dz, alpha, t + dtt).unwrap()
+            };
+            let lap = (f(d, 0.0, 0.0, 0.0)
+                + f(-d, 0.0, 0.0, 0.0)
+                + f(0.0, d, 0.0, 0.0)
+                + f(0.0, -d, 0.0, 0.0)
+                + f(0.0, 0.0, d, 0.0)
+                + f(0.0, 0.0, -d, 0.0)
+                - 6.0 * f(0.0, 0.0, 0.0, 0.0))
+                / (d * d);
+            let rate = (f(0.0, 0.0, 0.0, dt) - f(0.0, 0.0, 0.0, -dt)) / (2.0 * dt);
+            let scale = (alpha * lap).abs().max(rate.abs()).max(1e-9);
+            assert!(
+                (rate - alpha * lap).abs() < 1e-4 * scale + 1e-9,
+                "θ_t {rate} vs α∇²θ {} at ({x}, {y}, {z})",
+                alpha * lap
+            );
+            // Not a trivial check: the field is still changing there.
+            assert!(rate.abs() > 1e-7, "θ_t {rate} at ({x}, {y}, {z})");
         }
     }
 }

@@ -11,6 +11,13 @@
 //!   which conserves energy exactly and handles jumps in conductivity (harmonic mean).
 //!
 //! The functions return the coefficient c_ab ≥ 0 (1/s) of dT_a/dt = Σ_b c_ab (T_b − T_a).
+//!
+//! On a lattice the sums are exact for quadratics only up to the lattice's discrete second
+//! moment of F ([`lattice_second_moment`]), an error that does not shrink as the lattice is
+//! refined at fixed h/dx (Quinlan, Basa & Lastiwka 2006): with the cubic spline at h = 1.3 dx
+//! and η² = 0.01h² the moment is 0.99984 in 2D but 0.98485 in 3D, a diffusivity 1.5 % low that
+//! leaves the 3D transient off by 0.07 °C of 100 at every resolution. The heat operator divides
+//! by it ([`lattice_correction`]); a steady state is unchanged (a uniform factor on every row).
 
 use crate::sph::kernel::Kernel;
 
@@ -40,4 +47,61 @@ pub fn brookshaw(alpha_a: f64, v_b: f64, f_ab: f64) -> f64 {
 pub fn cleary_monaghan(rho_a: f64, c_a: f64, k_a: f64, k_b: f64, v_b: f64, f_ab: f64) -> f64 {
     let k_mean = 4.0 * k_a * k_b / (k_a + k_b);
     -v_b / (rho_a * c_a) * k_mean * f_ab
+}
+
+/// The discrete second moment M = Σ_{o ≠ 0} dx^d · (−F(|o|·dx)) · (o_x·dx)² of the pair factor
+/// over the infinite square (cubic) lattice of spacing `dx` (m), dimensionless. The continuum
+/// value is 1 (∫ x²(−W′/r) dV = (1/d)∫ r(−W′) dV = 1, η aside), so that 2ΣV(T_a − T_b)F is
+/// exactly ∇²T = 2 for T = x²; on the lattice the sum is M times that.
+pub fn lattice_second_moment<K: Kernel>(k: &K, dx: f64, three_d: bool) -> f64 {
+    let reach = (k.radius() / dx).ceil() as i64;
+    let kz = if three_d { reach } else { 0 };
+    let mut m = 0.0;
+    for i in -reach..=reach {
+        for j in -reach..=reach {
+            for l in -kz..=kz {
+                if (i, j, l) == (0, 0, 0) {
+                    continue;
+                }
+                let (x, y, z) = (i as f64 * dx, j as f64 * dx, l as f64 * dx);
+                let r = (x * x + y * y + z * z).sqrt();
+                m -= pair_factor(k, r) * x * x;
+            }
+        }
+    }
+    m * dx.powi(if three_d { 3 } else { 2 })
+}
+
+/// The factor 1/M ([`lattice_second_moment`]) the conduction coefficients of a particle on a
+/// lattice of spacing `dx` are multiplied by, so that the operator is exact for quadratics on
+/// the lattice (a discrete normalisation in the spirit of the corrected Laplacians of
+/// Fatehi & Manzari 2011; dimensionless).
+pub fn lattice_correction<K: Kernel>(k: &K, dx: f64, three_d: bool) -> f64 {
+    1.0 / lattice_second_moment(k, dx, three_d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sph::kernel::{CubicSpline, Dim, Kernel};
+
+    /// The lattice moments of the cubic spline at h = 1.3 dx with η² = 0.01h², against an
+    /// independent brute-force sum (a Python loop over the same lattice offsets, written from
+    /// the formulas, not this code): 0.9998422 in 2D, 0.9848505 in 3D, to 1e-6 (both are
+    /// sums of a few hundred terms of size ~0.05, exact to ~1e-14 in f64; the reference was
+    /// printed to 7 digits). The moment does not depend on dx (F scales as dx⁻⁴·dx^(d+2)·dx^−d).
+    #[test]
+    fn the_lattice_moments_of_the_cubic_spline_are_the_brute_force_ones() {
+        for dx in [1.0, 0.05, 0.003] {
+            let k2 = CubicSpline::new_in(1.3 * dx, Dim::Two);
+            let k3 = CubicSpline::new_in(1.3 * dx, Dim::Three);
+            let (m2, m3) = (
+                lattice_second_moment(&k2, dx, false),
+                lattice_second_moment(&k3, dx, true),
+            );
+            assert!((m2 - 0.999_842_2).abs() < 1e-6, "2D moment {m2} at dx {dx}");
+            assert!((m3 - 0.984_850_5).abs() < 1e-6, "3D moment {m3} at dx {dx}");
+            assert!((lattice_correction(&k3, dx, true) * m3 - 1.0).abs() < 1e-15);
+        }
+    }
 }
