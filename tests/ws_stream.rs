@@ -110,6 +110,8 @@ async fn heat_plate_streams_to_end_and_its_results_match_a_local_run() {
                 assert_eq!(v["data"]["x"].as_array().unwrap().len(), n);
                 assert_eq!(v["data"]["fields"]["T"].as_array().unwrap().len(), n);
                 assert_eq!(v["data"]["units"]["T"], "degC");
+                // 2D messages are as before issue #14: no z.
+                assert!(v["data"].get("z").is_none() && v["data"]["units"].get("z").is_none());
             }
             "end" => end = Some(v.clone()),
             _ => {}
@@ -168,6 +170,60 @@ async fn heat_plate_streams_to_end_and_its_results_match_a_local_run() {
         "{rms} vs {}",
         local.errors["rms_T"]
     );
+}
+
+/// A 3D job's JSON snapshots carry `z` (one per point, `units.z` m) beside x and y, and the last
+/// one's positions are the final state's (`final.json`, as f32: the stream's precision).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_3d_job_streams_z_in_its_json_snapshots() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = TestServer::start(config(dir.path())).await;
+    let mut cube: Value =
+        serde_json::from_str(tait::cases::shipped::shipped("heat_cube").unwrap()).unwrap();
+    cube["resolution"]["nx"] = 6.into();
+    let id = s.submit(&cube).await;
+    let mut ws = connect(&s, &format!("/jobs/{id}/stream")).await;
+    let mut last = None;
+    while let Some(m) = next(&mut ws, Duration::from_secs(30)).await {
+        if m.v["type"] == "snapshot" {
+            let d = &m.v["data"];
+            let n = d["count"].as_u64().unwrap() as usize;
+            for axis in ["x", "y", "z"] {
+                assert_eq!(d[axis].as_array().map(Vec::len), Some(n), "{axis}");
+                assert_eq!(d["units"][axis], "m");
+            }
+            last = Some(d.clone());
+        }
+    }
+    let last = last.expect("a snapshot");
+    let info = s.get_json(&format!("/jobs/{id}")).await;
+    assert_eq!(info["status"], "successful");
+    let fin = s
+        .get(&format!("/jobs/{id}/results/final.json"))
+        .await
+        .bytes()
+        .await
+        .unwrap();
+    let got = dir.path().join("final.json");
+    std::fs::write(&got, &fin).unwrap();
+    let snap = tait::io::json::read_final_json(&got).unwrap();
+    assert_eq!(last["count"].as_u64().unwrap() as usize, snap.len());
+    for (axis, want) in [("x", &snap.x), ("y", &snap.y), ("z", &snap.z)] {
+        let got: Vec<f32> = last[axis]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap() as f32)
+            .collect();
+        let want: Vec<f32> = want.iter().map(|&v| v as f32).collect();
+        assert_eq!(got, want, "{axis} of the last snapshot vs final.json");
+    }
+    // Not a plane: the cube's inner particles span its depth.
+    let zs = &snap.z;
+    let (lo, hi) = zs
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &z| (a.min(z), b.max(z)));
+    assert!(hi - lo > 0.5, "z spans {lo}..{hi}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
