@@ -325,11 +325,11 @@ fn wall_guard_mirrors_a_particle_back_and_counts_it() {
                 ..cavity_params(n)
             },
         );
-        let top = (0..p.x.len())
+        let top = (0..p.len())
             .filter(|&i| p.kind[i] == tait::sph::snapshot::ParticleKind::Fluid)
-            .max_by(|&a, &b| p.y[a].total_cmp(&p.y[b]))
+            .max_by(|&a, &b| p.pos[1][a].total_cmp(&p.pos[1][b]))
             .expect("fluid");
-        p.vy[top] = 8.0;
+        p.vel[1][top] = 8.0;
         let mut sim = FluidSim::new(p).expect("valid");
         let ctl = Control {
             max_steps: 40,

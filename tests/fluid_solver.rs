@@ -228,8 +228,8 @@ fn acoustic_wave(n: usize) -> tait::sph::fluid::FluidProblem {
     let mut prob = taylor_green(n, 0.0, tg_params(n));
     prob.params.nu = 0.0;
     prob.params.density = DensityMode::Continuity;
-    for i in 0..prob.x.len() {
-        prob.rho[i] = 1.0 + 1e-3 * (2.0 * std::f64::consts::PI * prob.x[i]).cos();
+    for i in 0..prob.len() {
+        prob.rho[i] = 1.0 + 1e-3 * (2.0 * std::f64::consts::PI * prob.pos[0][i]).cos();
     }
     prob
 }

@@ -109,12 +109,12 @@ fn jitter_is_deterministic_for_a_seed_moves_only_fluid_and_stays_in_the_containe
         f.problem(&c, 1.0 / 20.0).expect("lays out")
     };
     let (a, b, other) = (lay_out(0.1, 7), lay_out(0.1, 7), lay_out(0.1, 8));
-    assert_eq!((&a.x, &a.y), (&b.x, &b.y), "same seed, same start");
-    assert_ne!(a.x, other.x, "another seed, another start");
+    assert_eq!(a.pos, b.pos, "same seed, same start");
+    assert_ne!(a.pos[0], other.pos[0], "another seed, another start");
     let dx = 1.0 / 20.0;
     let mut largest: f64 = 0.0;
-    for i in 0..a.x.len() {
-        let (ox, oy) = (a.x[i] - plain.x[i], a.y[i] - plain.y[i]);
+    for i in 0..a.len() {
+        let (ox, oy) = (a.pos[0][i] - plain.pos[0][i], a.pos[1][i] - plain.pos[1][i]);
         if a.kind[i] == ParticleKind::Fluid {
             // Within ±0.1·dx per axis (1e-12: rounding of the site coordinates).
             assert!(ox.abs() <= 0.1 * dx + 1e-12 && oy.abs() <= 0.1 * dx + 1e-12);
@@ -128,9 +128,10 @@ fn jitter_is_deterministic_for_a_seed_moves_only_fluid_and_stays_in_the_containe
     assert!(largest > 0.09 * dx, "largest offset {largest}");
     // The largest allowed fraction keeps every fluid particle strictly inside the unit box.
     let edge = lay_out(MAX_JITTER_FRACTION, 3);
-    for i in 0..edge.x.len() {
+    for i in 0..edge.len() {
         if edge.kind[i] == ParticleKind::Fluid {
-            assert!(edge.x[i] > 0.0 && edge.x[i] < 1.0 && edge.y[i] > 0.0 && edge.y[i] < 1.0);
+            let (x, y) = (edge.pos[0][i], edge.pos[1][i]);
+            assert!(x > 0.0 && x < 1.0 && y > 0.0 && y < 1.0);
         }
     }
 }

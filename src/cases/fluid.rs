@@ -436,12 +436,12 @@ impl FluidSpec {
             jitter_positions(&mut x, &mut y, &fluid, &d, dx, j);
         }
         let mut p = FluidProblem::lattice(x, y, kind, params);
-        p.vx = vx;
-        p.vy = vy;
+        p.vel = [vx, vy];
         p.periodicity = Periodicity {
             x: px.then_some((d.min[0], d.width())),
             y: py.then_some((d.min[1], d.height())),
-        };
+        }
+        .into();
         let open = |e: Edge| matches!(self.edges.get(e), FluidEdge::Periodic | FluidEdge::Free);
         p.container = Some(Aabb {
             min: [
@@ -482,9 +482,9 @@ impl FluidSpec {
             let g = self.gravity[1].abs();
             let dx = p.params.dx;
             let top = self.fluid_region.map_or(d.max[1], |r| r.max[1]);
-            for i in 0..p.x.len() {
+            for i in 0..p.len() {
                 if p.kind[i] == ParticleKind::Fluid {
-                    p.rho[i] = eos.density(self.density * g * (top - p.y[i]));
+                    p.rho[i] = eos.density(self.density * g * (top - p.pos[1][i]));
                     // The particle fills its lattice cell: V = m/ρ = Δx². With m = ρ₀Δx² the
                     // compressed density would shrink every volume by ρ₀/ρ and the column's
                     // weight would come out ≈ ρ₀gH(1 + 2δ₀) at the bottom (δ₀ = ρ/ρ₀ − 1 there).
@@ -495,14 +495,14 @@ impl FluidSpec {
         if self.initial == FluidInitial::TaylorGreen {
             let l = d.width();
             let u = self.reference_velocity;
-            for i in 0..p.x.len() {
+            for i in 0..p.len() {
                 if p.kind[i] != ParticleKind::Fluid {
                     continue;
                 }
-                let a = 2.0 * PI * (p.x[i] - d.min[0]) / l;
-                let b = 2.0 * PI * (p.y[i] - d.min[1]) / l;
-                p.vx[i] = -u * a.cos() * b.sin();
-                p.vy[i] = u * a.sin() * b.cos();
+                let a = 2.0 * PI * (p.pos[0][i] - d.min[0]) / l;
+                let b = 2.0 * PI * (p.pos[1][i] - d.min[1]) / l;
+                p.vel[0][i] = -u * a.cos() * b.sin();
+                p.vel[1][i] = u * a.sin() * b.cos();
                 let pr = -0.25 * self.density * u * u * ((2.0 * a).cos() + (2.0 * b).cos());
                 p.rho[i] = eos.density(pr);
             }

@@ -1,7 +1,7 @@
 //! Checkpoint files: one per checkpoint, in a run's `checkpoints/` folder, written atomically
 //! ([`super::atomic::write_atomic`]: temporary file, fsync, rename, fsync of the folder).
 //!
-//! # Format (version 2)
+//! # Format (version 3)
 //!
 //! | offset | bytes | content |
 //! |-------:|------:|---------|
@@ -31,9 +31,11 @@ use std::path::{Path, PathBuf};
 
 /// The file's first 8 bytes.
 pub const MAGIC: &[u8; 8] = b"TAITCKPT";
-/// The payload layout this build reads and writes. Version 2: the fluid state no longer holds
-/// the first Δt (the run loop's state does, as it did already); version 1 files are refused.
-pub const FORMAT_VERSION: u32 = 2;
+/// The payload layout this build reads and writes. Version 3: the fluid state is one layout for
+/// 2D and 3D (per-axis lists, flattened per-particle vectors, the dimension named). Version 2
+/// had dropped the first Δt from the fluid state (the run loop's state holds it). Files of
+/// other versions are refused.
+pub const FORMAT_VERSION: u32 = 3;
 /// Header bytes before the payload.
 pub const HEADER_LEN: usize = 56;
 /// A finished run's end state.

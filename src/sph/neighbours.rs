@@ -58,14 +58,7 @@ impl Periodicity {
 
     /// The minimum-image rule with the axes resolved once, for per-pair loops.
     pub fn min_image(&self) -> MinImage {
-        let l = [
-            self.x.map_or(0.0, |(_, l)| l),
-            self.y.map_or(0.0, |(_, l)| l),
-        ];
-        MinImage {
-            l,
-            half: [0.5 * l[0], 0.5 * l[1]],
-        }
+        MinImage::of(&[self.x, self.y])
     }
 }
 
@@ -73,12 +66,29 @@ impl Periodicity {
 /// 0, for which the compare-and-subtract is the identity. Written as selects so the compiler
 /// emits no jump (on a non-periodic axis the comparison is a coin toss per pair).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MinImage {
-    l: [f64; 2],
-    half: [f64; 2],
+pub struct MinImage<const D: usize = 2> {
+    l: [f64; D],
+    half: [f64; D],
 }
 
-impl MinImage {
+impl<const D: usize> MinImage<D> {
+    /// The rule of periodic axes `axes` (`(min, length)` per periodic axis).
+    pub fn of(axes: &Axes<D>) -> Self {
+        let l = axes.map(|p| p.map_or(0.0, |(_, l)| l));
+        Self {
+            l,
+            half: l.map(|l| 0.5 * l),
+        }
+    }
+
+    /// The minimum-image separation of two positions inside the periodic box, m.
+    #[inline(always)]
+    pub fn delta_d(&self, d: [f64; D]) -> [f64; D] {
+        std::array::from_fn(|i| select_image(d[i], self.l[i], self.half[i]))
+    }
+}
+
+impl MinImage<2> {
     /// The minimum-image separation of two positions inside the periodic box, m.
     #[inline(always)]
     pub fn delta(&self, dx: f64, dy: f64) -> (f64, f64) {
@@ -86,6 +96,65 @@ impl MinImage {
             select_image(dx, self.l[0], self.half[0]),
             select_image(dy, self.l[1], self.half[1]),
         )
+    }
+}
+
+/// Periodic axes of a scene in D dimensions (the dimension-generic form of [`Periodicity`]):
+/// axis i is periodic on `[min, min + length)` when `axes[i]` is `Some((min, length))`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Periodic<const D: usize> {
+    pub axes: Axes<D>,
+}
+
+impl<const D: usize> Default for Periodic<D> {
+    fn default() -> Self {
+        Self { axes: [None; D] }
+    }
+}
+
+impl From<Periodicity> for Periodic<2> {
+    fn from(p: Periodicity) -> Self {
+        Self { axes: [p.x, p.y] }
+    }
+}
+
+impl<const D: usize> Periodic<D> {
+    /// No periodic axis.
+    pub const NONE: Periodic<D> = Periodic { axes: [None; D] };
+
+    /// The minimum-image separation of a raw separation inside the periodic box, m
+    /// ([`Periodicity::delta`]).
+    #[inline]
+    pub fn delta(&self, d: [f64; D]) -> [f64; D] {
+        self.min_image().delta_d(d)
+    }
+
+    /// Wraps a position back into the periodic box, m ([`Periodicity::wrap`]).
+    #[inline]
+    pub fn wrap(&self, mut p: [f64; D]) -> [f64; D] {
+        for (x, axis) in p.iter_mut().zip(self.axes.iter()) {
+            if let Some((m, l)) = *axis {
+                *x = m + (*x - m).rem_euclid(l);
+                if *x >= m + l {
+                    *x = m;
+                }
+            }
+        }
+        p
+    }
+
+    pub fn is_periodic(&self) -> bool {
+        self.axes.iter().any(|a| a.is_some())
+    }
+
+    /// Whether axis `i` is periodic.
+    pub fn periodic_along(&self, i: usize) -> bool {
+        self.axes[i].is_some()
+    }
+
+    /// The minimum-image rule with the axes resolved once, for per-pair loops.
+    pub fn min_image(&self) -> MinImage<D> {
+        MinImage::of(&self.axes)
     }
 }
 

@@ -41,7 +41,7 @@ pub fn cavity(n: usize, layers: usize, u: f64, params: FluidParams) -> FluidProb
         }
     }
     let mut p = FluidProblem::lattice(x, y, kind, params);
-    p.vx = vx;
+    p.vel[0] = vx;
     p.container = Some(tait::sph::boundary::seed_reflect::Aabb {
         min: [0.0, 0.0],
         max: [1.0, 1.0],
@@ -69,17 +69,18 @@ pub fn taylor_green(n: usize, u: f64, params: FluidParams) -> FluidProblem {
     );
     let rho0 = params.rho0;
     let mut p = FluidProblem::lattice(x, y, kind, params);
-    for i in 0..p.x.len() {
-        let (a, b) = (2.0 * PI * p.x[i], 2.0 * PI * p.y[i]);
-        p.vx[i] = -u * a.cos() * b.sin();
-        p.vy[i] = u * a.sin() * b.cos();
+    for i in 0..p.len() {
+        let (a, b) = (2.0 * PI * p.pos[0][i], 2.0 * PI * p.pos[1][i]);
+        p.vel[0][i] = -u * a.cos() * b.sin();
+        p.vel[1][i] = u * a.sin() * b.cos();
         let pr = -0.25 * rho0 * u * u * ((2.0 * a).cos() + (2.0 * b).cos());
         p.rho[i] = eos.density(pr);
     }
     p.periodicity = tait::sph::neighbours::Periodicity {
         x: Some((0.0, 1.0)),
         y: Some((0.0, 1.0)),
-    };
+    }
+    .into();
     p
 }
 
@@ -112,11 +113,12 @@ pub fn channel(
         }
     }
     let mut p = FluidProblem::lattice(x, y, kind, params);
-    p.vx = vx;
+    p.vel[0] = vx;
     p.periodicity = tait::sph::neighbours::Periodicity {
         x: Some((0.0, ncol as f64 * dx)),
         y: None,
-    };
+    }
+    .into();
     p.container = Some(tait::sph::boundary::seed_reflect::Aabb {
         min: [f64::NEG_INFINITY, 0.0],
         max: [f64::INFINITY, width],
@@ -185,7 +187,7 @@ pub fn seed_cavity(l: f64, u: f64, params: FluidParams) -> FluidProblem {
         }
     }
     let mut p = FluidProblem::lattice(x, y, kind, params);
-    p.vx = vx;
+    p.vel[0] = vx;
     p.container = Some(tait::sph::boundary::seed_reflect::Aabb {
         min: [0.0, 0.0],
         max: [l, l],

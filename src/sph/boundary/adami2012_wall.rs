@@ -9,35 +9,45 @@
 //! A wall particle with no fluid neighbour keeps p = 0, ρ = ρ₀ and ṽ = v_wall.
 
 use crate::sph::kernel::Kernel;
-use crate::sph::neighbours::{NeighbourList, Periodicity};
+use crate::sph::neighbours::{NeighbourList, Periodic};
 use crate::sph::physics::tait_eos::TaitEos;
 use rayon::prelude::*;
 
-/// What the fluid tells each wall particle.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct WallState {
+/// What the fluid tells each wall particle (D = 2 or 3 dimensions).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WallState<const D: usize = 2> {
     /// Extrapolated pressure, Pa.
     pub p: f64,
     /// Density from the inverse EOS, kg/m³.
     pub rho: f64,
     /// Velocity the viscous term uses for this wall particle, 2 v_wall − ṽ_w, m/s.
-    pub v_noslip: [f64; 2],
+    pub v_noslip: [f64; D],
+}
+
+impl<const D: usize> Default for WallState<D> {
+    fn default() -> Self {
+        Self {
+            p: 0.0,
+            rho: 0.0,
+            v_noslip: [0.0; D],
+        }
+    }
 }
 
 /// Inputs of the wall pass: fluid particles are indices `0..n_fluid`, walls `n_fluid..`.
-pub struct WallInputs<'a> {
+pub struct WallInputs<'a, const D: usize = 2> {
     pub n_fluid: usize,
-    pub x: &'a [f64],
-    pub y: &'a [f64],
-    pub vx: &'a [f64],
-    pub vy: &'a [f64],
+    /// Positions by axis, m.
+    pub pos: [&'a [f64]; D],
+    /// Velocities by axis, m/s.
+    pub vel: [&'a [f64]; D],
     pub rho: &'a [f64],
     pub p: &'a [f64],
     /// Prescribed wall velocities, indexed by wall number (particle index − n_fluid), m/s.
-    pub wall_v: &'a [[f64; 2]],
+    pub wall_v: &'a [[f64; D]],
     /// Body force per unit mass g, m/s².
-    pub gravity: [f64; 2],
-    pub periodicity: &'a Periodicity,
+    pub gravity: [f64; D],
+    pub periodicity: &'a Periodic<D>,
     pub neighbours: &'a NeighbourList,
     pub eos: &'a TaitEos,
     /// Clamp p_w at 0 (no wall tension; free-surface flows).
@@ -46,36 +56,49 @@ pub struct WallInputs<'a> {
 
 /// Fills `out[w]` for every wall particle w (gather over fluid neighbours; walls never move, so
 /// a_w = 0).
-pub fn extrapolate<K: Kernel>(k: &K, inp: &WallInputs<'_>, out: &mut [WallState]) {
+pub fn extrapolate<K: Kernel, const D: usize>(
+    k: &K,
+    inp: &WallInputs<'_, D>,
+    out: &mut [WallState<D>],
+) {
     let nf = inp.n_fluid;
+    let img = inp.periodicity.min_image();
     out.par_iter_mut().enumerate().for_each(|(iw, o)| {
         let w = nf + iw;
-        let (mut sw, mut sp, mut srx, mut sry, mut su, mut sv) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut sw, mut sp) = (0.0, 0.0);
+        let (mut sr, mut su) = ([0.0; D], [0.0; D]);
+        let xw: [f64; D] = std::array::from_fn(|i| inp.pos[i][w]);
         for &b in inp.neighbours.of(w) {
             let f = b as usize;
             if f >= nf {
                 continue;
             }
-            let (dx, dy) = inp
-                .periodicity
-                .delta(inp.x[w] - inp.x[f], inp.y[w] - inp.y[f]);
-            let wgt = k.w((dx * dx + dy * dy).sqrt());
+            let d = img.delta_d(std::array::from_fn(|i| xw[i] - inp.pos[i][f]));
+            let mut r2 = d[0] * d[0];
+            for di in &d[1..] {
+                r2 += di * di;
+            }
+            let wgt = k.w(r2.sqrt());
             sw += wgt;
             sp += inp.p[f] * wgt;
-            srx += inp.rho[f] * dx * wgt;
-            sry += inp.rho[f] * dy * wgt;
-            su += inp.vx[f] * wgt;
-            sv += inp.vy[f] * wgt;
+            for i in 0..D {
+                sr[i] += inp.rho[f] * d[i] * wgt;
+                su[i] += inp.vel[i][f] * wgt;
+            }
         }
         let vw = inp.wall_v[iw];
         if sw > 0.0 {
-            let mut p = (sp + inp.gravity[0] * srx + inp.gravity[1] * sry) / sw;
+            let mut num = sp;
+            for i in 0..D {
+                num += inp.gravity[i] * sr[i];
+            }
+            let mut p = num / sw;
             if inp.nonnegative {
                 p = p.max(0.0);
             }
             o.p = p;
             o.rho = inp.eos.density(p);
-            o.v_noslip = [2.0 * vw[0] - su / sw, 2.0 * vw[1] - sv / sw];
+            o.v_noslip = std::array::from_fn(|i| 2.0 * vw[i] - su[i] / sw);
         } else {
             o.p = 0.0;
             o.rho = inp.eos.rho0;

@@ -3,25 +3,37 @@
 //! crosses a wall plane is put back by mirroring its position and its normal velocity is
 //! reversed and scaled by a restitution coefficient e (e = 1 elastic, e < 1 damped).
 
-/// An axis-aligned box the fluid must stay inside, m.
+/// An axis-aligned box the fluid must stay inside, m (in D = 2 or 3 dimensions).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Aabb {
-    pub min: [f64; 2],
-    pub max: [f64; 2],
+pub struct Aabb<const D: usize = 2> {
+    pub min: [f64; D],
+    pub max: [f64; D],
 }
 
-impl Aabb {
+impl Aabb<2> {
     pub fn contains(&self, x: f64, y: f64) -> bool {
-        x >= self.min[0] && x <= self.max[0] && y >= self.min[1] && y <= self.max[1]
+        self.contains_point(&[x, y])
     }
 }
 
-/// Reflects a particle at (x, y) with velocity v back into `walls`; returns whether it had
+impl<const D: usize> Aabb<D> {
+    /// Whether `p` lies inside or on the box.
+    pub fn contains_point(&self, p: &[f64; D]) -> bool {
+        (0..D).all(|i| p[i] >= self.min[i] && p[i] <= self.max[i])
+    }
+}
+
+/// Reflects a particle at `pos` with velocity `vel` back into `walls`; returns whether it had
 /// crossed. Mirroring is done once per axis; a particle beyond twice the box stays clamped.
 #[inline]
-pub fn reflect(walls: &Aabb, restitution: f64, pos: &mut [f64; 2], vel: &mut [f64; 2]) -> bool {
+pub fn reflect<const D: usize>(
+    walls: &Aabb<D>,
+    restitution: f64,
+    pos: &mut [f64; D],
+    vel: &mut [f64; D],
+) -> bool {
     let mut crossed = false;
-    for axis in 0..2 {
+    for axis in 0..D {
         let (lo, hi) = (walls.min[axis], walls.max[axis]);
         if pos[axis] < lo {
             pos[axis] = (2.0 * lo - pos[axis]).min(hi);

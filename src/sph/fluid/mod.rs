@@ -9,7 +9,7 @@
 //!   laminar viscosity, Monaghan artificial viscosity, body force, transport-velocity artificial
 //!   stress;
 //! - walls: Adami et al. (2012) dummy particles, or the seed's fixed particles plus reflection;
-//!   periodic axes through [`Periodicity`].
+//!   periodic axes through [`Periodic`].
 //!
 //! Particle order inside the scene is fluid first, then walls; `id` maps back to the caller's
 //! order, which snapshots keep.
@@ -25,7 +25,7 @@ use crate::sph::boundary::seed_reflect::Aabb;
 use crate::sph::integrate::timestep::TimeStepControl;
 use crate::sph::integrate::Integrator;
 use crate::sph::kernel::KernelKind;
-use crate::sph::neighbours::Periodicity;
+use crate::sph::neighbours::Periodic;
 use crate::sph::snapshot::ParticleKind;
 
 /// How density is obtained.
@@ -59,7 +59,7 @@ pub enum WallMode {
 
 /// Every tunable of the fluid solver. Units SI; per unit depth in 2D (masses kg/m, volumes m²).
 #[derive(Debug, Clone, PartialEq)]
-pub struct FluidParams {
+pub struct FluidParams<const D: usize = 2> {
     /// Reference density ρ₀, kg/m³. Default 1000.
     pub rho0: f64,
     /// Artificial sound speed c₀, m/s. Default 10 (10·U for U = 1 m/s).
@@ -75,7 +75,7 @@ pub struct FluidParams {
     /// Kinematic viscosity ν, m²/s. Default 0 (no viscous pass).
     pub nu: f64,
     /// Body force per unit mass g, m/s². Default 0.
-    pub gravity: [f64; 2],
+    pub gravity: [f64; D],
     /// Smoothing kernel. Default quintic spline.
     pub kernel: KernelKind,
     /// Smoothing length h, m.
@@ -132,7 +132,7 @@ pub struct FluidParams {
     pub wall_guard: bool,
 }
 
-impl Default for FluidParams {
+impl<const D: usize> Default for FluidParams<D> {
     fn default() -> Self {
         Self {
             rho0: 1000.0,
@@ -141,7 +141,7 @@ impl Default for FluidParams {
             eos_b: None,
             background_pressure: 0.0,
             nu: 0.0,
-            gravity: [0.0, 0.0],
+            gravity: [0.0; D],
             kernel: KernelKind::Quintic,
             h: 0.02,
             dx: 0.02,
@@ -202,7 +202,7 @@ fn non_negative(field: &'static str, v: f64) -> Result<(), FluidError> {
     }
 }
 
-impl FluidParams {
+impl<const D: usize> FluidParams<D> {
     /// Checks every field; the error names the first bad one.
     pub fn validate(&self) -> Result<(), FluidError> {
         positive("rho0", self.rho0)?;
@@ -304,14 +304,18 @@ pub struct Plan {
 }
 
 impl Plan {
-    pub fn from_params(p: &FluidParams, has_walls: bool, has_container: bool) -> Self {
+    pub fn from_params<const D: usize>(
+        p: &FluidParams<D>,
+        has_walls: bool,
+        has_container: bool,
+    ) -> Self {
         Self {
             summation_density: p.density == DensityMode::Summation,
             viscosity: p.nu > 0.0,
             artificial_viscosity: p.artificial_viscosity > 0.0,
             delta_sph: p.delta_sph > 0.0 && p.density == DensityMode::Continuity,
             transport_velocity: p.transport_velocity.is_some(),
-            gravity: p.gravity != [0.0, 0.0],
+            gravity: p.gravity.iter().any(|&g| g != 0.0),
             adami_walls: has_walls && p.wall == WallMode::Adami2012,
             reflect: has_container && matches!(p.wall, WallMode::Seed { .. }),
             wall_guard: has_container && has_walls && p.wall == WallMode::Adami2012 && p.wall_guard,
@@ -340,7 +344,7 @@ impl Plan {
     }
 
     /// A one-line description for [`RunInfo::method`](crate::sph::observer::RunInfo).
-    pub fn describe(&self, p: &FluidParams) -> String {
+    pub fn describe<const D: usize>(&self, p: &FluidParams<D>) -> String {
         let mut s = format!(
             "WCSPH ({}, {}, {} kernel h/dx={:.2}",
             if self.summation_density {
@@ -384,62 +388,86 @@ impl Plan {
     }
 }
 
-/// A fluid scene as plain arrays (caller's order, any mix of fluid and boundary particles).
+/// A fluid scene as plain arrays (caller's order, any mix of fluid and boundary particles), in
+/// D = 2 or 3 dimensions.
 #[derive(Debug, Clone, PartialEq)]
-pub struct FluidProblem {
-    /// Positions, m.
-    pub x: Vec<f64>,
-    pub y: Vec<f64>,
-    /// Initial velocities of fluid particles; the prescribed velocity of boundary particles, m/s.
-    pub vx: Vec<f64>,
-    pub vy: Vec<f64>,
-    /// Masses, kg per unit depth (ρ₀·Δx² for a square lattice).
+pub struct FluidProblem<const D: usize = 2> {
+    /// Positions by axis (`pos[0]` x, `pos[1]` y, `pos[2]` z), m.
+    pub pos: [Vec<f64>; D],
+    /// Initial velocities of fluid particles; the prescribed velocity of boundary particles,
+    /// by axis, m/s.
+    pub vel: [Vec<f64>; D],
+    /// Masses, kg (per unit depth in 2D: ρ₀·Δx² for a square lattice, ρ₀·Δx³ for a cubic one).
     pub mass: Vec<f64>,
     /// Initial densities, kg/m³ (ignored with summation density).
     pub rho: Vec<f64>,
     pub kind: Vec<ParticleKind>,
-    pub params: FluidParams,
-    pub periodicity: Periodicity,
+    pub params: FluidParams<D>,
+    pub periodicity: Periodic<D>,
     /// The box fluid particles must stay in: leaving it is a wall crossing (diverged) with
     /// Adami walls, and triggers the reflection with seed walls. `None` = no check.
-    pub container: Option<Aabb>,
+    pub container: Option<Aabb<D>>,
     /// The box particles must not leave (escape = diverged); non-periodic axes only.
     /// `None` = the initial bounding box grown by 10 support radii.
-    pub domain: Option<Aabb>,
+    pub domain: Option<Aabb<D>>,
 }
 
-impl FluidProblem {
-    /// A problem with every particle at rest at density ρ₀ and mass ρ₀·Δx² (Δx = `params.dx`).
+impl FluidProblem<2> {
+    /// A 2D problem with every particle at rest at density ρ₀ and mass ρ₀·Δx² (Δx = `params.dx`).
     pub fn lattice(x: Vec<f64>, y: Vec<f64>, kind: Vec<ParticleKind>, params: FluidParams) -> Self {
-        let n = x.len();
-        let m = params.rho0 * params.dx * params.dx;
+        Self::lattice_in([x, y], kind, params)
+    }
+}
+
+impl<const D: usize> FluidProblem<D> {
+    /// A problem with every particle at rest at density ρ₀ and mass ρ₀·Δx^D (Δx = `params.dx`).
+    pub fn lattice_in(pos: [Vec<f64>; D], kind: Vec<ParticleKind>, params: FluidParams<D>) -> Self {
+        let n = pos[0].len();
+        // ρ₀·Δx·Δx(·Δx), multiplied in that order (as the 2D lattice always was).
+        let m = (0..D).fold(params.rho0, |m, _| m * params.dx);
         Self {
-            vx: vec![0.0; n],
-            vy: vec![0.0; n],
+            vel: std::array::from_fn(|_| vec![0.0; n]),
             mass: vec![m; n],
             rho: vec![params.rho0; n],
-            x,
-            y,
+            pos,
             kind,
             params,
-            periodicity: Periodicity::NONE,
+            periodicity: Periodic::NONE,
             container: None,
             domain: None,
         }
     }
 
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.pos[0].len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
     /// Checks lengths, finiteness and the parameters.
     pub fn validate(&self) -> Result<(), FluidError> {
+        const POS: [&str; 3] = ["x", "y", "z"];
+        const VEL: [&str; 3] = ["vx", "vy", "vz"];
+        if !(D == 2 || D == 3) {
+            return Err(bad(
+                "pos",
+                format!("{D} dimensions; only 2 and 3 are supported"),
+            ));
+        }
         self.params.validate()?;
-        let n = self.x.len();
-        for (name, len) in [
-            ("y", self.y.len()),
-            ("vx", self.vx.len()),
-            ("vy", self.vy.len()),
-            ("mass", self.mass.len()),
-            ("rho", self.rho.len()),
-            ("kind", self.kind.len()),
-        ] {
+        let n = self.len();
+        let lens = (1..D)
+            .map(|i| (POS[i], self.pos[i].len()))
+            .chain((0..D).map(|i| (VEL[i], self.vel[i].len())))
+            .chain([
+                ("mass", self.mass.len()),
+                ("rho", self.rho.len()),
+                ("kind", self.kind.len()),
+            ]);
+        for (name, len) in lens {
             if len != n {
                 return Err(bad(name, format!("has {len} entries, x has {n}")));
             }
@@ -447,12 +475,10 @@ impl FluidProblem {
         if !self.kind.contains(&ParticleKind::Fluid) {
             return Err(bad("kind", "no fluid particle"));
         }
-        for (name, v) in [
-            ("x", &self.x),
-            ("y", &self.y),
-            ("vx", &self.vx),
-            ("vy", &self.vy),
-        ] {
+        let arrays = (0..D)
+            .map(|i| (POS[i], &self.pos[i]))
+            .chain((0..D).map(|i| (VEL[i], &self.vel[i])));
+        for (name, v) in arrays {
             if let Some(i) = v.iter().position(|a| !a.is_finite()) {
                 return Err(bad(name, format!("particle {i} is not finite")));
             }
@@ -466,11 +492,9 @@ impl FluidProblem {
                 format!("particle {i} has a non-positive density"),
             ));
         }
-        for (axis, p) in [
-            ("periodicity.x", self.periodicity.x),
-            ("periodicity.y", self.periodicity.y),
-        ] {
-            if let Some((m, l)) = p {
+        const AXES: [&str; 3] = ["periodicity.x", "periodicity.y", "periodicity.z"];
+        for (axis, p) in AXES.iter().zip(self.periodicity.axes.iter()) {
+            if let Some((m, l)) = *p {
                 if !(m.is_finite() && l.is_finite() && l > 0.0) {
                     return Err(bad(axis, "needs a finite minimum and a positive length"));
                 }

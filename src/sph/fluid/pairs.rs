@@ -15,7 +15,7 @@
 //! 1/(r² + ε²) together, one for 1/(ρ_a + ρ_b) (the density-weighted pressure of Hu & Adams, the
 //! harmonic viscosity mean and the mean density of artificial viscosity).
 
-use super::sim::Deriv;
+use super::sim::{dot, norm2, Deriv};
 use crate::sph::half_list::HalfList;
 use crate::sph::kernel::Kernel;
 use crate::sph::neighbours::{MinImage, NeighbourList};
@@ -36,17 +36,16 @@ use rayon::prelude::*;
 /// Taylor–Green 100² 0.97 → 0.35 %, 50² 0.82 → 0.74 % (`tait validate`, `tait run`).
 pub(crate) const EPS2_OVER_H2: f64 = 1e-4;
 
-/// A neighbour as the momentum loop sees it.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub(crate) struct Nb {
+/// A neighbour as the momentum loop sees it (D = 2 or 3 dimensions).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Nb<const D: usize = 2> {
     /// Position, m.
-    pub x: f64,
-    pub y: f64,
+    pub x: [f64; D],
     /// Kinematic velocity (fluid: v; wall: its prescribed velocity), m/s.
-    pub v: [f64; 2],
+    pub v: [f64; D],
     /// Velocity the viscous term sees (fluid: v; wall: the no-slip 2v_w − ṽ of Adami 2012), m/s.
-    pub vn: [f64; 2],
-    /// Density, kg/m³; pressure, Pa; volume, m²; mass, kg (per unit depth).
+    pub vn: [f64; D],
+    /// Density, kg/m³; pressure, Pa; volume, m^D; mass, kg (per unit depth in 2D).
     pub rho: f64,
     pub p: f64,
     pub vol: f64,
@@ -56,18 +55,35 @@ pub(crate) struct Nb {
     /// p/ρ², Pa·m⁶/kg² (symmetric pressure form).
     pub p_rho2: f64,
     /// Transport-velocity artificial stress A = ρ v ⊗ (ṽ − v), Pa (zero for walls).
-    pub stress: [f64; 4],
+    pub stress: [[f64; D]; D],
     /// 1 for fluid, 0 for walls: the artificial-stress term is fluid–fluid only.
     pub fluid: f64,
 }
 
+impl<const D: usize> Default for Nb<D> {
+    fn default() -> Self {
+        Self {
+            x: [0.0; D],
+            v: [0.0; D],
+            vn: [0.0; D],
+            rho: 0.0,
+            p: 0.0,
+            vol: 0.0,
+            mass: 0.0,
+            inv_mass: 0.0,
+            p_rho2: 0.0,
+            stress: [[0.0; D]; D],
+            fluid: 0.0,
+        }
+    }
+}
+
 /// A neighbour as the continuity loop sees it.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub(crate) struct Cb {
-    pub x: f64,
-    pub y: f64,
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Cb<const D: usize = 2> {
+    pub x: [f64; D],
     /// Advection velocity (fluid: ṽ; wall: 0, walls never move), m/s.
-    pub u: [f64; 2],
+    pub u: [f64; D],
     pub rho: f64,
     pub vol: f64,
     pub mass: f64,
@@ -75,13 +91,32 @@ pub(crate) struct Cb {
     pub fluid: f64,
 }
 
+impl<const D: usize> Default for Cb<D> {
+    fn default() -> Self {
+        Self {
+            x: [0.0; D],
+            u: [0.0; D],
+            rho: 0.0,
+            vol: 0.0,
+            mass: 0.0,
+            fluid: 0.0,
+        }
+    }
+}
+
+/// x_a − x_b of two records, by the minimum image when some axis is periodic (`PER`).
+#[inline(always)]
+fn sep<const D: usize, const PER: bool>(img: &MinImage<D>, a: &[f64; D], b: &[f64; D]) -> [f64; D] {
+    separation::<D, PER>(img, std::array::from_fn(|i| a[i] - b[i]))
+}
+
 /// Summation density (Adami et al. 2013, Eq. 4): ρ_a = m_a Σ_b W_ab with the self term, and
-/// the volume V_a = 1/Σ_b W_ab (m²), over fluid and wall neighbours, for the fluid particles
+/// the volume V_a = 1/Σ_b W_ab (m^D), over fluid and wall neighbours, for the fluid particles
 /// `0..vol.len()`.
-pub(crate) fn summation<K: Kernel, const PER: bool>(
+pub(crate) fn summation<K: Kernel, const D: usize, const PER: bool>(
     k: &K,
-    img: &MinImage,
-    pos: &[[f64; 2]],
+    img: &MinImage<D>,
+    pos: &[[f64; D]],
     mass: &[f64],
     nl: &NeighbourList,
     vol: &mut [f64],
@@ -93,12 +128,11 @@ pub(crate) fn summation<K: Kernel, const PER: bool>(
         .with_min_len(64)
         .enumerate()
         .for_each(|(a, (v, r))| {
-            let pa = pos[a];
+            let pa = &pos[a];
             let mut s = w0;
             for &b in nl.of(a) {
-                let pb = pos[b as usize];
-                let (dx, dy) = separation::<PER>(img, pa[0] - pb[0], pa[1] - pb[1]);
-                s += k.w((dx * dx + dy * dy).sqrt());
+                let d = sep::<D, PER>(img, pa, &pos[b as usize]);
+                s += k.w(norm2(&d).sqrt());
             }
             *v = 1.0 / s;
             *r = mass[a] * s;
@@ -107,8 +141,8 @@ pub(crate) fn summation<K: Kernel, const PER: bool>(
 
 /// Scene constants of the momentum loop.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct MomentumConsts {
-    pub img: MinImage,
+pub(crate) struct MomentumConsts<const D: usize = 2> {
+    pub img: MinImage<D>,
     /// ε² = [`EPS2_OVER_H2`]·h², m².
     pub eps2: f64,
     /// Kinematic viscosity ν, m²/s.
@@ -117,13 +151,13 @@ pub(crate) struct MomentumConsts {
     pub pb: f64,
     /// Artificial viscosity α·c₀·h, m²/s.
     pub alpha_c0_h: f64,
-    /// W(Δx) of the shifting anti-clumping term, 1/m².
+    /// W(Δx) of the shifting anti-clumping term, 1/m^D.
     pub w_dx: f64,
     /// Body force, m/s².
-    pub g_body: [f64; 2],
+    pub g_body: [f64; D],
     /// The continuity constants of the fused pass ([`momentum_half_fused`]): δ-SPH on
     /// (`delta`), with the Fourtakas hydrostatic correction (`delta_gravity`).
-    pub density: ContinuityConsts,
+    pub density: ContinuityConsts<D>,
     pub delta: bool,
     pub delta_gravity: bool,
 }
@@ -141,6 +175,7 @@ pub(crate) struct MomentumConsts {
 /// - `SHIFT`: the concentration gradient of Lind et al. (2012).
 pub(crate) fn momentum<
     K: Kernel,
+    const D: usize,
     const VISC: bool,
     const AV: bool,
     const TVF: bool,
@@ -149,18 +184,19 @@ pub(crate) fn momentum<
     const PER: bool,
 >(
     k: &K,
-    c: &MomentumConsts,
-    nbs: &[Nb],
+    c: &MomentumConsts<D>,
+    nbs: &[Nb<D>],
     nl: &NeighbourList,
-    deriv: &mut [Deriv],
+    deriv: &mut [Deriv<D>],
 ) {
-    momentum_with::<K, VISC, AV, TVF, SHIFT, SYM, PER, false>(k, c, nbs, nl, deriv);
+    momentum_with::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, false>(k, c, nbs, nl, deriv);
 }
 
 /// [`momentum`] with the continuity equation fused in, as [`momentum_half_fused`] (the gather
 /// loop it is tested against, and the fallback when the half lists do not hold).
 pub(crate) fn momentum_fused<
     K: Kernel,
+    const D: usize,
     const VISC: bool,
     const AV: bool,
     const SHIFT: bool,
@@ -168,16 +204,17 @@ pub(crate) fn momentum_fused<
     const PER: bool,
 >(
     k: &K,
-    c: &MomentumConsts,
-    nbs: &[Nb],
+    c: &MomentumConsts<D>,
+    nbs: &[Nb<D>],
     nl: &NeighbourList,
-    deriv: &mut [Deriv],
+    deriv: &mut [Deriv<D>],
 ) {
-    momentum_with::<K, VISC, AV, false, SHIFT, SYM, PER, true>(k, c, nbs, nl, deriv);
+    momentum_with::<K, D, VISC, AV, false, SHIFT, SYM, PER, true>(k, c, nbs, nl, deriv);
 }
 
 fn momentum_with<
     K: Kernel,
+    const D: usize,
     const VISC: bool,
     const AV: bool,
     const TVF: bool,
@@ -187,10 +224,10 @@ fn momentum_with<
     const CONT: bool,
 >(
     k: &K,
-    c: &MomentumConsts,
-    nbs: &[Nb],
+    c: &MomentumConsts<D>,
+    nbs: &[Nb<D>],
     nl: &NeighbourList,
-    deriv: &mut [Deriv],
+    deriv: &mut [Deriv<D>],
 ) {
     let (mform, sform) = (!SYM || VISC || TVF, SYM || AV);
     deriv
@@ -199,12 +236,13 @@ fn momentum_with<
         .enumerate()
         .for_each(|(a, d)| {
             let me = &nbs[a];
-            let mut acc = MomentumAcc::default();
+            let mut acc = MomentumAcc::<D>::default();
             let (mut drho, mut drho_d) = (0.0, 0.0);
             for &bb in nl.of(a) {
                 let nb = &nbs[bb as usize];
-                let q =
-                    momentum_pair::<K, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(k, c, me, nb);
+                let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(
+                    k, c, me, nb,
+                );
                 acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
                 if CONT {
                     acc.add_diffusive(&q, 1.0, me.inv_mass, nb.mass);
@@ -212,7 +250,7 @@ fn momentum_with<
                     drho_d += q.xdd[0];
                 }
             }
-            d.a = [acc.a[0] + c.g_body[0], acc.a[1] + c.g_body[1]];
+            d.a = std::array::from_fn(|i| acc.a[i] + c.g_body[i]);
             d.ab = acc.ab;
             d.gc = acc.gc;
             if CONT {
@@ -231,24 +269,25 @@ fn momentum_with<
 /// with its particle factor set to 1 (m_a = 1 for the 1/m_a forms, m_b = 1 for the m_b forms,
 /// V_b = 1 for shifting), so the formulas stay those the unit tests check.
 #[derive(Debug, Clone, Copy)]
-struct MomentumPair {
-    xm: [f64; 2],
-    xs: [f64; 2],
-    xb: [f64; 2],
-    xg: [f64; 2],
+struct MomentumPair<const D: usize> {
+    xm: [f64; D],
+    xs: [f64; D],
+    xb: [f64; D],
+    xg: [f64; D],
     /// dρ/dt of a and of b from this pair (fused continuity, `CONT`), kg/(m³·s), and its δ-SPH
     /// part.
     xd: [f64; 2],
     xdd: [f64; 2],
     /// The diffusive parts of `xm` (viscosity) and `xs` (artificial viscosity) (`CONT`): the
     /// Verlet scheme lags them one level.
-    dm: [f64; 2],
-    ds: [f64; 2],
+    dm: [f64; D],
+    ds: [f64; D],
 }
 
 #[inline(always)]
 fn momentum_pair<
     K: Kernel,
+    const D: usize,
     const VISC: bool,
     const AV: bool,
     const TVF: bool,
@@ -259,18 +298,18 @@ fn momentum_pair<
     const BOTH: bool,
 >(
     k: &K,
-    c: &MomentumConsts,
-    me: &Nb,
-    nb: &Nb,
-) -> MomentumPair {
-    let (dx, dy) = separation::<PER>(&c.img, me.x - nb.x, me.y - nb.y);
-    let r2 = dx * dx + dy * dy;
+    c: &MomentumConsts<D>,
+    me: &Nb<D>,
+    nb: &Nb<D>,
+) -> MomentumPair<D> {
+    let d = sep::<D, PER>(&c.img, &me.x, &nb.x);
+    let r2 = norm2(&d);
     let r = r2.sqrt();
     let r2e = r2 + c.eps2;
     let inv = if r > 0.0 { 1.0 / (r * r2e) } else { 0.0 };
     let fw = k.dw(r) * (inv * r2e);
     let inv_r2e = inv * r;
-    let g = [fw * dx, fw * dy];
+    let g = d.map(|di| fw * di);
     let vv = me.vol * me.vol + nb.vol * nb.vol;
     let inv_rs = if SYM && !VISC && !AV {
         0.0
@@ -278,55 +317,59 @@ fn momentum_pair<
         1.0 / (me.rho + nb.rho)
     };
     let mut out = MomentumPair {
-        xm: [0.0; 2],
-        xs: [0.0; 2],
-        xb: [0.0; 2],
-        xg: [0.0; 2],
+        xm: [0.0; D],
+        xs: [0.0; D],
+        xb: [0.0; D],
+        xg: [0.0; D],
         xd: [0.0; 2],
         xdd: [0.0; 2],
-        dm: [0.0; 2],
-        ds: [0.0; 2],
+        dm: [0.0; D],
+        ds: [0.0; D],
     };
     if SYM {
         let cp = pressure::symmetric(1.0, me.p_rho2, nb.p_rho2);
-        out.xs = [cp * g[0], cp * g[1]];
+        out.xs = g.map(|gi| cp * gi);
     } else {
         let cp = pressure::hu_adams(1.0, vv, me.p, me.rho, nb.p, nb.rho, inv_rs);
-        out.xm = [cp * g[0], cp * g[1]];
+        out.xm = g.map(|gi| cp * gi);
     }
     if VISC {
         let cv = visc::coefficient(1.0, vv, c.nu, me.rho, nb.rho, inv_rs, fw * r2, inv_r2e);
-        let f = [cv * (me.v[0] - nb.vn[0]), cv * (me.v[1] - nb.vn[1])];
-        out.xm[0] += f[0];
-        out.xm[1] += f[1];
+        let f: [f64; D] = std::array::from_fn(|i| cv * (me.v[i] - nb.vn[i]));
+        for i in 0..D {
+            out.xm[i] += f[i];
+        }
         if CONT {
             out.dm = f;
         }
     }
     if TVF {
         let cb = tvf::background(1.0, vv, c.pb);
-        out.xb = [cb * g[0], cb * g[1]];
+        out.xb = g.map(|gi| cb * gi);
         let f = tvf::stress_force(1.0, vv, &me.stress, &nb.stress, g);
-        out.xm[0] += nb.fluid * f[0];
-        out.xm[1] += nb.fluid * f[1];
+        for i in 0..D {
+            out.xm[i] += nb.fluid * f[i];
+        }
     }
     if AV {
-        let vx = (me.v[0] - nb.v[0]) * dx + (me.v[1] - nb.v[1]) * dy;
+        let dv: [f64; D] = std::array::from_fn(|i| me.v[i] - nb.v[i]);
+        let vx = dot(&dv, &d);
         let ca = av::coefficient(1.0, c.alpha_c0_h, vx, inv_r2e, inv_rs);
-        out.xs[0] += ca * g[0];
-        out.xs[1] += ca * g[1];
+        for i in 0..D {
+            out.xs[i] += ca * g[i];
+        }
         if CONT {
-            out.ds = [ca * g[0], ca * g[1]];
+            out.ds = g.map(|gi| ca * gi);
         }
     }
     if SHIFT {
         let cs = shifting::pair_weight(1.0, k.w(r), c.w_dx);
-        out.xg = [cs * g[0], cs * g[1]];
+        out.xg = g.map(|gi| cs * gi);
     }
     if CONT {
         // The continuity loop's pair, on the same geometry: walls count with u_b = 0.
-        let u = [me.v[0] - nb.fluid * nb.v[0], me.v[1] - nb.fluid * nb.v[1]];
-        let vg = u[0] * g[0] + u[1] * g[1];
+        let u: [f64; D] = std::array::from_fn(|i| me.v[i] - nb.fluid * nb.v[i]);
+        let vg = dot(&u, &g);
         let (a, b) = (
             Side {
                 mass: me.mass,
@@ -341,16 +384,16 @@ fn momentum_pair<
                 fluid: nb.fluid,
             },
         );
-        let d = &c.density;
+        let dc = &c.density;
         let t = match (c.delta, c.delta_gravity) {
             (false, _) => {
-                density_terms::<false, false, BOTH>(d, dx, dy, fw, r2, inv_r2e, vg, &a, &b)
+                density_terms::<D, false, false, BOTH>(dc, &d, fw, r2, inv_r2e, vg, &a, &b)
             }
             (true, false) => {
-                density_terms::<true, false, BOTH>(d, dx, dy, fw, r2, inv_r2e, vg, &a, &b)
+                density_terms::<D, true, false, BOTH>(dc, &d, fw, r2, inv_r2e, vg, &a, &b)
             }
             (true, true) => {
-                density_terms::<true, true, BOTH>(d, dx, dy, fw, r2, inv_r2e, vg, &a, &b)
+                density_terms::<D, true, true, BOTH>(dc, &d, fw, r2, inv_r2e, vg, &a, &b)
             }
         };
         out.xd = [t.a, t.b];
@@ -360,21 +403,32 @@ fn momentum_pair<
 }
 
 /// Accumulators of one particle in the half-list momentum loop.
-#[derive(Debug, Clone, Copy, Default)]
-struct MomentumAcc {
-    a: [f64; 2],
-    ab: [f64; 2],
-    gc: [f64; 2],
+#[derive(Debug, Clone, Copy)]
+struct MomentumAcc<const D: usize> {
+    a: [f64; D],
+    ab: [f64; D],
+    gc: [f64; D],
     /// The diffusive part of `a` (viscosity and artificial viscosity), fused loops only.
-    ad: [f64; 2],
+    ad: [f64; D],
 }
 
-impl MomentumAcc {
+impl<const D: usize> Default for MomentumAcc<D> {
+    fn default() -> Self {
+        Self {
+            a: [0.0; D],
+            ab: [0.0; D],
+            gc: [0.0; D],
+            ad: [0.0; D],
+        }
+    }
+}
+
+impl<const D: usize> MomentumAcc<D> {
     /// Adds the diffusive parts of pair `q` to `ad`, as [`MomentumAcc::add`] adds them to `a`.
     #[inline(always)]
-    fn add_diffusive(&mut self, q: &MomentumPair, sign: f64, inv_m: f64, m_other: f64) {
+    fn add_diffusive(&mut self, q: &MomentumPair<D>, sign: f64, inv_m: f64, m_other: f64) {
         let (fm, fs) = (sign * inv_m, sign * m_other);
-        for i in 0..2 {
+        for i in 0..D {
             self.ad[i] += fm * q.dm[i] + fs * q.ds[i];
         }
     }
@@ -387,7 +441,7 @@ impl MomentumAcc {
         &mut self,
         mform: bool,
         sform: bool,
-        q: &MomentumPair,
+        q: &MomentumPair<D>,
         sign: f64,
         inv_m: f64,
         m_other: f64,
@@ -412,14 +466,14 @@ impl MomentumAcc {
     #[inline(always)]
     fn add<const MFORM: bool, const SFORM: bool, const TVF: bool, const SHIFT: bool>(
         &mut self,
-        q: &MomentumPair,
+        q: &MomentumPair<D>,
         sign: f64,
         inv_m: f64,
         m_other: f64,
         vol_other: f64,
     ) {
         let (fm, fs) = (sign * inv_m, sign * m_other);
-        for i in 0..2 {
+        for i in 0..D {
             if MFORM {
                 self.a[i] += fm * q.xm[i];
             }
@@ -442,6 +496,7 @@ impl MomentumAcc {
 /// gather loop up to the order of floating-point sums (`tests/fluid_plan.rs`).
 pub(crate) fn momentum_half<
     K: Kernel,
+    const D: usize,
     const VISC: bool,
     const AV: bool,
     const TVF: bool,
@@ -450,12 +505,12 @@ pub(crate) fn momentum_half<
     const PER: bool,
 >(
     k: &K,
-    c: &MomentumConsts,
-    nbs: &[Nb],
+    c: &MomentumConsts<D>,
+    nbs: &[Nb<D>],
     half: &HalfList,
-    deriv: &mut [Deriv],
+    deriv: &mut [Deriv<D>],
 ) {
-    momentum_half_with::<K, VISC, AV, TVF, SHIFT, SYM, PER, false>(k, c, nbs, half, deriv);
+    momentum_half_with::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, false>(k, c, nbs, half, deriv);
 }
 
 /// [`momentum_half`] with the continuity equation (and δ-SPH) fused in: one traversal sets
@@ -465,6 +520,7 @@ pub(crate) fn momentum_half<
 /// u_b = 0 as `Cb` does); no transport velocity (its advection velocity is not v).
 pub(crate) fn momentum_half_fused<
     K: Kernel,
+    const D: usize,
     const VISC: bool,
     const AV: bool,
     const SHIFT: bool,
@@ -472,16 +528,17 @@ pub(crate) fn momentum_half_fused<
     const PER: bool,
 >(
     k: &K,
-    c: &MomentumConsts,
-    nbs: &[Nb],
+    c: &MomentumConsts<D>,
+    nbs: &[Nb<D>],
     half: &HalfList,
-    deriv: &mut [Deriv],
+    deriv: &mut [Deriv<D>],
 ) {
-    momentum_half_with::<K, VISC, AV, false, SHIFT, SYM, PER, true>(k, c, nbs, half, deriv);
+    momentum_half_with::<K, D, VISC, AV, false, SHIFT, SYM, PER, true>(k, c, nbs, half, deriv);
 }
 
 fn momentum_half_with<
     K: Kernel,
+    const D: usize,
     const VISC: bool,
     const AV: bool,
     const TVF: bool,
@@ -491,10 +548,10 @@ fn momentum_half_with<
     const CONT: bool,
 >(
     k: &K,
-    c: &MomentumConsts,
-    nbs: &[Nb],
+    c: &MomentumConsts<D>,
+    nbs: &[Nb<D>],
     half: &HalfList,
-    deriv: &mut [Deriv],
+    deriv: &mut [Deriv<D>],
 ) {
     // Which of the pair's parts are non-zero in this plan (the rest is never added).
     let mform = !SYM || VISC || TVF;
@@ -502,15 +559,15 @@ fn momentum_half_with<
     let g_body = c.g_body;
     deriv.par_iter_mut().with_min_len(1024).for_each(|d| {
         d.a = g_body;
-        d.ab = [0.0; 2];
-        d.gc = [0.0; 2];
+        d.ab = [0.0; D];
+        d.gc = [0.0; D];
         if CONT {
-            d.ad = [0.0; 2];
+            d.ad = [0.0; D];
             d.drho = 0.0;
             d.drho_d = 0.0;
         }
     });
-    let step = |a: usize, win: &mut [Deriv], off: usize| {
+    let step = |a: usize, win: &mut [Deriv<D>], off: usize| {
         let me = &nbs[a];
         let da = &win[a - off];
         let mut acc = MomentumAcc {
@@ -523,7 +580,7 @@ fn momentum_half_with<
         for &bb in half.near(a) {
             let b = bb as usize;
             let nb = &nbs[b];
-            let q = momentum_pair::<K, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(k, c, me, nb);
+            let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(k, c, me, nb);
             acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
             let db = &mut win[b - off];
             let mut other = MomentumAcc {
@@ -546,7 +603,8 @@ fn momentum_half_with<
         }
         for &bb in half.far(a).iter().chain(half.second(a)) {
             let nb = &nbs[bb as usize];
-            let q = momentum_pair::<K, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(k, c, me, nb);
+            let q =
+                momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(k, c, me, nb);
             acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
             if CONT {
                 acc.add_diffusive(&q, 1.0, me.inv_mass, nb.mass);
@@ -567,10 +625,10 @@ fn momentum_half_with<
 
 /// [`summation`] over half lists: Σ_b W_ab with each fluid–fluid pair evaluated once; writes
 /// ρ and V of the fluid particles.
-pub(crate) fn summation_half<K: Kernel, const PER: bool>(
+pub(crate) fn summation_half<K: Kernel, const D: usize, const PER: bool>(
     k: &K,
-    img: &MinImage,
-    pos: &[[f64; 2]],
+    img: &MinImage<D>,
+    pos: &[[f64; D]],
     mass: &[f64],
     half: &HalfList,
     vol: &mut [f64],
@@ -579,9 +637,8 @@ pub(crate) fn summation_half<K: Kernel, const PER: bool>(
     let w0 = k.w(0.0);
     vol.par_iter_mut().with_min_len(1024).for_each(|v| *v = w0);
     let w = |a: usize, b: usize| {
-        let (pa, pb) = (pos[a], pos[b]);
-        let (dx, dy) = separation::<PER>(img, pa[0] - pb[0], pa[1] - pb[1]);
-        k.w((dx * dx + dy * dy).sqrt())
+        let d = sep::<D, PER>(img, &pos[a], &pos[b]);
+        k.w(norm2(&d).sqrt())
     };
     let step = |a: usize, win: &mut [f64], off: usize| {
         let mut s = win[a - off];
@@ -609,13 +666,13 @@ pub(crate) fn summation_half<K: Kernel, const PER: bool>(
 
 /// Scene constants of the continuity loop.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct ContinuityConsts {
-    pub img: MinImage,
+pub(crate) struct ContinuityConsts<const D: usize = 2> {
+    pub img: MinImage<D>,
     pub eps2: f64,
     /// δ h c₀, m²/s.
     pub delta_hc: f64,
     /// Body force, m/s² (Fourtakas hydrostatic correction of δ-SPH).
-    pub gravity: [f64; 2],
+    pub gravity: [f64; D],
     /// The Fourtakas hydrostatic correction of the scene's Tait equation of state.
     pub hydro: delta_sph::Hydrostatic,
 }
@@ -623,12 +680,18 @@ pub(crate) struct ContinuityConsts {
 /// dρ_a/dt of every fluid particle: continuity Σ_b m_b v_ab·∇_a W_ab (Monaghan 1992; walls count
 /// with v_b = 0) plus, with `DELTA`, δ-SPH diffusion over fluid neighbours (Antuono et al. 2010),
 /// with `GRAV` on the non-hydrostatic part of ρ_b − ρ_a only (Fourtakas et al. 2019).
-pub(crate) fn continuity<K: Kernel, const DELTA: bool, const GRAV: bool, const PER: bool>(
+pub(crate) fn continuity<
+    K: Kernel,
+    const D: usize,
+    const DELTA: bool,
+    const GRAV: bool,
+    const PER: bool,
+>(
     k: &K,
-    c: &ContinuityConsts,
-    cbs: &[Cb],
+    c: &ContinuityConsts<D>,
+    cbs: &[Cb<D>],
     nl: &NeighbourList,
-    drho: &mut [Deriv],
+    drho: &mut [Deriv<D>],
 ) {
     drho.par_iter_mut()
         .with_min_len(64)
@@ -638,7 +701,7 @@ pub(crate) fn continuity<K: Kernel, const DELTA: bool, const GRAV: bool, const P
             let mut s = 0.0;
             for &bb in nl.of(a) {
                 let (sa, _) =
-                    continuity_pair::<K, DELTA, GRAV, PER, false>(k, c, me, &cbs[bb as usize]);
+                    continuity_pair::<K, D, DELTA, GRAV, PER, false>(k, c, me, &cbs[bb as usize]);
                 s += sa;
             }
             d.drho = s;
@@ -651,18 +714,19 @@ pub(crate) fn continuity<K: Kernel, const DELTA: bool, const GRAV: bool, const P
 #[inline(always)]
 fn continuity_pair<
     K: Kernel,
+    const D: usize,
     const DELTA: bool,
     const GRAV: bool,
     const PER: bool,
     const BOTH: bool,
 >(
     k: &K,
-    c: &ContinuityConsts,
-    me: &Cb,
-    nb: &Cb,
+    c: &ContinuityConsts<D>,
+    me: &Cb<D>,
+    nb: &Cb<D>,
 ) -> (f64, f64) {
-    let (dx, dy) = separation::<PER>(&c.img, me.x - nb.x, me.y - nb.y);
-    let r2 = dx * dx + dy * dy;
+    let d = sep::<D, PER>(&c.img, &me.x, &nb.x);
+    let r2 = norm2(&d);
     let r = r2.sqrt();
     // One division for 1/r and 1/(r² + ε²) together (as in the momentum loop); r = 0
     // (coincident particles) gives no gradient.
@@ -670,17 +734,16 @@ fn continuity_pair<
     let inv = if r > 0.0 { 1.0 / (r * r2e) } else { 0.0 };
     let fw = k.dw(r) * (inv * r2e);
     let inv_r2e = inv * r;
-    let g = [fw * dx, fw * dy];
-    let vk = [me.u[0] - nb.u[0], me.u[1] - nb.u[1]];
-    let vg = vk[0] * g[0] + vk[1] * g[1];
-    let side = |p: &Cb| Side {
+    let g = d.map(|di| fw * di);
+    let vk: [f64; D] = std::array::from_fn(|i| me.u[i] - nb.u[i]);
+    let vg = dot(&vk, &g);
+    let side = |p: &Cb<D>| Side {
         mass: p.mass,
         rho: p.rho,
         vol: p.vol,
         fluid: p.fluid,
     };
-    let t =
-        density_terms::<DELTA, GRAV, BOTH>(c, dx, dy, fw, r2, inv_r2e, vg, &side(me), &side(nb));
+    let t = density_terms::<D, DELTA, GRAV, BOTH>(c, &d, fw, r2, inv_r2e, vg, &side(me), &side(nb));
     (t.a, t.b)
 }
 
@@ -706,14 +769,13 @@ struct Side {
 /// dρ/dt of a (and, with `BOTH`, of b) from one pair, kg/(m³·s): continuity m_b v_ab·∇_a W_ab
 /// (`vg` = v_ab·∇_a W_ab, (m/s)·m⁻³, [`cont::pair`]) plus, with `DELTA`, δ-SPH over fluid
 /// neighbours with `GRAV` its Fourtakas hydrostatic correction. `fw` = (1/r)dW/dr (1/m⁴),
-/// `r2` = r², `inv_r2e` = 1/(r² + ε²); (dx, dy) = x_a − x_b. Shared by the continuity loop and
+/// `r2` = r², `inv_r2e` = 1/(r² + ε²); `d` = x_a − x_b. Shared by the continuity loop and
 /// the fused momentum loop, so the two are the same formula.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn density_terms<const DELTA: bool, const GRAV: bool, const BOTH: bool>(
-    c: &ContinuityConsts,
-    dx: f64,
-    dy: f64,
+fn density_terms<const D: usize, const DELTA: bool, const GRAV: bool, const BOTH: bool>(
+    c: &ContinuityConsts<D>,
+    d: &[f64; D],
     fw: f64,
     r2: f64,
     inv_r2e: f64,
@@ -727,7 +789,7 @@ fn density_terms<const DELTA: bool, const GRAV: bool, const BOTH: bool>(
     if DELTA {
         let (mut rho_b, mut rho_a) = (nb.rho, me.rho);
         if GRAV {
-            let gx = -(c.gravity[0] * dx + c.gravity[1] * dy); // g·x_ba
+            let gx = -dot(&c.gravity, d); // g·x_ba
             if BOTH {
                 let (h_ba, h_ab) = c.hydro.difference_pair(gx);
                 rho_b -= h_ba;
@@ -754,28 +816,34 @@ fn density_terms<const DELTA: bool, const GRAV: bool, const BOTH: bool>(
 }
 
 /// [`continuity`] over half lists: each fluid–fluid pair evaluated once, both sides updated.
-pub(crate) fn continuity_half<K: Kernel, const DELTA: bool, const GRAV: bool, const PER: bool>(
+pub(crate) fn continuity_half<
+    K: Kernel,
+    const D: usize,
+    const DELTA: bool,
+    const GRAV: bool,
+    const PER: bool,
+>(
     k: &K,
-    c: &ContinuityConsts,
-    cbs: &[Cb],
+    c: &ContinuityConsts<D>,
+    cbs: &[Cb<D>],
     half: &HalfList,
-    drho: &mut [Deriv],
+    drho: &mut [Deriv<D>],
 ) {
     drho.par_iter_mut()
         .with_min_len(1024)
         .for_each(|d| d.drho = 0.0);
-    let step = |a: usize, win: &mut [Deriv], off: usize| {
+    let step = |a: usize, win: &mut [Deriv<D>], off: usize| {
         let me = &cbs[a];
         let mut s = win[a - off].drho;
         for &bb in half.near(a) {
             let b = bb as usize;
-            let (sa, sb) = continuity_pair::<K, DELTA, GRAV, PER, true>(k, c, me, &cbs[b]);
+            let (sa, sb) = continuity_pair::<K, D, DELTA, GRAV, PER, true>(k, c, me, &cbs[b]);
             s += sa;
             win[b - off].drho += sb;
         }
         for &bb in half.far(a).iter().chain(half.second(a)) {
             let (sa, _) =
-                continuity_pair::<K, DELTA, GRAV, PER, false>(k, c, me, &cbs[bb as usize]);
+                continuity_pair::<K, D, DELTA, GRAV, PER, false>(k, c, me, &cbs[bb as usize]);
             s += sa;
         }
         win[a - off].drho = s;
@@ -786,11 +854,14 @@ pub(crate) fn continuity_half<K: Kernel, const DELTA: bool, const GRAV: bool, co
 /// x_a − x_b, by the minimum image only when some axis is periodic (`PER`): on a closed domain
 /// the pair loop does no image arithmetic at all.
 #[inline(always)]
-pub(crate) fn separation<const PER: bool>(img: &MinImage, dx: f64, dy: f64) -> (f64, f64) {
+pub(crate) fn separation<const D: usize, const PER: bool>(
+    img: &MinImage<D>,
+    d: [f64; D],
+) -> [f64; D] {
     if PER {
-        img.delta(dx, dy)
+        img.delta_d(d)
     } else {
-        (dx, dy)
+        d
     }
 }
 

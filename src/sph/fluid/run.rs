@@ -1,10 +1,11 @@
 //! The fluid scene as a [`Scheme`] for the one run loop ([`crate::sph::runner`]): Δt choice,
 //! integration, divergence detection and the convergence residuals.
 
-use super::sim::FluidSim;
+use super::sim::{at, norm2, FluidSim};
+use crate::sph::boundary::seed_reflect::Aabb;
 use crate::sph::checkpoint::SchemeState;
 use crate::sph::integrate::timestep::{self, DtLimit};
-use crate::sph::kernel::Kernel;
+use crate::sph::kernel::{Dim, Kernel};
 use crate::sph::neighbours::{CellGrid, NeighbourList};
 use crate::sph::runner::Scheme;
 use crate::sph::snapshot::Snapshot;
@@ -17,96 +18,107 @@ pub const RESIDUAL_NAMES: [&str; 3] = ["velocity_change", "kinetic_energy", "den
 /// Fixed (Eulerian) probe points at which the velocity field is sampled for the steady-state
 /// residual: particles move along streamlines even in a steady flow, so their own velocity
 /// keeps changing; the field at fixed points does not.
-pub(crate) struct Probes {
-    x: Vec<f64>,
-    y: Vec<f64>,
-    /// Sampled velocity at the last record.
-    u: Vec<f64>,
-    v: Vec<f64>,
-    /// The newest sample (swapped with `u`, `v` after each comparison).
-    su: Vec<f64>,
-    sv: Vec<f64>,
-    grid: CellGrid,
+pub(crate) struct Probes<const D: usize> {
+    /// Probe positions by axis, m.
+    x: [Vec<f64>; D],
+    /// Sampled velocity at the last record, by axis, m/s.
+    u: [Vec<f64>; D],
+    /// The newest sample (swapped with `u` after each comparison).
+    su: [Vec<f64>; D],
+    grid: CellGrid<D>,
     nl: NeighbourList,
-    bx: Vec<f64>,
-    by: Vec<f64>,
+    /// Fluid positions, then the probes', by axis (the grid's input), m.
+    b: [Vec<f64>; D],
 }
 
-impl Probes {
-    fn new(sim: &FluidSim) -> Self {
+impl<const D: usize> Probes<D> {
+    fn new(sim: &FluidSim<D>) -> Self {
         let nf = sim.nf;
-        let mut p = Self {
-            x: sim.x[..nf].to_vec(),
-            y: sim.y[..nf].to_vec(),
-            u: vec![0.0; nf],
-            v: vec![0.0; nf],
-            su: Vec::with_capacity(nf),
-            sv: Vec::with_capacity(nf),
-            grid: CellGrid::new(),
-            nl: NeighbourList::default(),
-            bx: Vec::with_capacity(2 * nf),
-            by: Vec::with_capacity(2 * nf),
-        };
+        let mut p = Self::at(sim.x.each_ref().map(|a| a[..nf].to_vec()));
+        p.u = std::array::from_fn(|_| vec![0.0; nf]);
         p.sample(sim);
         std::mem::swap(&mut p.u, &mut p.su);
-        std::mem::swap(&mut p.v, &mut p.sv);
         p
     }
 
-    /// Shepard-normalised kernel interpolation Σ_f v_f W / Σ_f W of the fluid velocity at the
-    /// probes, with the scene's kernel, into `su`, `sv` (reused: no allocation once warm).
-    fn sample(&mut self, sim: &FluidSim) {
-        let (kind, h) = (sim.params.kernel, sim.params.h);
-        with_kernel!(kind, h, |k| self.sample_with(&k, sim))
+    /// Probes at `x` with no sample yet.
+    fn at(x: [Vec<f64>; D]) -> Self {
+        let n = x[0].len();
+        Self {
+            x,
+            u: std::array::from_fn(|_| Vec::new()),
+            su: std::array::from_fn(|_| Vec::with_capacity(n)),
+            grid: CellGrid::new(),
+            nl: NeighbourList::default(),
+            b: std::array::from_fn(|_| Vec::with_capacity(2 * n)),
+        }
     }
 
-    fn sample_with<K: Kernel>(&mut self, k: &K, sim: &FluidSim) {
+    /// Shepard-normalised kernel interpolation Σ_f v_f W / Σ_f W of the fluid velocity at the
+    /// probes, with the scene's kernel, into `su` (reused: no allocation once warm).
+    fn sample(&mut self, sim: &FluidSim<D>) {
+        let (kind, h) = (sim.params.kernel, sim.params.h);
+        with_kernel!(kind, h, Dim::of::<D>(), |k| self.sample_with(&k, sim))
+    }
+
+    fn sample_with<K: Kernel>(&mut self, k: &K, sim: &FluidSim<D>) {
         let nf = sim.nf;
-        self.bx.clear();
-        self.by.clear();
-        self.bx.extend_from_slice(&sim.x[..nf]);
-        self.by.extend_from_slice(&sim.y[..nf]);
-        self.bx.extend_from_slice(&self.x);
-        self.by.extend_from_slice(&self.y);
-        self.grid
-            .build(&self.bx, &self.by, k.radius(), &sim.per, &mut self.nl);
-        let np = self.x.len();
-        self.su.clear();
-        self.sv.clear();
-        self.su.resize(np, 0.0);
-        self.sv.resize(np, 0.0);
-        let (u, v) = (&mut self.su, &mut self.sv);
+        for (b, (fluid, probes)) in self.b.iter_mut().zip(sim.x.iter().zip(self.x.iter())) {
+            b.clear();
+            b.extend_from_slice(&fluid[..nf]);
+            b.extend_from_slice(probes);
+        }
+        let n = self.b[0].len();
+        self.grid.build_split_in(
+            self.b.each_ref().map(|a| a.as_slice()),
+            k.radius(),
+            sim.per.axes,
+            n,
+            &mut self.nl,
+        );
+        let np = self.x[0].len();
+        for su in self.su.iter_mut() {
+            su.clear();
+            su.resize(np, 0.0);
+        }
+        let img = sim.per.min_image();
         for i in 0..np {
             let q = nf + i;
-            let (mut su, mut sv, mut sw) = (0.0, 0.0, 0.0);
+            let (mut su, mut sw) = ([0.0; D], 0.0);
             for &b in self.nl.of(q) {
                 let b = b as usize;
                 if b >= nf {
                     continue;
                 }
-                let (dx, dy) = sim.per.delta(self.bx[q] - sim.x[b], self.by[q] - sim.y[b]);
-                let w = k.w((dx * dx + dy * dy).sqrt());
-                su += w * sim.vx[b];
-                sv += w * sim.vy[b];
+                let d = img.delta_d(std::array::from_fn(|k| self.b[k][q] - sim.x[k][b]));
+                let w = k.w(norm2(&d).sqrt());
+                for (s, v) in su.iter_mut().zip(sim.v.iter()) {
+                    *s += w * v[b];
+                }
                 sw += w;
             }
             if sw > 0.0 {
-                u[i] = su / sw;
-                v[i] = sv / sw;
+                for (out, s) in self.su.iter_mut().zip(su) {
+                    out[i] = s / sw;
+                }
             }
         }
     }
 
     /// RMS change of the sampled field since the last call, m/s; remembers the new field.
-    fn change(&mut self, sim: &FluidSim) -> f64 {
+    fn change(&mut self, sim: &FluidSim<D>) -> f64 {
         self.sample(sim);
         let mut s2 = 0.0;
-        for i in 0..self.su.len() {
-            s2 += (self.su[i] - self.u[i]).powi(2) + (self.sv[i] - self.v[i]).powi(2);
+        let np = self.su[0].len();
+        for i in 0..np {
+            let mut t = (self.su[0][i] - self.u[0][i]).powi(2);
+            for k in 1..D {
+                t += (self.su[k][i] - self.u[k][i]).powi(2);
+            }
+            s2 += t;
         }
         std::mem::swap(&mut self.u, &mut self.su);
-        std::mem::swap(&mut self.v, &mut self.sv);
-        (s2 / self.u.len().max(1) as f64).sqrt()
+        (s2 / np.max(1) as f64).sqrt()
     }
 }
 
@@ -116,7 +128,7 @@ pub struct FluidResiduals {
     /// ‖v − v_prev‖₂ / U per unit simulated time since the last record, 1/s, with v the velocity
     /// field sampled at fixed probe points (the initial fluid positions), RMS over the probes.
     pub velocity_change: f64,
-    /// Kinetic energy ½Σ m|v|² of the fluid, J per unit depth.
+    /// Kinetic energy ½Σ m|v|² of the fluid, J (per unit depth in 2D).
     pub kinetic_energy: f64,
     /// max |ρ/ρ₀ − 1| over fluid particles.
     pub density_deviation: f64,
@@ -133,13 +145,13 @@ impl FluidResiduals {
     }
 }
 
-impl FluidSim {
+impl<const D: usize> FluidSim<D> {
     /// Kinetic energy and max density deviation of the current state.
     pub fn energy_and_density(&self) -> (f64, f64) {
         let mut ke = 0.0;
         let mut dev: f64 = 0.0;
         for a in 0..self.nf {
-            ke += 0.5 * self.mass[a] * (self.vx[a] * self.vx[a] + self.vy[a] * self.vy[a]);
+            ke += 0.5 * self.mass[a] * norm2(&at(&self.v, a));
             dev = dev.max((self.rho[a] / self.params.rho0 - 1.0).abs());
         }
         (ke, dev)
@@ -156,30 +168,37 @@ impl FluidSim {
 
     /// Why fluid particle `a` is unphysical, if it is.
     fn particle_problem(&self, a: usize) -> Option<String> {
+        const POS: [&str; 3] = ["x", "y", "z"];
+        const VEL: [&str; 3] = ["vx", "vy", "vz"];
         let dom = &self.domain;
-        let (x, y, u, v, r) = (self.x[a], self.y[a], self.vx[a], self.vy[a], self.rho[a]);
+        let (x, v, r) = (at(&self.x, a), at(&self.v, a), self.rho[a]);
         let id = self.id[a];
-        if !(x.is_finite() && y.is_finite() && u.is_finite() && v.is_finite() && r.is_finite()) {
+        let coords = || {
+            x.iter()
+                .map(|c| format!("{c:.6e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        if !(x.iter().chain(v.iter()).all(|c| c.is_finite()) && r.is_finite()) {
+            let mut state: Vec<String> = (0..D).map(|k| format!("{}={}", POS[k], x[k])).collect();
+            state.extend((0..D).map(|k| format!("{}={}", VEL[k], v[k])));
             return Some(format!(
-                "particle {id}: non-finite state (x={x}, y={y}, vx={u}, vy={v}, rho={r})"
+                "particle {id}: non-finite state ({}, rho={r})",
+                state.join(", ")
             ));
         }
-        let out_x = self.per.x.is_none() && (x < dom.min[0] || x > dom.max[0]);
-        let out_y = self.per.y.is_none() && (y < dom.min[1] || y > dom.max[1]);
-        if out_x || out_y {
+        let outside = |b: &Aabb<D>| {
+            (0..D).any(|k| !self.per.periodic_along(k) && (x[k] < b.min[k] || x[k] > b.max[k]))
+        };
+        if outside(dom) {
             return Some(format!(
-                "particle {id}: left the domain at ({x:.6e}, {y:.6e}) m"
+                "particle {id}: left the domain at ({}) m",
+                coords()
             ));
         }
         if let Some(c) = self.container {
-            if self.plan.adami_walls {
-                let ix = self.per.x.is_some() || (x >= c.min[0] && x <= c.max[0]);
-                let iy = self.per.y.is_some() || (y >= c.min[1] && y <= c.max[1]);
-                if !(ix && iy) {
-                    return Some(format!(
-                        "particle {id}: crossed a wall at ({x:.6e}, {y:.6e}) m"
-                    ));
-                }
+            if self.plan.adami_walls && outside(&c) {
+                return Some(format!("particle {id}: crossed a wall at ({}) m", coords()));
             }
         }
         let dev = (r / self.params.rho0 - 1.0).abs();
@@ -195,17 +214,11 @@ impl FluidSim {
     /// The stable Δt now and its limit.
     pub fn stable_time_step(&self) -> (f64, DtLimit) {
         // Squared maxima, one square root each at the end (hypot is a libm call per particle).
-        let (vx, vy, deriv) = (&self.vx, &self.vy, &self.deriv);
+        let (v, deriv) = (&self.v, &self.deriv);
         let (v2, a2) = (0..self.nf)
             .into_par_iter()
             .with_min_len(2048)
-            .map(|a| {
-                let d = &deriv[a];
-                (
-                    vx[a] * vx[a] + vy[a] * vy[a],
-                    d.a[0] * d.a[0] + d.a[1] * d.a[1],
-                )
-            })
+            .map(|a| (norm2(&at(v, a)), norm2(&deriv[a].a)))
             .reduce(|| (0.0, 0.0), |p, q| (p.0.max(q.0), p.1.max(q.1)));
         let (vmax, amax) = (v2.sqrt(), a2.sqrt());
         let p = &self.params;
@@ -215,8 +228,8 @@ impl FluidSim {
 
 /// Residual sampling for the shared runner ([`Scheme`]), which asks for residuals every step:
 /// the field is sampled every `every` steps and the last values are returned in between.
-pub(crate) struct ResidualState {
-    probes: Probes,
+pub(crate) struct ResidualState<const D: usize> {
+    probes: Probes<D>,
     every: u64,
     u_ref: f64,
     t_last: f64,
@@ -225,7 +238,7 @@ pub(crate) struct ResidualState {
     values: [f64; 3],
 }
 
-impl FluidSim {
+impl<const D: usize> FluidSim<D> {
     /// Sets how often (steps) the shared runner's residuals are sampled and the reference
     /// speed U (m/s) of the velocity residual.
     pub fn configure_residuals(&mut self, every: u64, u_ref: f64) {
@@ -248,7 +261,7 @@ impl FluidSim {
 
 /// The fluid scene driven by the shared runner ([`crate::sph::runner::run`]): residual 0 is the
 /// Eulerian velocity change (1/s), then kinetic energy and max |ρ/ρ₀ − 1| ([`RESIDUAL_NAMES`]).
-impl Scheme for FluidSim {
+impl<const D: usize> Scheme for FluidSim<D> {
     fn stable_dt(&mut self) -> (f64, &'static str) {
         let (dt, lim) = self.stable_time_step();
         (dt, lim.as_str())
@@ -319,10 +332,10 @@ impl Scheme for FluidSim {
 /// rebuilt at every sample, so they are not part of it.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub(crate) struct ResidualSaved {
-    probe_x: Vec<f64>,
-    probe_y: Vec<f64>,
-    u: Vec<f64>,
-    v: Vec<f64>,
+    /// Probe positions by axis, m.
+    probes: Vec<Vec<f64>>,
+    /// The field at the probes at the last record, by axis, m/s.
+    field: Vec<Vec<f64>>,
     every: u64,
     u_ref: f64,
     t_last: f64,
@@ -330,14 +343,12 @@ pub(crate) struct ResidualSaved {
     last: [f64; 3],
 }
 
-impl ResidualState {
+impl<const D: usize> ResidualState<D> {
     pub(crate) fn save(&self) -> ResidualSaved {
         let p = &self.probes;
         ResidualSaved {
-            probe_x: p.x.clone(),
-            probe_y: p.y.clone(),
-            u: p.u.clone(),
-            v: p.v.clone(),
+            probes: p.x.to_vec(),
+            field: p.u.to_vec(),
             every: self.every,
             u_ref: self.u_ref,
             t_last: self.t_last,
@@ -347,29 +358,23 @@ impl ResidualState {
 
     /// The sampler a checkpoint describes; `Err` names the inconsistent array.
     pub(crate) fn restore(s: ResidualSaved) -> Result<Self, String> {
-        let n = s.probe_x.len();
-        if s.probe_y.len() != n || s.u.len() != n || s.v.len() != n {
+        let x: [Vec<f64>; D] = s.probes.try_into().map_err(|p: Vec<Vec<f64>>| {
+            format!("residual probes: {} axes, the scene has {D}", p.len())
+        })?;
+        let u: [Vec<f64>; D] = s.field.try_into().map_err(|p: Vec<Vec<f64>>| {
+            format!("residual field: {} axes, the scene has {D}", p.len())
+        })?;
+        let n = x[0].len();
+        if x.iter().chain(u.iter()).any(|a| a.len() != n) {
             return Err(format!(
-                "residual probes: {n} x positions but {} y, {} u, {} v",
-                s.probe_y.len(),
-                s.u.len(),
-                s.v.len()
+                "residual probes: {n} x positions but the other axes or the field differ in length"
             ));
         }
         let [velocity_change, kinetic_energy, density_deviation] = s.last;
+        let mut probes = Probes::at(x);
+        probes.u = u;
         Ok(Self {
-            probes: Probes {
-                x: s.probe_x,
-                y: s.probe_y,
-                u: s.u,
-                v: s.v,
-                su: Vec::with_capacity(n),
-                sv: Vec::with_capacity(n),
-                grid: CellGrid::new(),
-                nl: NeighbourList::default(),
-                bx: Vec::with_capacity(2 * n),
-                by: Vec::with_capacity(2 * n),
-            },
+            probes,
             every: s.every.max(1),
             u_ref: s.u_ref,
             t_last: s.t_last,

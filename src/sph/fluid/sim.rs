@@ -12,8 +12,8 @@ use crate::sph::boundary::adami2012_wall::{self, WallInputs, WallState};
 use crate::sph::boundary::seed_reflect::{self, Aabb};
 use crate::sph::half_list::HalfList;
 use crate::sph::integrate::{verlet, System};
-use crate::sph::kernel::Kernel;
-use crate::sph::neighbours::{CellGrid, NeighbourList, Periodicity};
+use crate::sph::kernel::{Dim, Kernel};
+use crate::sph::neighbours::{Axes, CellGrid, NeighbourList, Periodic};
 use crate::sph::physics::{
     adami2013_transport_velocity as tvf, delta_sph::Hydrostatic, lind2012_shifting as shifting,
     tait_eos::TaitEos,
@@ -29,70 +29,80 @@ pub use state::FluidState;
 /// than it saves).
 const PAR_MIN: usize = 2048;
 
-/// Time derivatives of one fluid particle.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-pub(crate) struct Deriv {
+/// Time derivatives of one fluid particle, in D dimensions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Deriv<const D: usize = 2> {
     /// Acceleration, m/s².
-    pub a: [f64; 2],
+    pub a: [f64; D],
     /// Background-pressure (transport-velocity) acceleration, m/s².
-    pub ab: [f64; 2],
+    pub ab: [f64; D],
     /// dρ/dt, kg/(m³·s).
     pub drho: f64,
     /// Shifting concentration gradient ∇C (Lind et al. 2012), 1/m.
-    pub gc: [f64; 2],
+    pub gc: [f64; D],
     /// The diffusive parts of `a` (viscosity, artificial viscosity; m/s²) and of `drho`
     /// (δ-SPH; kg/(m³·s)), set by the fused loops of the Verlet scheme, which lags them.
-    pub ad: [f64; 2],
+    pub ad: [f64; D],
     pub drho_d: f64,
 }
 
-/// A running fluid scene.
-pub struct FluidSim {
-    pub(crate) params: FluidParams,
+impl<const D: usize> Default for Deriv<D> {
+    fn default() -> Self {
+        Self {
+            a: [0.0; D],
+            ab: [0.0; D],
+            drho: 0.0,
+            gc: [0.0; D],
+            ad: [0.0; D],
+            drho_d: 0.0,
+        }
+    }
+}
+
+/// A running fluid scene in D = 2 or 3 dimensions (one code for both: D is a compile-time
+/// constant, so every per-axis loop unrolls).
+pub struct FluidSim<const D: usize = 2> {
+    pub(crate) params: FluidParams<D>,
     pub(crate) plan: Plan,
     pub(crate) eos: TaitEos,
-    pub(crate) per: Periodicity,
-    pub(crate) container: Option<Aabb>,
-    pub(crate) domain: Aabb,
+    pub(crate) per: Periodic<D>,
+    pub(crate) container: Option<Aabb<D>>,
+    pub(crate) domain: Aabb<D>,
     /// Number of fluid particles (indices `0..nf`); walls are `nf..n`.
     pub(crate) nf: usize,
     /// Caller's index of each particle.
     pub(crate) id: Vec<usize>,
-    pub(crate) x: Vec<f64>,
-    pub(crate) y: Vec<f64>,
-    /// Velocity; for walls the prescribed one, m/s.
-    pub(crate) vx: Vec<f64>,
-    pub(crate) vy: Vec<f64>,
+    /// Positions by axis, m.
+    pub(crate) x: [Vec<f64>; D],
+    /// Velocity by axis; for walls the prescribed one, m/s.
+    pub(crate) v: [Vec<f64>; D],
     /// Advection velocity ṽ of fluid particles (= v without transport velocity), m/s.
-    pub(crate) tx: Vec<f64>,
-    pub(crate) ty: Vec<f64>,
+    pub(crate) tv: [Vec<f64>; D],
     pub(crate) mass: Vec<f64>,
     pub(crate) rho: Vec<f64>,
-    /// Fluid volume Σ m/ρ at the start, m² per unit depth ([`FluidParams::closed_volume`]).
+    /// Fluid volume Σ m/ρ at the start, m^D (m² per unit depth in 2D;
+    /// [`FluidParams::closed_volume`]).
     volume0: f64,
     pub(crate) p: Vec<f64>,
-    /// Particle volume V, m².
+    /// Particle volume V, m^D.
     pub(crate) vol: Vec<f64>,
-    pub(crate) deriv: Vec<Deriv>,
-    pub(crate) walls: Vec<WallState>,
+    pub(crate) deriv: Vec<Deriv<D>>,
+    pub(crate) walls: Vec<WallState<D>>,
     /// Prescribed velocities of walls, by wall number.
-    pub(crate) wall_v: Vec<[f64; 2]>,
+    pub(crate) wall_v: Vec<[f64; D]>,
     // start-of-step copies for the predictor–corrector
-    x0: Vec<f64>,
-    y0: Vec<f64>,
-    vx0: Vec<f64>,
-    vy0: Vec<f64>,
+    x0: [Vec<f64>; D],
+    v0: [Vec<f64>; D],
     rho0: Vec<f64>,
     /// dρ/dt of seed-mode boundary particles, by wall number.
     wall_drho: Vec<f64>,
-    grid: CellGrid,
+    grid: CellGrid<D>,
     pub(crate) nl: NeighbourList,
     /// Half lists of the fluid particles for the pair-once loops, valid when `half_ok`.
     half: HalfList,
     half_ok: bool,
     /// Fluid positions at the last neighbour rebuild (the Verlet skin's reference), m.
-    xb: Vec<f64>,
-    yb: Vec<f64>,
+    xb: [Vec<f64>; D],
     /// Whether `nl` is valid for the current particle numbering.
     built: bool,
     /// Neighbour rebuilds so far.
@@ -101,10 +111,10 @@ pub struct FluidSim {
     perm: Vec<u32>,
     done: Vec<bool>,
     /// Per-evaluation neighbour records of the pair loops (fluid then walls).
-    nbs: Vec<Nb>,
-    cbs: Vec<Cb>,
-    /// Positions packed as pairs for the summation-density loop, m.
-    pos: Vec<[f64; 2]>,
+    nbs: Vec<Nb<D>>,
+    cbs: Vec<Cb<D>>,
+    /// Positions packed per particle for the summation-density loop, m.
+    pos: Vec<[f64; D]>,
     /// Fluid particles put back by the seed's reflection so far.
     pub(crate) reflections: u64,
     /// Fluid particles put back inside Adami walls by the wall guard so far.
@@ -113,25 +123,78 @@ pub struct FluidSim {
     pub(crate) time: f64,
     pub(crate) steps: u64,
     /// Residual sampling when driven by the shared runner.
-    pub(crate) residual_state: Option<Box<super::run::ResidualState>>,
-    /// Steps and last Δt of the Verlet scheme (its previous level's v and ρ are `vx0`, `vy0`,
+    pub(crate) residual_state: Option<Box<super::run::ResidualState<D>>>,
+    /// Steps and last Δt of the Verlet scheme (its previous level's v and ρ are `v0` and
     /// `rho0`, the predictor–corrector's start-of-step copies, which it never uses).
     verlet: verlet::History,
     /// The diffusive rates of the previous level (`Deriv::ad`, `Deriv::drho_d`), by fluid particle.
-    ad_prev: Vec<[f64; 2]>,
+    ad_prev: Vec<[f64; D]>,
     dd_prev: Vec<f64>,
 }
 
-impl FluidSim {
+/// The position of particle `i` from per-axis arrays.
+#[inline(always)]
+pub(crate) fn at<const D: usize>(x: &[Vec<f64>; D], i: usize) -> [f64; D] {
+    std::array::from_fn(|k| x[k][i])
+}
+
+/// |d|², summed in axis order (for D = 2 exactly `d[0]² + d[1]²`).
+#[inline(always)]
+pub(crate) fn norm2<const D: usize>(d: &[f64; D]) -> f64 {
+    dot(d, d)
+}
+
+/// a·b, summed in axis order.
+#[inline(always)]
+pub(crate) fn dot<const D: usize>(a: &[f64; D], b: &[f64; D]) -> f64 {
+    let mut s = a[0] * b[0];
+    for i in 1..D {
+        s += a[i] * b[i];
+    }
+    s
+}
+
+/// Runs `f(first, chunk)` in parallel over chunks of the particles `0..n` of every axis of `v`
+/// at once: `chunk[k][i]` is `v[k][first + i]` (one pass over all axes, as one loop over
+/// zipped x and y arrays would make). Splits by `rayon::join`, so it allocates nothing.
+fn for_axes_mut<const D: usize, F>(v: &mut [Vec<f64>; D], n: usize, f: F)
+where
+    F: Fn(usize, [&mut [f64]; D]) + Sync,
+{
+    split_axes(v.each_mut().map(|a| &mut a[..n]), 0, &f);
+}
+
+fn split_axes<const D: usize, F>(c: [&mut [f64]; D], first: usize, f: &F)
+where
+    F: Fn(usize, [&mut [f64]; D]) + Sync,
+{
+    let n = c[0].len();
+    if n <= PAR_MIN {
+        f(first, c);
+        return;
+    }
+    // Halves on a multiple of PAR_MIN, so the chunks do not depend on the thread count.
+    let mid = (n / 2).div_ceil(PAR_MIN) * PAR_MIN;
+    let mut halves = c.map(|s| {
+        let (a, b) = s.split_at_mut(mid);
+        (Some(a), Some(b))
+    });
+    let lo: [&mut [f64]; D] = std::array::from_fn(|k| halves[k].0.take().unwrap_or_default());
+    let hi: [&mut [f64]; D] = std::array::from_fn(|k| halves[k].1.take().unwrap_or_default());
+    rayon::join(
+        || split_axes(lo, first, f),
+        || split_axes(hi, first + mid, f),
+    );
+}
+
+impl<const D: usize> FluidSim<D> {
     /// Validates the problem, orders particles fluid-first, fixes the plan and evaluates the
     /// initial derivatives.
-    pub fn new(problem: FluidProblem) -> Result<Self, FluidError> {
+    pub fn new(problem: FluidProblem<D>) -> Result<Self, FluidError> {
         problem.validate()?;
         let FluidProblem {
-            x,
-            y,
-            vx,
-            vy,
+            pos,
+            vel,
             mass,
             rho,
             kind,
@@ -140,33 +203,28 @@ impl FluidSim {
             container,
             domain,
         } = problem;
-        let mut id: Vec<usize> = (0..x.len())
-            .filter(|&i| kind[i] == ParticleKind::Fluid)
-            .collect();
+        let n = pos[0].len();
+        let mut id: Vec<usize> = (0..n).filter(|&i| kind[i] == ParticleKind::Fluid).collect();
         let nf = id.len();
-        id.extend((0..x.len()).filter(|&i| kind[i] != ParticleKind::Fluid));
+        id.extend((0..n).filter(|&i| kind[i] != ParticleKind::Fluid));
         let pick = |v: &[f64]| id.iter().map(|&i| v[i]).collect::<Vec<f64>>();
-        let (x, y, vx, vy, mass, rho) = (
-            pick(&x),
-            pick(&y),
-            pick(&vx),
-            pick(&vy),
-            pick(&mass),
-            pick(&rho),
-        );
-        let n = x.len();
-        let wall_v: Vec<[f64; 2]> = (nf..n).map(|i| [vx[i], vy[i]]).collect();
+        let x = pos.each_ref().map(|a| pick(a));
+        let v = vel.each_ref().map(|a| pick(a));
+        let (mass, rho) = (pick(&mass), pick(&rho));
+        let wall_v: Vec<[f64; D]> = (nf..n).map(|i| at(&v, i)).collect();
         let support = params.kernel.support() * params.h;
         let domain = domain.unwrap_or_else(|| {
-            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            let (mut lo, mut hi) = ([f64::INFINITY; D], [f64::NEG_INFINITY; D]);
             for i in 0..n {
-                lo = [lo[0].min(x[i]), lo[1].min(y[i])];
-                hi = [hi[0].max(x[i]), hi[1].max(y[i])];
+                for k in 0..D {
+                    lo[k] = lo[k].min(x[k][i]);
+                    hi[k] = hi[k].max(x[k][i]);
+                }
             }
             let g = 10.0 * support;
             Aabb {
-                min: [lo[0] - g, lo[1] - g],
-                max: [hi[0] + g, hi[1] + g],
+                min: lo.map(|l| l - g),
+                max: hi.map(|h| h + g),
             }
         });
         let mut eos = match params.eos_b {
@@ -180,6 +238,7 @@ impl FluidSim {
         };
         eos.background = params.background_pressure;
         let plan = Plan::from_params(&params, n > nf, container.is_some());
+        let fluid_zeros = || std::array::from_fn(|_| vec![0.0; nf]);
         let mut sim = Self {
             plan,
             eos,
@@ -187,25 +246,21 @@ impl FluidSim {
             container,
             domain,
             nf,
-            tx: vx[..nf].to_vec(),
-            ty: vy[..nf].to_vec(),
+            tv: v.each_ref().map(|a| a[..nf].to_vec()),
             p: vec![0.0; n],
             vol: vec![0.0; n],
             deriv: vec![Deriv::default(); nf],
             walls: vec![WallState::default(); n - nf],
             wall_v,
-            x0: vec![0.0; nf],
-            y0: vec![0.0; nf],
-            vx0: vec![0.0; nf],
-            vy0: vec![0.0; nf],
+            x0: fluid_zeros(),
+            v0: fluid_zeros(),
             rho0: vec![0.0; n],
             wall_drho: vec![0.0; n - nf],
             grid: CellGrid::new(),
             nl: NeighbourList::default(),
             half: HalfList::new(),
             half_ok: false,
-            xb: vec![0.0; nf],
-            yb: vec![0.0; nf],
+            xb: fluid_zeros(),
             volume0: 0.0,
             built: false,
             rebuilds: 0,
@@ -220,13 +275,11 @@ impl FluidSim {
             steps: 0,
             residual_state: None,
             verlet: verlet::History::default(),
-            ad_prev: vec![[0.0; 2]; nf],
+            ad_prev: vec![[0.0; D]; nf],
             dd_prev: vec![0.0; nf],
             id,
             x,
-            y,
-            vx,
-            vy,
+            v,
             mass,
             rho,
             params,
@@ -236,7 +289,10 @@ impl FluidSim {
         Ok(sim)
     }
 
-    pub fn params(&self) -> &FluidParams {
+    /// The scene's kernel dimension.
+    const DIM: Dim = Dim::of::<D>();
+
+    pub fn params(&self) -> &FluidParams<D> {
         &self.params
     }
 
@@ -267,7 +323,7 @@ impl FluidSim {
     }
 
     pub fn boundary_count(&self) -> usize {
-        self.x.len() - self.nf
+        self.x[0].len() - self.nf
     }
 
     /// Simulated time reached, s.
@@ -280,15 +336,16 @@ impl FluidSim {
         self.steps
     }
 
-    /// Fluid velocities in the scene's current numbering (fluid particles only; particles are
-    /// renumbered in cell order as they move, so pair these with [`FluidSim::fluid_position`]), m/s.
-    pub fn fluid_velocity(&self) -> (&[f64], &[f64]) {
-        (&self.vx[..self.nf], &self.vy[..self.nf])
+    /// Fluid velocities by axis in the scene's current numbering (fluid particles only;
+    /// particles are renumbered in cell order as they move, so pair these with
+    /// [`FluidSim::fluid_positions`]), m/s.
+    pub fn fluid_velocities(&self) -> [&[f64]; D] {
+        self.v.each_ref().map(|a| &a[..self.nf])
     }
 
-    /// Fluid positions in the scene's current numbering, m.
-    pub fn fluid_position(&self) -> (&[f64], &[f64]) {
-        (&self.x[..self.nf], &self.y[..self.nf])
+    /// Fluid positions by axis in the scene's current numbering, m.
+    pub fn fluid_positions(&self) -> [&[f64]; D] {
+        self.x.each_ref().map(|a| &a[..self.nf])
     }
 
     /// Number of seed-mode reflections applied so far.
@@ -302,39 +359,48 @@ impl FluidSim {
         self.guard_reflections
     }
 
-    /// The state in the caller's particle order, with fields `vx`, `vy` (m/s), `rho` (kg/m³),
-    /// `p` (Pa). Walls report their prescribed velocity and extrapolated density/pressure.
+    /// The state in the caller's particle order, with fields `vx`, `vy` (and `vz` in 3D; m/s),
+    /// `rho` (kg/m³), `p` (Pa). Walls report their prescribed velocity and extrapolated
+    /// density/pressure.
     pub fn snapshot(&self, step: u64, time: f64) -> Snapshot {
-        let n = self.x.len();
-        let mut out = Snapshot {
-            step,
-            time,
-            x: vec![0.0; n],
-            y: vec![0.0; n],
-            z: Vec::new(),
-            kind: vec![ParticleKind::Fluid; n],
-            fields: Vec::new(),
-        };
-        let (mut vx, mut vy, mut rho, mut p) =
-            (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        const VEL: [&str; 3] = ["vx", "vy", "vz"];
+        let n = self.x[0].len();
+        let mut pos: [Vec<f64>; D] = std::array::from_fn(|_| vec![0.0; n]);
+        let mut vel: [Vec<f64>; D] = std::array::from_fn(|_| vec![0.0; n]);
+        let mut kind = vec![ParticleKind::Fluid; n];
+        let (mut rho, mut p) = (vec![0.0; n], vec![0.0; n]);
         for (i, &o) in self.id.iter().enumerate() {
-            out.x[o] = self.x[i];
-            out.y[o] = self.y[i];
-            if i >= self.nf {
-                out.kind[o] = ParticleKind::Boundary;
+            for k in 0..D {
+                pos[k][o] = self.x[k][i];
+                vel[k][o] = self.v[k][i];
             }
-            vx[o] = self.vx[i];
-            vy[o] = self.vy[i];
+            if i >= self.nf {
+                kind[o] = ParticleKind::Boundary;
+            }
             rho[o] = self.rho[i];
             p[o] = self.p[i];
         }
-        out.fields = vec![
-            Field::new("vx", "m/s", vx),
-            Field::new("vy", "m/s", vy),
-            Field::new("rho", "kg/m^3", rho),
-            Field::new("p", "Pa", p),
-        ];
-        out
+        let mut fields: Vec<Field> = vel
+            .into_iter()
+            .enumerate()
+            .map(|(k, v)| Field::new(VEL[k], "m/s", v))
+            .collect();
+        fields.push(Field::new("rho", "kg/m^3", rho));
+        fields.push(Field::new("p", "Pa", p));
+        let mut axes = pos.into_iter();
+        let (x, y) = (
+            axes.next().unwrap_or_default(),
+            axes.next().unwrap_or_default(),
+        );
+        Snapshot {
+            step,
+            time,
+            x,
+            y,
+            z: axes.next().unwrap_or_default(),
+            kind,
+            fields,
+        }
     }
 
     /// Neighbour lists reach support + skin, m.
@@ -350,30 +416,43 @@ impl FluidSim {
             return true;
         }
         let lim = half * half;
-        let (x, y, xb, yb, per) = (&self.x, &self.y, &self.xb, &self.yb, &self.per);
+        let (x, xb, img) = (&self.x, &self.xb, self.per.min_image());
         (0..self.nf).into_par_iter().with_min_len(1024).any(|a| {
-            let (dx, dy) = per.delta(x[a] - xb[a], y[a] - yb[a]);
-            dx * dx + dy * dy > lim
+            let d = img.delta_d(std::array::from_fn(|k| x[k][a] - xb[k][a]));
+            norm2(&d) > lim
         })
+    }
+
+    /// The cell grid's view of the periodic axes.
+    fn axes(&self) -> Axes<D> {
+        self.per.axes
     }
 
     /// Rebuilds the neighbour lists, first renumbering particles in cell order when enabled.
     fn rebuild(&mut self, reach: f64) {
         let nf = self.nf;
+        let axes = self.axes();
         if self.params.reorder {
-            self.grid.bin(&self.x, &self.y, reach, &self.per, nf);
+            self.grid
+                .bin_in(self.x.each_ref().map(|a| a.as_slice()), reach, axes, nf);
             if !self.grid.is_ordered() {
                 self.renumber();
             }
         }
-        self.grid
-            .build_split(&self.x, &self.y, reach, &self.per, nf, &mut self.nl);
+        self.grid.build_split_in(
+            self.x.each_ref().map(|a| a.as_slice()),
+            reach,
+            axes,
+            nf,
+            &mut self.nl,
+        );
         self.half_ok = self.params.half_pairs && {
             let grid = &self.grid;
-            self.half.build(&self.nl, nf, |a| grid.row_of(a))
+            self.half.build(&self.nl, nf, |a| grid.slab_of(a))
         };
-        self.xb.copy_from_slice(&self.x[..nf]);
-        self.yb.copy_from_slice(&self.y[..nf]);
+        for k in 0..D {
+            self.xb[k].copy_from_slice(&self.x[k][..nf]);
+        }
         self.built = true;
         self.rebuilds += 1;
     }
@@ -390,28 +469,23 @@ impl FluidSim {
             .extend(order.iter().filter(|&&i| (i as usize) >= nf));
         let (perm, done) = (&self.perm, &mut self.done);
         let (pf, pw) = perm.split_at(nf);
-        for v in [
-            &mut self.x,
-            &mut self.y,
-            &mut self.vx,
-            &mut self.vy,
+        let every = self.x.iter_mut().chain(self.v.iter_mut()).chain([
             &mut self.mass,
             &mut self.rho,
             &mut self.p,
             &mut self.vol,
             &mut self.rho0,
-        ] {
+        ]);
+        for v in every {
             permute(v, perm, 0, done);
         }
         permute(&mut self.id, perm, 0, done);
-        for v in [
-            &mut self.tx,
-            &mut self.ty,
-            &mut self.x0,
-            &mut self.y0,
-            &mut self.vx0,
-            &mut self.vy0,
-        ] {
+        let fluid = self
+            .tv
+            .iter_mut()
+            .chain(self.x0.iter_mut())
+            .chain(self.v0.iter_mut());
+        for v in fluid {
             permute(v, pf, 0, done);
         }
         permute(&mut self.deriv, pf, 0, done);
@@ -423,29 +497,28 @@ impl FluidSim {
     }
 
     fn eval_with<K: Kernel>(&mut self, k: &K) {
-        let n = self.x.len();
+        let n = self.x[0].len();
         let nf = self.nf;
         if self.needs_rebuild() {
             self.rebuild(self.reach(k));
         }
         let per = self.per;
         let nl = &self.nl;
-        let (x, y) = (&self.x, &self.y);
+        let x = &self.x;
 
         // Density and volume.
         if self.plan.summation_density {
             let mass = &self.mass;
             let rho0 = self.params.rho0;
             self.pos.clear();
-            self.pos
-                .extend(x.iter().zip(y.iter()).map(|(&a, &b)| [a, b]));
+            self.pos.extend((0..n).map(|i| at(x, i)));
             let (pos, img) = (&self.pos, per.min_image());
             let (vol_f, rho_f) = (&mut self.vol[..nf], &mut self.rho[..nf]);
             if self.half_ok {
                 let half = &self.half;
-                const_bools!(summation_half, [K], (k, &img, pos, mass, half, vol_f, rho_f); per.is_periodic());
+                const_bools!(summation_half, [K, D], (k, &img, pos, mass, half, vol_f, rho_f); per.is_periodic());
             } else {
-                const_bools!(summation, [K], (k, &img, pos, mass, nl, vol_f, rho_f); per.is_periodic());
+                const_bools!(summation, [K, D], (k, &img, pos, mass, nl, vol_f, rho_f); per.is_periodic());
             }
             // Walls keep their lattice volume m/ρ₀ (as PySPH's TVF scheme does): outer wall
             // layers lack neighbours, so 1/ΣW would overstate them.
@@ -470,10 +543,8 @@ impl FluidSim {
             if self.plan.adami_walls {
                 let inp = WallInputs {
                     n_fluid: nf,
-                    x,
-                    y,
-                    vx: &self.vx,
-                    vy: &self.vy,
+                    pos: x.each_ref().map(|a| a.as_slice()),
+                    vel: self.v.each_ref().map(|a| a.as_slice()),
                     rho: &self.rho,
                     p: &self.p,
                     wall_v: &self.wall_v,
@@ -507,22 +578,17 @@ impl FluidSim {
         // Neighbour records, then the fused momentum loop specialised on the plan.
         let prm = &self.params;
         let plan = self.plan;
-        let (vx, vy, tx, ty) = (&self.vx, &self.vy, &self.tx, &self.ty);
+        let (v, tv) = (&self.v, &self.tv);
         let (mass, rho, p, vol, walls) = (&self.mass, &self.rho, &self.p, &self.vol, &self.walls);
         let wall_v = &self.wall_v;
         let tvf_on = plan.transport_velocity;
         self.nbs.par_iter_mut().enumerate().for_each(|(i, r)| {
             let fluid = i < nf;
-            let v = if fluid {
-                [vx[i], vy[i]]
-            } else {
-                wall_v[i - nf]
-            };
+            let vi = if fluid { at(v, i) } else { wall_v[i - nf] };
             *r = Nb {
-                x: x[i],
-                y: y[i],
-                v,
-                vn: if fluid { v } else { walls[i - nf].v_noslip },
+                x: at(x, i),
+                v: vi,
+                vn: if fluid { vi } else { walls[i - nf].v_noslip },
                 rho: rho[i],
                 p: p[i],
                 vol: vol[i],
@@ -530,9 +596,9 @@ impl FluidSim {
                 inv_mass: 1.0 / mass[i],
                 p_rho2: p[i] / (rho[i] * rho[i]),
                 stress: if fluid && tvf_on {
-                    tvf::stress(rho[i], v, [tx[i], ty[i]])
+                    tvf::stress(rho[i], vi, at(tv, i))
                 } else {
-                    [0.0; 4]
+                    [[0.0; D]; D]
                 },
                 fluid: if fluid { 1.0 } else { 0.0 },
             };
@@ -544,7 +610,7 @@ impl FluidSim {
             pb: prm.transport_velocity.unwrap_or(0.0),
             alpha_c0_h: prm.artificial_viscosity * prm.c0 * prm.h,
             w_dx: k.w(prm.dx),
-            g_body: if plan.gravity { prm.gravity } else { [0.0; 2] },
+            g_body: if plan.gravity { prm.gravity } else { [0.0; D] },
             density: self.continuity_consts(),
             delta: plan.delta_sph,
             delta_gravity: plan.delta_sph && plan.gravity,
@@ -561,7 +627,7 @@ impl FluidSim {
             ($f:ident, $lists:expr $(, $flag:expr)*) => {
                 const_bools!(
                     $f,
-                    [K],
+                    [K, D],
                     (k, &consts, nbs, $lists, deriv);
                     plan.viscosity,
                     plan.artificial_viscosity,
@@ -586,7 +652,7 @@ impl FluidSim {
     }
 
     /// The continuity loop's constants for this scene.
-    fn continuity_consts(&self) -> ContinuityConsts {
+    fn continuity_consts(&self) -> ContinuityConsts<D> {
         let prm = &self.params;
         ContinuityConsts {
             img: self.per.min_image(),
@@ -598,7 +664,7 @@ impl FluidSim {
     }
 
     /// The closed-container volume constraint ([`FluidParams::closed_volume`]): a fluid that
-    /// fills a rigid box has mean density M/A whatever its flow, but the continuity density
+    /// fills a rigid box has mean density M/V whatever its flow, but the continuity density
     /// (dρ_a/dt = Σ_b m_b v_ab·∇_a W_ab, which does not conserve Σ_b m_b/ρ_b) drifts from it —
     /// measured on the 20² cavity: mean ρ/ρ₀ 1.072 after 23 s, with no restoring force (a
     /// uniform pressure offset pushes nothing). Rescales every fluid density by V/V₀ (V = Σ m/ρ
@@ -631,23 +697,22 @@ impl FluidSim {
     /// (amplification (1 + ωΔt/2)² per step), see `acoustic_wave_at_rest_does_not_grow`.
     fn density_rate(&mut self) {
         let (kind, h) = (self.params.kernel, self.params.h);
-        with_kernel!(kind, h, |k| self.density_rate_with(&k));
+        with_kernel!(kind, h, Self::DIM, |k| self.density_rate_with(&k));
     }
 
     fn density_rate_with<K: Kernel>(&mut self, k: &K) {
-        let n = self.x.len();
+        let n = self.x[0].len();
         let nf = self.nf;
         let per = self.per;
         let nl = &self.nl;
         // Fluid particles move with their advection velocity ṽ (= v without transport velocity).
-        let (x, y, vx, vy) = (&self.x, &self.y, &self.tx, &self.ty);
+        let (x, tv) = (&self.x, &self.tv);
         let (mass, rho, vol) = (&self.mass, &self.rho, &self.vol);
         self.cbs.par_iter_mut().enumerate().for_each(|(i, r)| {
             let fluid = i < nf;
             *r = Cb {
-                x: x[i],
-                y: y[i],
-                u: if fluid { [vx[i], vy[i]] } else { [0.0; 2] },
+                x: at(x, i),
+                u: if fluid { at(tv, i) } else { [0.0; D] },
                 rho: rho[i],
                 vol: vol[i],
                 mass: mass[i],
@@ -661,12 +726,13 @@ impl FluidSim {
             self.plan.gravity && self.plan.delta_sph,
         );
         if self.half_ok {
-            const_bools!(continuity_half, [K], (k, &consts, cbs, half, deriv); delta, grav, per.is_periodic());
+            const_bools!(continuity_half, [K, D], (k, &consts, cbs, half, deriv); delta, grav, per.is_periodic());
         } else {
-            const_bools!(continuity, [K], (k, &consts, cbs, nl, deriv); delta, grav, per.is_periodic());
+            const_bools!(continuity, [K, D], (k, &consts, cbs, nl, deriv); delta, grav, per.is_periodic());
         }
         // Seed walls: boundary densities follow the continuity equation from fluid neighbours.
         if !self.plan.adami_walls && nf < n {
+            let img = per.min_image();
             self.wall_drho
                 .par_iter_mut()
                 .enumerate()
@@ -678,9 +744,8 @@ impl FluidSim {
                         if b >= nf {
                             continue;
                         }
-                        let (dx, dy) = per.delta(x[w] - x[b], y[w] - y[b]);
-                        let g = k.grad(dx, dy);
-                        s -= mass[b] * (vx[b] * g[0] + vy[b] * g[1]);
+                        let g = k.grad_d(img.delta_d(std::array::from_fn(|i| x[i][w] - x[i][b])));
+                        s -= mass[b] * dot(&at(tv, b), &g);
                     }
                     *r = s;
                 });
@@ -701,7 +766,7 @@ impl FluidSim {
                 *r = base + dt * deriv[a].drho;
             });
         if !self.plan.adami_walls {
-            for i in nf..self.x.len() {
+            for i in nf..self.x[0].len() {
                 let base = if from_saved {
                     self.rho0[i]
                 } else {
@@ -719,15 +784,14 @@ impl FluidSim {
     /// largest fluid speed, capped at 0.1 h; walls bound it (within `shifting_wall_reach`·h
     /// of a container wall the component towards it is dropped; open and periodic sides lie
     /// at infinity). Zero when the plan has no shifting.
-    fn shift_rule(&self, dt: f64) -> ShiftRule {
+    fn shift_rule(&self, dt: f64) -> ShiftRule<D> {
         let nf = self.nf;
         let d_coef = if self.plan.shifting {
-            let (vx, vy) = (&self.vx[..nf], &self.vy[..nf]);
-            let umax = vx
-                .par_iter()
-                .zip(vy.par_iter())
+            let v = &self.v;
+            let umax = (0..nf)
+                .into_par_iter()
                 .with_min_len(PAR_MIN)
-                .map(|(u, v)| u * u + v * v)
+                .map(|a| norm2(&at(v, a)))
                 .reduce(|| 0.0, f64::max)
                 .sqrt();
             self.params.shifting * self.params.h * umax * dt
@@ -752,16 +816,16 @@ impl FluidSim {
         };
         let mut moved = 0;
         for a in 0..self.nf {
-            if c.contains(self.x[a], self.y[a]) {
+            let mut pos = at(&self.x, a);
+            if c.contains_point(&pos) {
                 continue;
             }
-            let mut pos = [self.x[a], self.y[a]];
-            let mut vel = [self.vx[a], self.vy[a]];
+            let mut vel = at(&self.v, a);
             if seed_reflect::reflect(&c, restitution, &mut pos, &mut vel) {
-                self.x[a] = pos[0];
-                self.y[a] = pos[1];
-                self.vx[a] = vel[0];
-                self.vy[a] = vel[1];
+                for k in 0..D {
+                    self.x[k][a] = pos[k];
+                    self.v[k][a] = vel[k];
+                }
                 moved += 1;
             }
         }
@@ -780,43 +844,55 @@ impl FluidSim {
     }
 }
 
-impl System for FluidSim {
+impl FluidSim<2> {
+    /// Fluid velocities (x, y) of a 2D scene ([`FluidSim::fluid_velocities`]), m/s.
+    pub fn fluid_velocity(&self) -> (&[f64], &[f64]) {
+        let [u, v] = self.fluid_velocities();
+        (u, v)
+    }
+
+    /// Fluid positions (x, y) of a 2D scene ([`FluidSim::fluid_positions`]), m.
+    pub fn fluid_position(&self) -> (&[f64], &[f64]) {
+        let [x, y] = self.fluid_positions();
+        (x, y)
+    }
+}
+
+impl<const D: usize> System for FluidSim<D> {
     fn eval(&mut self) {
         let (kind, h) = (self.params.kernel, self.params.h);
-        with_kernel!(kind, h, |k| self.eval_with(&k));
+        with_kernel!(kind, h, Self::DIM, |k| self.eval_with(&k));
     }
 
     fn kick(&mut self, dt: f64) {
         let nf = self.nf;
         let deriv = &self.deriv;
-        self.vx[..nf]
-            .par_iter_mut()
-            .zip(self.vy[..nf].par_iter_mut())
-            .zip(deriv.par_iter())
-            .for_each(|((vx, vy), d)| {
-                *vx += dt * d.a[0];
-                *vy += dt * d.a[1];
-            });
+        for_axes_mut(&mut self.v, nf, |first, c| {
+            for (i, d) in deriv[first..first + c[0].len()].iter().enumerate() {
+                for k in 0..D {
+                    c[k][i] += dt * d.a[k];
+                }
+            }
+        });
     }
 
     fn drift(&mut self, dt: f64) {
         let nf = self.nf;
-        let tv = self.plan.transport_velocity;
+        let tv_on = self.plan.transport_velocity;
         {
-            let (vx, vy, deriv) = (&self.vx[..nf], &self.vy[..nf], &self.deriv);
-            self.tx
-                .par_iter_mut()
-                .zip(self.ty.par_iter_mut())
-                .with_min_len(PAR_MIN)
-                .enumerate()
-                .for_each(|(a, (tx, ty))| {
-                    (*tx, *ty) = (vx[a], vy[a]);
-                    if tv {
-                        // ṽ = v + Δt_step/2 · a_b; with KDK the drift spans the whole step.
-                        *tx += 0.5 * dt * deriv[a].ab[0];
-                        *ty += 0.5 * dt * deriv[a].ab[1];
+            let (v, deriv) = (&self.v, &self.deriv);
+            for_axes_mut(&mut self.tv, nf, |first, c| {
+                for i in 0..c[0].len() {
+                    let a = first + i;
+                    for k in 0..D {
+                        c[k][i] = v[k][a];
+                        if tv_on {
+                            // ṽ = v + Δt_step/2 · a_b; with KDK the drift spans the whole step.
+                            c[k][i] += 0.5 * dt * deriv[a].ab[k];
+                        }
                     }
-                });
+                }
+            });
         }
         if !self.plan.summation_density {
             // Density follows the particles' actual (advection) motion.
@@ -824,15 +900,10 @@ impl System for FluidSim {
             self.advance_density(dt, false);
         }
         let shift = self.shift_rule(dt);
-        let (tx, ty) = (&self.tx, &self.ty);
-        move_fluid(
-            &mut self.x[..nf],
-            &mut self.y[..nf],
-            &self.deriv,
-            self.per,
-            &shift,
-            |a, _| [dt * tx[a], dt * ty[a]],
-        );
+        let tv = &self.tv;
+        move_fluid(&mut self.x, nf, &self.deriv, self.per, &shift, |a, _| {
+            std::array::from_fn(|k| dt * tv[k][a])
+        });
         self.keep_inside();
     }
 
@@ -841,20 +912,10 @@ impl System for FluidSim {
         let back = self.verlet.next(dt);
         // Positions first, from v^n and a^n: x += Δt v + ½Δt² a (+ the shift).
         let shift = self.shift_rule(dt);
-        let (vx, vy, half_dt2) = (&self.vx, &self.vy, 0.5 * dt * dt);
-        move_fluid(
-            &mut self.x[..nf],
-            &mut self.y[..nf],
-            &self.deriv,
-            self.per,
-            &shift,
-            |a, d| {
-                [
-                    dt * vx[a] + half_dt2 * d.a[0],
-                    dt * vy[a] + half_dt2 * d.a[1],
-                ]
-            },
-        );
+        let (v, half_dt2) = (&self.v, 0.5 * dt * dt);
+        move_fluid(&mut self.x, nf, &self.deriv, self.per, &shift, |a, d| {
+            std::array::from_fn(|k| dt * v[k][a] + half_dt2 * d.a[k])
+        });
         // Then v and ρ: from level n − 1 over the span, or an Euler step from level n; the
         // level-n values become the next step's n − 1. A leap takes the diffusive rates
         // (viscosity, artificial viscosity, δ-SPH) of level n − 1, not n: leaping over them
@@ -882,14 +943,12 @@ impl System for FluidSim {
                 now
             }
         };
-        level(&mut self.vx[..nf], &mut self.vx0, &|a| {
-            let d = &deriv[a];
-            lagged(d.a[0], d.ad[0], ad_prev[a][0])
-        });
-        level(&mut self.vy[..nf], &mut self.vy0, &|a| {
-            let d = &deriv[a];
-            lagged(d.a[1], d.ad[1], ad_prev[a][1])
-        });
+        for (k, (v, v0)) in self.v.iter_mut().zip(self.v0.iter_mut()).enumerate() {
+            level(&mut v[..nf], v0, &|a| {
+                let d = &deriv[a];
+                lagged(d.a[k], d.ad[k], ad_prev[a][k])
+            });
+        }
         if !self.plan.summation_density {
             level(&mut self.rho[..nf], &mut self.rho0[..nf], &|a| {
                 let d = &deriv[a];
@@ -898,7 +957,7 @@ impl System for FluidSim {
             // Seed walls: Euler steps of their own continuity rate (never below ρ₀).
             if !self.plan.adami_walls {
                 let rho0 = self.params.rho0;
-                for i in nf..self.x.len() {
+                for i in nf..self.x[0].len() {
                     self.rho[i] = (self.rho[i] + dt * self.wall_drho[i - nf]).max(rho0);
                 }
             }
@@ -911,69 +970,75 @@ impl System for FluidSim {
             self.dd_prev[a] = d.drho_d;
         }
         // Continuity advects with v (no transport velocity with this scheme).
-        self.tx.copy_from_slice(&self.vx[..nf]);
-        self.ty.copy_from_slice(&self.vy[..nf]);
+        for k in 0..D {
+            self.tv[k].copy_from_slice(&self.v[k][..nf]);
+        }
         self.keep_inside();
     }
 
     fn save(&mut self) {
         let nf = self.nf;
-        self.x0.copy_from_slice(&self.x[..nf]);
-        self.y0.copy_from_slice(&self.y[..nf]);
-        self.vx0.copy_from_slice(&self.vx[..nf]);
-        self.vy0.copy_from_slice(&self.vy[..nf]);
+        for k in 0..D {
+            self.x0[k].copy_from_slice(&self.x[k][..nf]);
+            self.v0[k].copy_from_slice(&self.v[k][..nf]);
+        }
         if !self.plan.summation_density {
             self.rho0.copy_from_slice(&self.rho);
         }
     }
 
     fn midpoint(&mut self, dt: f64) {
+        let nf = self.nf;
         // The midpoint velocity advects (no transport velocity with this scheme).
-        self.tx.copy_from_slice(&self.vx[..self.nf]);
-        self.ty.copy_from_slice(&self.vy[..self.nf]);
+        for k in 0..D {
+            self.tv[k].copy_from_slice(&self.v[k][..nf]);
+        }
         if !self.plan.summation_density {
             self.density_rate();
             self.advance_density(dt, true);
         }
-        let nf = self.nf;
         for a in 0..nf {
-            let (nx, ny) = self
+            let moved = self
                 .per
-                .wrap(self.x0[a] + dt * self.tx[a], self.y0[a] + dt * self.ty[a]);
-            self.x[a] = nx;
-            self.y[a] = ny;
+                .wrap(std::array::from_fn(|k| self.x0[k][a] + dt * self.tv[k][a]));
             let d = self.deriv[a];
-            self.vx[a] = self.vx0[a] + dt * d.a[0];
-            self.vy[a] = self.vy0[a] + dt * d.a[1];
+            for k in 0..D {
+                self.x[k][a] = moved[k];
+                self.v[k][a] = self.v0[k][a] + dt * d.a[k];
+            }
         }
         self.keep_inside();
     }
 }
 
-/// Moves every fluid particle by `step(a, deriv[a])` plus its shift, wrapped on periodic axes.
-fn move_fluid(
-    x: &mut [f64],
-    y: &mut [f64],
-    deriv: &[Deriv],
-    per: Periodicity,
-    shift: &ShiftRule,
-    step: impl Fn(usize, &Deriv) -> [f64; 2] + Sync,
+/// Moves every fluid particle `0..nf` by `step(a, deriv[a])` plus its shift, wrapped on
+/// periodic axes.
+fn move_fluid<const D: usize>(
+    x: &mut [Vec<f64>; D],
+    nf: usize,
+    deriv: &[Deriv<D>],
+    per: Periodic<D>,
+    shift: &ShiftRule<D>,
+    step: impl Fn(usize, &Deriv<D>) -> [f64; D] + Sync + Send,
 ) {
-    x.par_iter_mut()
-        .zip(y.par_iter_mut())
-        .with_min_len(PAR_MIN)
-        .enumerate()
-        .for_each(|(a, (x, y))| {
+    for_axes_mut(x, nf, |first, c| {
+        for i in 0..c[0].len() {
+            let a = first + i;
             let d = &deriv[a];
-            let (sx, sy) = shift.at(d.gc, *x, *y);
+            let here: [f64; D] = std::array::from_fn(|k| c[k][i]);
+            let sh = shift.at(d.gc, &here);
             let s = step(a, d);
-            (*x, *y) = per.wrap(*x + s[0] + sx, *y + s[1] + sy);
-        });
+            let moved = per.wrap(std::array::from_fn(|k| here[k] + s[k] + sh[k]));
+            for k in 0..D {
+                c[k][i] = moved[k];
+            }
+        }
+    });
 }
 
 /// One step's particle shift ([`FluidSim::shift_rule`]).
 #[derive(Debug, Clone, Copy)]
-struct ShiftRule {
+struct ShiftRule<const D: usize> {
     on: bool,
     /// A·h·U·Δt, m².
     d_coef: f64,
@@ -981,26 +1046,27 @@ struct ShiftRule {
     cap: f64,
     /// Distance from a wall within which a shift towards it is dropped, m.
     near: f64,
-    walls: Option<Aabb>,
+    walls: Option<Aabb<D>>,
 }
 
-impl ShiftRule {
-    /// The shift (m) of a particle at (x, y) with concentration gradient `gc` (1/m).
+impl<const D: usize> ShiftRule<D> {
+    /// The shift (m) of a particle at `x` with concentration gradient `gc` (1/m).
     #[inline]
-    fn at(&self, gc: [f64; 2], x: f64, y: f64) -> (f64, f64) {
+    fn at(&self, gc: [f64; D], x: &[f64; D]) -> [f64; D] {
         if !self.on {
-            return (0.0, 0.0);
+            return [0.0; D];
         }
-        let (mut sx, mut sy) = (-self.d_coef * gc[0], -self.d_coef * gc[1]);
-        let m = (sx * sx + sy * sy).sqrt();
+        let mut s = gc.map(|g| -self.d_coef * g);
+        let m = norm2(&s).sqrt();
         if m > self.cap {
-            (sx, sy) = (sx * self.cap / m, sy * self.cap / m);
+            s = s.map(|si| si * self.cap / m);
         }
         if let Some(c) = &self.walls {
-            sx = shifting::bound_by_walls(sx, x, c.min[0], c.max[0], self.near);
-            sy = shifting::bound_by_walls(sy, y, c.min[1], c.max[1], self.near);
+            for k in 0..D {
+                s[k] = shifting::bound_by_walls(s[k], x[k], c.min[k], c.max[k], self.near);
+            }
         }
-        (sx, sy)
+        s
     }
 }
 

@@ -27,6 +27,15 @@ pub enum Dim {
 }
 
 impl Dim {
+    /// The dimension of a scene whose positions are `[f64; D]`: 3 for D = 3, else 2.
+    pub const fn of<const D: usize>() -> Dim {
+        if D == 3 {
+            Dim::Three
+        } else {
+            Dim::Two
+        }
+    }
+
     /// 2 or 3.
     pub fn n(self) -> usize {
         match self {
@@ -81,6 +90,17 @@ pub trait Kernel: Copy + Send + Sync + std::fmt::Debug {
         let r = (dx * dx + dy * dy).sqrt();
         let f = self.dw_over_r(r);
         [f * dx, f * dy]
+    }
+
+    /// ∇_a W_ab for the separation x_ab = `d` in D dimensions, 1/m^(D+1) (a kernel built for D).
+    #[inline]
+    fn grad_d<const D: usize>(&self, d: [f64; D]) -> [f64; D] {
+        let mut r2 = d[0] * d[0];
+        for x in &d[1..] {
+            r2 += x * x;
+        }
+        let f = self.dw_over_r(r2.sqrt());
+        d.map(|x| f * x)
     }
 
     /// ∇_a W_ab for the separation x_ab = (dx, dy, dz), 1/m⁴ (a 3D kernel).

@@ -11,24 +11,28 @@ pub fn background(inv_m_a: f64, vv: f64, p_b: f64) -> f64 {
     -inv_m_a * vv * p_b
 }
 
-/// The artificial stress A = ρ v ⊗ (ṽ − v) of one particle, [Axx, Axy, Ayx, Ayy], Pa.
+/// The artificial stress A = ρ v ⊗ (ṽ − v) of one particle, A[i][j] = ρ v_i (ṽ_j − v_j), Pa.
 #[inline]
-pub fn stress(rho: f64, v: [f64; 2], vt: [f64; 2]) -> [f64; 4] {
-    let d = [vt[0] - v[0], vt[1] - v[1]];
-    [
-        rho * v[0] * d[0],
-        rho * v[0] * d[1],
-        rho * v[1] * d[0],
-        rho * v[1] * d[1],
-    ]
+pub fn stress<const D: usize>(rho: f64, v: [f64; D], vt: [f64; D]) -> [[f64; D]; D] {
+    std::array::from_fn(|i| std::array::from_fn(|j| rho * v[i] * (vt[j] - v[j])))
 }
 
-/// Acceleration from the artificial stress of the pair, m/s².
+/// Acceleration from the artificial stress of the pair, ½(1/m_a)(V_a² + V_b²)(A_a + A_b)·∇_a W_ab,
+/// m/s² (`g` = ∇_a W_ab, 1/m^(D+1)).
 #[inline]
-pub fn stress_force(inv_m_a: f64, vv: f64, a: &[f64; 4], b: &[f64; 4], g: [f64; 2]) -> [f64; 2] {
+pub fn stress_force<const D: usize>(
+    inv_m_a: f64,
+    vv: f64,
+    a: &[[f64; D]; D],
+    b: &[[f64; D]; D],
+    g: [f64; D],
+) -> [f64; D] {
     let s = 0.5 * inv_m_a * vv;
-    [
-        s * ((a[0] + b[0]) * g[0] + (a[1] + b[1]) * g[1]),
-        s * ((a[2] + b[2]) * g[0] + (a[3] + b[3]) * g[1]),
-    ]
+    std::array::from_fn(|i| {
+        let mut t = (a[i][0] + b[i][0]) * g[0];
+        for j in 1..D {
+            t += (a[i][j] + b[i][j]) * g[j];
+        }
+        s * t
+    })
 }
