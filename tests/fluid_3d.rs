@@ -1,0 +1,424 @@
+//! The fluid core in three dimensions: the same code as 2D with D = 3 (`FluidSim<3>`). Each test
+//! holds a 3D scene to a property it must have whatever the dimension — the pair-once loops
+//! equal the gather loops and do not depend on the thread count, a checkpoint continues bit for
+//! bit — or to a solution: the Taylor–Green vortex extruded along z decays as the 2D one does,
+//! water at rest in a box carries its weight.
+mod fluid_support;
+
+use tait::sph::boundary::seed_reflect::Aabb;
+use tait::sph::fluid::{DensityMode, FluidParams, FluidProblem, FluidSim, PressureForm};
+use tait::sph::integrate::Integrator;
+use tait::sph::kernel::KernelKind;
+use tait::sph::neighbours::Periodic;
+use tait::sph::observer::Status;
+use tait::sph::physics::tait_eos::TaitEos;
+use tait::sph::runner::{self, Control};
+use tait::sph::snapshot::{ParticleKind, Snapshot};
+
+/// Runs `steps` steps (or to `t_end`) through the one run loop.
+fn run<const D: usize>(sim: &mut FluidSim<D>, steps: u64, t_end: Option<f64>) -> Snapshot {
+    let ctl = Control {
+        max_steps: steps,
+        t_end,
+        ..Control::default()
+    };
+    let term = runner::run_quiet(sim, &ctl);
+    assert_eq!(term.status, Status::Completed, "{:?}", term.reason);
+    sim.snapshot(sim.steps(), sim.time())
+}
+
+/// Cell centres of an n₀ × n₁ × n₂ lattice of spacing `dx` from the origin, x fastest.
+fn cell_centres(n: [usize; 3], dx: f64) -> [Vec<f64>; 3] {
+    let mut pos: [Vec<f64>; 3] = Default::default();
+    for k in 0..n[2] {
+        for j in 0..n[1] {
+            for i in 0..n[0] {
+                for (axis, c) in [i, j, k].into_iter().enumerate() {
+                    pos[axis].push((c as f64 + 0.5) * dx);
+                }
+            }
+        }
+    }
+    pos
+}
+
+/// The 2D Taylor–Green vortex (side 1, period 1 in x and y) on `n`² particles, repeated over
+/// `nz` layers along z (period nz/n): the exact velocity and pressure of
+/// [`fluid_support::taylor_green`] in every layer, w = 0.
+fn taylor_green_3d(n: usize, nz: usize, u: f64, params: FluidParams<3>) -> FluidProblem<3> {
+    use std::f64::consts::PI;
+    let dx = 1.0 / n as f64;
+    let pos = cell_centres([n, n, nz], dx);
+    let eos = TaitEos::from_sound_speed(params.rho0, params.c0, params.gamma);
+    let rho0 = params.rho0;
+    let kind = vec![ParticleKind::Fluid; pos[0].len()];
+    let mut p = FluidProblem::lattice_in(pos, kind, params);
+    for i in 0..p.len() {
+        let (a, b) = (2.0 * PI * p.pos[0][i], 2.0 * PI * p.pos[1][i]);
+        p.vel[0][i] = -u * a.cos() * b.sin();
+        p.vel[1][i] = u * a.sin() * b.cos();
+        let pr = -0.25 * rho0 * u * u * ((2.0 * a).cos() + (2.0 * b).cos());
+        p.rho[i] = eos.density(pr);
+    }
+    p.periodicity = Periodic {
+        axes: [
+            Some((0.0, 1.0)),
+            Some((0.0, 1.0)),
+            Some((0.0, nz as f64 * dx)),
+        ],
+    };
+    p
+}
+
+/// The Taylor–Green parameters of `cases/taylor_green.json` (continuity density, δ-SPH 0.5,
+/// shifting A = 12, quintic h = dx, c₀ = 10 U, γ = 1, ν = 0.01 m²/s: Re = 100).
+fn tg_params<const D: usize>(n: usize) -> FluidParams<D> {
+    let dx = 1.0 / n as f64;
+    FluidParams {
+        rho0: 1.0,
+        c0: 10.0,
+        gamma: 1.0,
+        nu: 0.01,
+        h: dx,
+        dx,
+        density: DensityMode::Continuity,
+        delta_sph: 0.5,
+        shifting: 12.0,
+        ..FluidParams::default()
+    }
+}
+
+/// Water at rest in a closed box, `n` particles along x and y, `nz` along z (gravity −z),
+/// hydrostatic start (each fluid particle fills its cell: m = ρΔx³), `layers` Adami wall
+/// layers on every side; the box is `n`Δx × `n`Δx × `nz`Δx with Δx = `dx`.
+fn tank_3d(n: usize, nz: usize, layers: usize, dx: f64, params: FluidParams<3>) -> FluidProblem<3> {
+    let l = layers as isize;
+    let mut pos: [Vec<f64>; 3] = Default::default();
+    let mut kind = Vec::new();
+    let (ni, nk) = (n as isize, nz as isize);
+    for k in -l..nk + l {
+        for j in -l..ni + l {
+            for i in -l..ni + l {
+                let fluid = (0..ni).contains(&i) && (0..ni).contains(&j) && (0..nk).contains(&k);
+                // Walls on the sides and the bottom; the top is open (free surface).
+                if !fluid && k >= nk {
+                    continue;
+                }
+                pos[0].push((i as f64 + 0.5) * dx);
+                pos[1].push((j as f64 + 0.5) * dx);
+                pos[2].push((k as f64 + 0.5) * dx);
+                kind.push(if fluid {
+                    ParticleKind::Fluid
+                } else {
+                    ParticleKind::Boundary
+                });
+            }
+        }
+    }
+    let eos = TaitEos::from_sound_speed(params.rho0, params.c0, params.gamma);
+    let (rho0, g) = (params.rho0, params.gravity[2].abs());
+    let height = nz as f64 * dx;
+    let mut p = FluidProblem::lattice_in(pos, kind, params);
+    for i in 0..p.len() {
+        if p.kind[i] == ParticleKind::Fluid {
+            p.rho[i] = eos.density(rho0 * g * (height - p.pos[2][i]));
+            p.mass[i] = p.rho[i] * dx * dx * dx;
+        }
+    }
+    let side = n as f64 * dx;
+    p.container = Some(Aabb {
+        min: [0.0, 0.0, 0.0],
+        max: [side, side, f64::INFINITY],
+    });
+    p
+}
+
+/// The parameters of `cases/hydrostatic_tank.json` for a water depth `height` (m): continuity
+/// density with δ-SPH 0.1 and the Fourtakas correction, symmetric pressure gradient, γ = 7,
+/// c₀ = 10√(2gH), ν = 1e-6 m²/s plus artificial viscosity 0.02, quintic h = dx.
+fn tank_params(dx: f64, height: f64) -> FluidParams<3> {
+    let g = 9.81;
+    FluidParams {
+        rho0: 1000.0,
+        c0: 10.0 * (2.0 * g * height).sqrt(),
+        gamma: 7.0,
+        nu: 1e-6,
+        gravity: [0.0, 0.0, -g],
+        h: dx,
+        dx,
+        density: DensityMode::Continuity,
+        pressure_form: PressureForm::Symmetric,
+        delta_sph: 0.1,
+        artificial_viscosity: 0.02,
+        ..FluidParams::default()
+    }
+}
+
+/// Scenes that between them switch on every term of the 3D pair loops: periodic Taylor–Green
+/// with δ-SPH and shifting; the same with the transport-velocity formulation (summation
+/// density, artificial stress); a tank under gravity with Adami walls, artificial viscosity,
+/// the symmetric pressure form and the Fourtakas term.
+fn scenes_3d() -> Vec<(&'static str, FluidProblem<3>)> {
+    let n = 12;
+    let tvf = FluidParams {
+        density: DensityMode::Summation,
+        delta_sph: 0.0,
+        shifting: 0.0,
+        transport_velocity: Some(100.0),
+        background_pressure: 100.0,
+        ..tg_params(n)
+    };
+    vec![
+        ("taylor-green", taylor_green_3d(n, 8, 1.0, tg_params(n))),
+        (
+            "taylor-green, transport velocity",
+            taylor_green_3d(n, 8, 1.0, tvf),
+        ),
+        ("tank", tank_3d(8, 8, 3, 0.125, tank_params(0.125, 1.0))),
+    ]
+}
+
+/// Largest |a − b| over every field and position.
+fn max_difference(a: &Snapshot, b: &Snapshot) -> f64 {
+    for (fa, fb) in a.fields.iter().zip(&b.fields) {
+        assert_eq!(fa.name, fb.name);
+    }
+    a.max_difference(b)
+}
+
+#[test]
+fn three_d_half_lists_equal_the_gather_loops() {
+    // As in 2D (`tests/fluid_plan.rs::half_lists_equal_the_gather_loops`): the pair-once loops
+    // over stripes of cell planes reorder each particle's sums, so the two paths differ by
+    // rounding amplified over the steps. Measured after 60 steps: Taylor–Green 1.1e-13,
+    // transport velocity 8.5e-14, tank 5.0e-10 (p ~ ρgH ≈ 1e4 Pa: 5e-14 relative). The bound,
+    // 1e-7 absolute, is the 2D one; the loops are the 2D code with D = 3, whose wrong b-side
+    // terms the 2D test measured at 7e-6 to 840 Pa.
+    for (name, problem) in scenes_3d() {
+        let gather = FluidProblem {
+            params: FluidParams {
+                half_pairs: false,
+                ..problem.params.clone()
+            },
+            ..problem.clone()
+        };
+        let mut half = FluidSim::new(problem).expect("valid 3D problem");
+        let mut full = FluidSim::new(gather).expect("valid 3D problem");
+        let (a, b) = (run(&mut half, 60, None), run(&mut full, 60, None));
+        assert!(half.uses_half_lists() && !full.uses_half_lists(), "{name}");
+        let d = max_difference(&a, &b);
+        eprintln!("{name}: half lists against gather {d:.2e}");
+        assert!(d < 1e-7, "{name}: half lists differ from gather by {d}");
+        assert_eq!(a.z.len(), a.x.len(), "{name}: a 3D snapshot carries z");
+    }
+}
+
+#[test]
+fn three_d_results_do_not_depend_on_the_thread_count() {
+    for (name, problem) in scenes_3d() {
+        let on = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("thread pool");
+            pool.install(|| {
+                let mut sim = FluidSim::new(problem.clone()).expect("valid");
+                run(&mut sim, 40, None)
+            })
+        };
+        assert_eq!(max_difference(&on(1), &on(2)), 0.0, "{name}");
+    }
+}
+
+#[test]
+fn a_3d_run_restored_from_its_state_continues_bit_for_bit() {
+    // The checkpoint state of a 3D scene (per-axis arrays as lists of three, derivatives and
+    // wall states flattened) puts back everything the next steps read, with the Verlet scheme
+    // (history and lagged rates) as with the symplectic one.
+    for integrator in [Integrator::Symplectic, Integrator::Verlet] {
+        let (_, mut problem) = scenes_3d().remove(2);
+        problem.params.integrator = integrator;
+        problem.params.shifting = 0.0;
+        let mut once = FluidSim::new(problem.clone()).expect("valid");
+        run(&mut once, 30, None);
+        let state = once.save_state();
+        let end = run(&mut once, 60, None);
+        let mut again = FluidSim::new(problem.clone()).expect("valid");
+        again
+            .restore_state(state.clone())
+            .expect("a state of this scene");
+        let resumed = run(&mut again, 60, None);
+        assert_eq!(max_difference(&end, &resumed), 0.0, "{integrator:?}");
+        // A 2D scene refuses it by name.
+        let mut flat =
+            FluidSim::new(fluid_support::taylor_green(12, 1.0, tg_params(12))).expect("valid");
+        let err = flat
+            .restore_state(state)
+            .expect_err("3D state into a 2D scene");
+        assert!(err.contains("3D scene"), "{err}");
+    }
+}
+
+#[test]
+fn an_extruded_taylor_green_vortex_decays_as_the_2d_one() {
+    // The vortex does not depend on z, so a 3D run of it is the 2D problem with a 3D kernel.
+    // Error: the mode's amplitude (projection on the exact field) against e^{−8π²νt}.
+    // t = 0.25 s (exact decay 0.82): measured at 20², 2D 1.26 %, 3D 1.75 %.
+    // The lattice moments of the 3D kernel, its gradient and the viscous operator are exact to
+    // 0.1 % (as in 2D), so the gap lies in δ-SPH and shifting, tuned in 2D.
+    //
+    // Known and open (issue #14): with shifting the z-symmetric state is unstable in 3D. The
+    // rounding-level w (1e-16) grows at ≈ 60/s: |w| 5.9e-12 m/s at t = 0.1 s, 8.6e-8 at 0.25 s,
+    // 2.0e-2 at 0.5 s (U = 1 m/s); without shifting it stays at 1e-13 but the vortex itself
+    // decays wrongly (amplitude 64 % off at 20² in 2D and 3D alike). At 0.5 s the amplitude
+    // errors are 2.33 % (2D) and 3.02 % (3D) at 20², 1.20 % and 1.58 % at 30².
+    //
+    // Bounds: both errors under 4 %, within one percentage point of each other (a 3D term off
+    // by 1 % — a viscous Laplacian scaled by 2/3, a kernel normalised for 2D — moves the 3D
+    // error by several points), and w still at rounding level at 0.25 s (below 1e-6 m/s).
+    let n = 20;
+    let t = 0.25;
+    let mut flat = FluidSim::new(fluid_support::taylor_green(n, 1.0, tg_params(n))).expect("2D");
+    let mut deep = FluidSim::new(taylor_green_3d(n, 8, 1.0, tg_params(n))).expect("3D");
+    run(&mut flat, u64::MAX, Some(t));
+    run(&mut deep, u64::MAX, Some(t));
+    let (e2, e3) = (tg_amplitude_error(&flat), tg_amplitude_error(&deep));
+    let w = deep.fluid_velocities()[2]
+        .iter()
+        .fold(0.0f64, |m, w| m.max(w.abs()));
+    eprintln!("Taylor–Green amplitude error at {n}², t = {t} s: 2D {e2:.4e}, 3D {e3:.4e}; |w| {w:.3e} m/s");
+    assert!(e2 < 0.04 && e3 < 0.04, "2D {e2}, 3D {e3}");
+    assert!((e3 - e2).abs() < 0.01, "2D {e2}, 3D {e3}");
+    assert!(w < 1e-6, "w = {w} m/s");
+}
+
+#[test]
+fn water_at_rest_in_a_3d_tank_carries_its_weight() {
+    // Bottom pressure of a 1 m deep tank against ρ₀gH at the bottom row, after the start's
+    // acoustic transient has been damped (2 s = 90 sound crossings): the issue's target is 1 %.
+    // Measured 0.51 % at 10 × 10 × 10 (2D tank at 20 × 20 after 10 s: 0.64 %), largest speed
+    // 4.4e-3 m/s. Also: no particle leaves through a wall (the run would end as diverged).
+    let (n, dx) = (10, 0.1);
+    let height = n as f64 * dx;
+    let mut sim = FluidSim::new(tank_3d(n, n, 3, dx, tank_params(dx, height))).expect("tank");
+    let snap = run(&mut sim, u64::MAX, Some(2.0));
+    let p = snap.field("p").expect("pressure");
+    let (mut s, mut count) = (0.0, 0);
+    for i in 0..snap.len() {
+        if snap.kind[i] == ParticleKind::Fluid && snap.z[i] < dx {
+            s += p.values[i] / (1000.0 * 9.81 * (height - 0.5 * dx));
+            count += 1;
+        }
+    }
+    assert_eq!(count, n * n);
+    let err = (s / count as f64 - 1.0).abs();
+    eprintln!("3D tank bottom pressure error {err:.4e}");
+    assert!(err < 0.01, "bottom pressure off by {err}");
+    let v = sim.fluid_velocities();
+    let vmax = (0..sim.fluid_count())
+        .map(|a| v.iter().map(|c| c[a] * c[a]).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
+    eprintln!("3D tank largest speed {vmax:.3e} m/s");
+    // At rest against √(gH) = 3.1 m/s: under 1 %.
+    assert!(vmax < 0.03, "largest speed {vmax} m/s");
+    assert_eq!(sim.params().kernel, KernelKind::Quintic);
+}
+
+/// The Arnold–Beltrami–Childress flow with A = B = C = 1 on the periodic unit cube, k = 2π:
+/// u = (sin kz + cos ky, sin kx + cos kz, sin ky + cos kx). Its vorticity is k·u, so u·∇u =
+/// ∇(|u|²/2) and it solves the Navier–Stokes equations with p = p₀ − ρ|u|²/2, decaying as
+/// e^{−νk²t} (pressure as e^{−2νk²t}) (Ethier & Steinman 1994 give the family; the ABC form is
+/// Dombre et al. 1986).
+fn beltrami_velocity(p: [f64; 3], t: f64, nu: f64) -> [f64; 3] {
+    let k = 2.0 * std::f64::consts::PI;
+    let f = (-nu * k * k * t).exp();
+    let [x, y, z] = p.map(|c| k * c);
+    [
+        f * (z.sin() + y.cos()),
+        f * (x.sin() + z.cos()),
+        f * (y.sin() + x.cos()),
+    ]
+}
+
+fn beltrami(n: usize, params: FluidParams<3>) -> FluidProblem<3> {
+    let dx = 1.0 / n as f64;
+    let pos = cell_centres([n, n, n], dx);
+    let eos = TaitEos::from_sound_speed(params.rho0, params.c0, params.gamma);
+    let (rho0, nu) = (params.rho0, params.nu);
+    let kind = vec![ParticleKind::Fluid; pos[0].len()];
+    let mut p = FluidProblem::lattice_in(pos, kind, params);
+    for i in 0..p.len() {
+        let u = beltrami_velocity([p.pos[0][i], p.pos[1][i], p.pos[2][i]], 0.0, nu);
+        for (c, uc) in u.iter().enumerate() {
+            p.vel[c][i] = *uc;
+        }
+        // p = −ρ(|u|² − 3)/2: the mean of |u|² over the cube is 3, so the mean pressure is 0.
+        let u2: f64 = u.iter().map(|c| c * c).sum();
+        p.rho[i] = eos.density(-0.5 * rho0 * (u2 - 3.0));
+    }
+    p.periodicity = Periodic {
+        axes: [Some((0.0, 1.0)); 3],
+    };
+    p
+}
+
+/// RMS of |v − v_exact| over the fluid, relative to the RMS of |v_exact| (exact field at the
+/// particles' current positions).
+fn beltrami_error(sim: &FluidSim<3>, nu: f64) -> f64 {
+    let (x, v) = (sim.fluid_positions(), sim.fluid_velocities());
+    let (mut e2, mut u2) = (0.0, 0.0);
+    for a in 0..sim.fluid_count() {
+        let u = beltrami_velocity([x[0][a], x[1][a], x[2][a]], sim.time(), nu);
+        for c in 0..3 {
+            e2 += (v[c][a] - u[c]).powi(2);
+            u2 += u[c] * u[c];
+        }
+    }
+    (e2 / u2).sqrt()
+}
+
+#[test]
+fn the_beltrami_flow_decays_as_the_exact_solution() {
+    // A truly three-dimensional exact solution: every velocity component varies along two axes,
+    // so a wrong z term of any loop shows. ν = 0.02 m²/s, c₀ = 25 m/s (10 × the largest speed
+    // 2.45 m/s), t = 0.25 s (e^{−νk²t} = 0.82); the Taylor–Green numerics (continuity, δ-SPH
+    // 0.5, shifting A = 12, quintic h = dx). Measured relative RMS velocity error 6.47 % at 12³,
+    // 3.17 % at 16³, 2.26 % at 20³ (order 2.5, then 1.5); at 16³ δ-SPH 0.1 gives 3.02 %, no
+    // shifting 15.0 % (the particles disorder along the flow's stretching directions). Bounds:
+    // 4 % at 16³ and an observed order above 1.5 from 12³; the issue's 1 % at 32³ is for
+    // `tait validate` once the case ships.
+    let nu = 0.02;
+    let error = |n: usize| {
+        let params = FluidParams {
+            c0: 25.0,
+            nu,
+            ..tg_params(n)
+        };
+        let mut sim = FluidSim::new(beltrami(n, params)).expect("valid");
+        run(&mut sim, u64::MAX, Some(0.25));
+        beltrami_error(&sim, nu)
+    };
+    let (e12, e16) = (error(12), error(16));
+    let order = (e12 / e16).ln() / (16.0f64 / 12.0).ln();
+    eprintln!(
+        "Beltrami relative RMS velocity error: 12³ {e12:.4e}, 16³ {e16:.4e}, order {order:.2}"
+    );
+    assert!(e16 < 0.04, "relative RMS velocity error {e16} at 16³");
+    assert!(order > 1.5, "observed order {order}");
+}
+
+/// Relative error of the amplitude of the Taylor–Green mode: the projection of the fluid's
+/// (u, v) on the exact field at the particles, Σ v·u_ex / Σ |u_ex|², against e^{−8π²νt}.
+fn tg_amplitude_error<const D: usize>(sim: &FluidSim<D>) -> f64 {
+    use std::f64::consts::PI;
+    let (x, v) = (sim.fluid_positions(), sim.fluid_velocities());
+    let f = (-8.0 * PI * PI * 0.01 * sim.time()).exp();
+    let (mut num, mut den) = (0.0, 0.0);
+    for a in 0..sim.fluid_count() {
+        let (p, q) = (2.0 * PI * x[0][a], 2.0 * PI * x[1][a]);
+        let u = [-p.cos() * q.sin(), p.sin() * q.cos()];
+        num += v[0][a] * u[0] + v[1][a] * u[1];
+        den += u[0] * u[0] + u[1] * u[1];
+    }
+    (num / den / f - 1.0).abs()
+}
