@@ -8,7 +8,6 @@ mod fluid_support;
 use tait::sph::boundary::seed_reflect::Aabb;
 use tait::sph::fluid::{DensityMode, FluidParams, FluidProblem, FluidSim, PressureForm};
 use tait::sph::integrate::Integrator;
-use tait::sph::kernel::KernelKind;
 use tait::sph::neighbours::Periodic;
 use tait::sph::observer::Status;
 use tait::sph::physics::tait_eos::TaitEos;
@@ -234,7 +233,9 @@ fn three_d_results_do_not_depend_on_the_thread_count() {
 fn a_3d_run_restored_from_its_state_continues_bit_for_bit() {
     // The checkpoint state of a 3D scene (per-axis arrays as lists of three, derivatives and
     // wall states flattened) puts back everything the next steps read, with the Verlet scheme
-    // (history and lagged rates) as with the symplectic one.
+    // (history and lagged rates) as with the symplectic one. The restored scene is one that
+    // started elsewhere, so a restore that missed something would show.
+    let mut saved = None;
     for integrator in [Integrator::Symplectic, Integrator::Verlet] {
         let (_, mut problem) = scenes_3d().remove(2);
         problem.params.integrator = integrator;
@@ -243,20 +244,33 @@ fn a_3d_run_restored_from_its_state_continues_bit_for_bit() {
         run(&mut once, 30, None);
         let state = once.save_state();
         let end = run(&mut once, 60, None);
-        let mut again = FluidSim::new(problem.clone()).expect("valid");
+        // Restore into a scene started differently (fluid pushed along x at 0.01 m/s): only
+        // a restore of every array the steps read brings it onto the saved run's path.
+        let mut pushed = problem.clone();
+        for i in 0..pushed.len() {
+            if pushed.kind[i] == ParticleKind::Fluid {
+                pushed.vel[0][i] = 0.01;
+            }
+        }
+        let mut other = FluidSim::new(pushed.clone()).expect("valid");
+        let apart = run(&mut other, 60, None);
+        assert!(max_difference(&end, &apart) > 1e-4, "{integrator:?}");
+        let mut again = FluidSim::new(pushed).expect("valid");
         again
             .restore_state(state.clone())
             .expect("a state of this scene");
         let resumed = run(&mut again, 60, None);
         assert_eq!(max_difference(&end, &resumed), 0.0, "{integrator:?}");
-        // A 2D scene refuses it by name.
-        let mut flat =
-            FluidSim::new(fluid_support::taylor_green(12, 1.0, tg_params(12))).expect("valid");
-        let err = flat
-            .restore_state(state)
-            .expect_err("3D state into a 2D scene");
-        assert!(err.contains("3D scene"), "{err}");
+        saved = Some(state);
     }
+    // A 2D scene refuses a 3D state by name.
+    let state = saved.expect("a saved state");
+    let mut flat =
+        FluidSim::new(fluid_support::taylor_green(12, 1.0, tg_params(12))).expect("valid");
+    let err = flat
+        .restore_state(state)
+        .expect_err("3D state into a 2D scene");
+    assert!(err.contains("3D scene"), "{err}");
 }
 
 #[test]
@@ -321,7 +335,6 @@ fn water_at_rest_in_a_3d_tank_carries_its_weight() {
     eprintln!("3D tank largest speed {vmax:.3e} m/s");
     // At rest against √(gH) = 3.1 m/s: under 1 %.
     assert!(vmax < 0.03, "largest speed {vmax} m/s");
-    assert_eq!(sim.params().kernel, KernelKind::Quintic);
 }
 
 /// The Arnold–Beltrami–Childress flow with A = B = C = 1 on the periodic unit cube, k = 2π:
@@ -412,7 +425,8 @@ fn the_beltrami_flow_decays_as_the_exact_solution() {
 fn tg_amplitude_error<const D: usize>(sim: &FluidSim<D>) -> f64 {
     use std::f64::consts::PI;
     let (x, v) = (sim.fluid_positions(), sim.fluid_velocities());
-    let f = (-8.0 * PI * PI * 0.01 * sim.time()).exp();
+    let decay = |t| tait::cases::reference::taylor_green::peak_speed(1.0, sim.params().nu, 1.0, t);
+    let f = decay(sim.time());
     let (mut num, mut den) = (0.0, 0.0);
     for a in 0..sim.fluid_count() {
         let (p, q) = (2.0 * PI * x[0][a], 2.0 * PI * x[1][a]);

@@ -36,19 +36,8 @@ impl Periodicity {
 
     /// Wraps a position back into the periodic box, m.
     #[inline]
-    pub fn wrap(&self, mut x: f64, mut y: f64) -> (f64, f64) {
-        if let Some((m, l)) = self.x {
-            x = m + (x - m).rem_euclid(l);
-            if x >= m + l {
-                x = m;
-            }
-        }
-        if let Some((m, l)) = self.y {
-            y = m + (y - m).rem_euclid(l);
-            if y >= m + l {
-                y = m;
-            }
-        }
+    pub fn wrap(&self, x: f64, y: f64) -> (f64, f64) {
+        let [x, y] = Periodic::from(*self).wrap([x, y]);
         (x, y)
     }
 
@@ -129,7 +118,8 @@ impl<const D: usize> Periodic<D> {
         self.min_image().delta_d(d)
     }
 
-    /// Wraps a position back into the periodic box, m ([`Periodicity::wrap`]).
+    /// Wraps a position back into the periodic box (each periodic axis into
+    /// `[min, min + length)`), m.
     #[inline]
     pub fn wrap(&self, mut p: [f64; D]) -> [f64; D] {
         for (x, axis) in p.iter_mut().zip(self.axes.iter()) {

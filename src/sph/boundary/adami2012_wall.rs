@@ -8,7 +8,7 @@
 //!
 //! A wall particle with no fluid neighbour keeps p = 0, ρ = ρ₀ and ṽ = v_wall.
 
-use crate::sph::kernel::Kernel;
+use crate::sph::kernel::{norm2, Kernel};
 use crate::sph::neighbours::{NeighbourList, Periodic};
 use crate::sph::physics::tait_eos::TaitEos;
 use rayon::prelude::*;
@@ -74,11 +74,7 @@ pub fn extrapolate<K: Kernel, const D: usize>(
                 continue;
             }
             let d = img.delta_d(std::array::from_fn(|i| xw[i] - inp.pos[i][f]));
-            let mut r2 = d[0] * d[0];
-            for di in &d[1..] {
-                r2 += di * di;
-            }
-            let wgt = k.w(r2.sqrt());
+            let wgt = k.w(norm2(&d).sqrt());
             sw += wgt;
             sp += inp.p[f] * wgt;
             for i in 0..D {

@@ -15,9 +15,9 @@
 //! 1/(r² + ε²) together, one for 1/(ρ_a + ρ_b) (the density-weighted pressure of Hu & Adams, the
 //! harmonic viscosity mean and the mean density of artificial viscosity).
 
-use super::sim::{dot, norm2, Deriv};
+use super::sim::Deriv;
 use crate::sph::half_list::HalfList;
-use crate::sph::kernel::Kernel;
+use crate::sph::kernel::{dot, norm2, Kernel};
 use crate::sph::neighbours::{MinImage, NeighbourList};
 use crate::sph::physics::{
     adami2013_transport_velocity as tvf, continuity as cont, delta_sph,

@@ -1,11 +1,11 @@
 //! The fluid scene as a [`Scheme`] for the one run loop ([`crate::sph::runner`]): Δt choice,
 //! integration, divergence detection and the convergence residuals.
 
-use super::sim::{at, norm2, FluidSim};
+use super::sim::{at, FluidSim};
 use crate::sph::boundary::seed_reflect::Aabb;
 use crate::sph::checkpoint::SchemeState;
 use crate::sph::integrate::timestep::{self, DtLimit};
-use crate::sph::kernel::{Dim, Kernel};
+use crate::sph::kernel::{norm2, Dim, Kernel};
 use crate::sph::neighbours::{CellGrid, NeighbourList};
 use crate::sph::runner::Scheme;
 use crate::sph::snapshot::Snapshot;

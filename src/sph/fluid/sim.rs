@@ -12,7 +12,7 @@ use crate::sph::boundary::adami2012_wall::{self, WallInputs, WallState};
 use crate::sph::boundary::seed_reflect::{self, Aabb};
 use crate::sph::half_list::HalfList;
 use crate::sph::integrate::{verlet, System};
-use crate::sph::kernel::{Dim, Kernel};
+use crate::sph::kernel::{dot, norm2, Dim, Kernel};
 use crate::sph::neighbours::{Axes, CellGrid, NeighbourList, Periodic};
 use crate::sph::physics::{
     adami2013_transport_velocity as tvf, delta_sph::Hydrostatic, lind2012_shifting as shifting,
@@ -136,22 +136,6 @@ pub struct FluidSim<const D: usize = 2> {
 #[inline(always)]
 pub(crate) fn at<const D: usize>(x: &[Vec<f64>; D], i: usize) -> [f64; D] {
     std::array::from_fn(|k| x[k][i])
-}
-
-/// |d|², summed in axis order (for D = 2 exactly `d[0]² + d[1]²`).
-#[inline(always)]
-pub(crate) fn norm2<const D: usize>(d: &[f64; D]) -> f64 {
-    dot(d, d)
-}
-
-/// a·b, summed in axis order.
-#[inline(always)]
-pub(crate) fn dot<const D: usize>(a: &[f64; D], b: &[f64; D]) -> f64 {
-    let mut s = a[0] * b[0];
-    for i in 1..D {
-        s += a[i] * b[i];
-    }
-    s
 }
 
 /// Runs `f(first, chunk)` in parallel over chunks of the particles `0..n` of every axis of `v`

@@ -45,6 +45,23 @@ impl Dim {
     }
 }
 
+/// a·b, summed in axis order (for D = 2 exactly `a[0]b[0] + a[1]b[1]`, as the 2D code always
+/// wrote it, so results do not depend on whether a loop is written per axis).
+#[inline(always)]
+pub fn dot<const D: usize>(a: &[f64; D], b: &[f64; D]) -> f64 {
+    let mut s = a[0] * b[0];
+    for i in 1..D {
+        s += a[i] * b[i];
+    }
+    s
+}
+
+/// |d|², summed in axis order ([`dot`]).
+#[inline(always)]
+pub fn norm2<const D: usize>(d: &[f64; D]) -> f64 {
+    dot(d, d)
+}
+
 /// A radially symmetric smoothing kernel with compact support, in 2D or 3D.
 pub trait Kernel: Copy + Send + Sync + std::fmt::Debug {
     /// Support radius in units of h (2 for cubic spline and Wendland C2, 3 for the quintic).
@@ -87,28 +104,20 @@ pub trait Kernel: Copy + Send + Sync + std::fmt::Debug {
     /// ∇_a W_ab for the separation x_ab = (dx, dy), 1/m³ (a 2D kernel).
     #[inline]
     fn grad(&self, dx: f64, dy: f64) -> [f64; 2] {
-        let r = (dx * dx + dy * dy).sqrt();
-        let f = self.dw_over_r(r);
-        [f * dx, f * dy]
+        self.grad_d([dx, dy])
     }
 
     /// ∇_a W_ab for the separation x_ab = `d` in D dimensions, 1/m^(D+1) (a kernel built for D).
     #[inline]
     fn grad_d<const D: usize>(&self, d: [f64; D]) -> [f64; D] {
-        let mut r2 = d[0] * d[0];
-        for x in &d[1..] {
-            r2 += x * x;
-        }
-        let f = self.dw_over_r(r2.sqrt());
+        let f = self.dw_over_r(norm2(&d).sqrt());
         d.map(|x| f * x)
     }
 
     /// ∇_a W_ab for the separation x_ab = (dx, dy, dz), 1/m⁴ (a 3D kernel).
     #[inline]
     fn grad3(&self, dx: f64, dy: f64, dz: f64) -> [f64; 3] {
-        let r = (dx * dx + dy * dy + dz * dz).sqrt();
-        let f = self.dw_over_r(r);
-        [f * dx, f * dy, f * dz]
+        self.grad_d([dx, dy, dz])
     }
 }
 

@@ -76,10 +76,6 @@ fn unflatten<const D: usize>(v: &[f64]) -> Vec<[f64; D]> {
         .collect()
 }
 
-fn axes_vec<const D: usize>(a: &[Vec<f64>; D]) -> Vec<Vec<f64>> {
-    a.to_vec()
-}
-
 impl<const D: usize> Deriv<D> {
     fn push_flat(&self, out: &mut Vec<f64>) {
         for part in [&self.a, &self.ab, &self.gc, &self.ad] {
@@ -219,9 +215,9 @@ impl<const D: usize> FluidSim<D> {
             dim: D,
             nf: self.nf,
             id: self.id.clone(),
-            x: axes_vec(&self.x),
-            v: axes_vec(&self.v),
-            tv: axes_vec(&self.tv),
+            x: self.x.to_vec(),
+            v: self.v.to_vec(),
+            tv: self.tv.to_vec(),
             mass: self.mass.clone(),
             rho: self.rho.clone(),
             p: self.p.clone(),
@@ -229,11 +225,11 @@ impl<const D: usize> FluidSim<D> {
             deriv,
             walls,
             wall_v: flatten(&self.wall_v),
-            x0: axes_vec(&self.x0),
-            v0: axes_vec(&self.v0),
+            x0: self.x0.to_vec(),
+            v0: self.v0.to_vec(),
             rho0: self.rho0.clone(),
             wall_drho: self.wall_drho.clone(),
-            xb: axes_vec(&self.xb),
+            xb: self.xb.to_vec(),
             volume0: self.volume0,
             rebuilds: self.rebuilds,
             reflections: self.reflections,
