@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Whether two tait binaries give bit-identical results on every shipped 2D fluid case, each cut
+# Whether two tait binaries give bit-identical results on every shipped fluid case, each cut
 # short to a few hundred steps (a refactoring that leaves the arithmetic alone must pass this;
 # one that changes it must say where and by how much). Compares final.json byte for byte.
 # Usage: bench/same_results.sh BIN_A BIN_B [THREADS=2] [STEPS_FRACTION=0.05]
@@ -23,7 +23,9 @@ PY
     bin="$a"; [ "$which" = b ] && bin="$b"
     "$bin" run "$tmp/$name.json" --out "$tmp/out_${name}_$which" --threads "$threads" --quiet >/dev/null 2>&1 || true
   done
-  if cmp -s "$tmp/out_${name}_a/final.json" "$tmp/out_${name}_b/final.json"; then
+  if [ ! -f "$tmp/out_${name}_a/final.json" ] && [ -f "$tmp/out_${name}_b/final.json" ]; then
+    echo "$name: only B runs it (a case newer than A)"
+  elif cmp -s "$tmp/out_${name}_a/final.json" "$tmp/out_${name}_b/final.json"; then
     echo "$name: identical ($(wc -c < "$tmp/out_${name}_a/final.json") bytes)"
   else
     echo "$name: DIFFERENT"; fail=1

@@ -180,6 +180,29 @@ fn estimate_counts_equal_the_built_scenes() {
     let mut wide = case("dam_break");
     wide.kernel.h_over_dx = 1.7;
     cases.push(wide);
+    // 3D: a column in a walled tank with a free top, an obstacle standing on the floor and one
+    // touching a side wall (their wall shells counted, the cells they take off the fluid), a
+    // moving lid, and a periodic axis.
+    let mut tank: serde_json::Value =
+        serde_json::from_str(include_str!("../cases/hydrostatic_tank_3d.json")).unwrap();
+    let f = &mut tank["physics"]["fluid"];
+    f["fluid_region"] = serde_json::json!({"min": [0.0, 0.0, 0.0], "max": [0.4, 1.0, 0.65]});
+    f["obstacles"] = serde_json::json!([
+        {"min": [0.55, 0.3, 0.0], "max": [0.75, 0.5, 0.45]},
+        {"min": [0.0, 0.8, 0.2], "max": [0.3, 1.0, 0.4]}
+    ]);
+    f["edges"]["top"] = serde_json::json!({"moving_wall": [1.0, 0.0, 0.0]});
+    f["initial"] = "rest".into();
+    f["reference"] = "none".into();
+    cases.push(parse_case(&tank.to_string()).expect("the 3D tank variant parses"));
+    let mut channel = case("taylor_green_3d");
+    channel.resolution.nx = Some(10);
+    if let tait::cases::model::Physics::Fluid(f) = &mut channel.physics {
+        f.edges.z_min = Some(tait::cases::fluid::FluidEdge::Wall);
+        f.edges.z_max = Some(tait::cases::fluid::FluidEdge::Wall);
+    }
+    channel.domain.max = [1.0, 1.0, 0.5].into();
+    cases.push(channel);
     for c in &cases {
         let built = check(c).expect("check");
         let e = estimate(c);

@@ -247,7 +247,8 @@ fn neighbour_skin_is_checked_and_fluid_only() {
 /// A 3D case (issue #14): three coordinates on both corners, six faces; the dimensions must
 /// agree and each mistake is named with its path — a mismatched corner, a z face on a 2D case,
 /// a 3D case missing one, the 2D-only seed walls, a region with the wrong dimension, a spacing
-/// that does not divide the depth, and 3D fluids (not supported yet).
+/// that does not divide the depth; for fluids the moving walls' and gravity's components, the
+/// obstacles and regions, and the 2D-only or cube-only choices.
 #[test]
 fn three_dimensional_cases_are_checked_with_their_paths() {
     const CUBE: &str = include_str!("../cases/heat_cube.json");
@@ -325,7 +326,8 @@ fn three_dimensional_cases_are_checked_with_their_paths() {
             .any(|m| m.starts_with("domain.max[2]: must exceed")),
         "{e:?}"
     );
-    // A fluid case with a 3D domain is refused by name, not run as a 2D one.
+    // A 2D fluid case given a third coordinate must name its z faces, and every 3D fluid
+    // field with the wrong number of components, or a 2D-only choice, is named.
     let mut dam: serde_json::Value =
         serde_json::from_str(include_str!("../cases/dam_break.json")).unwrap();
     let (lo, hi) = (dam["domain"]["min"].clone(), dam["domain"]["max"].clone());
@@ -334,7 +336,77 @@ fn three_dimensional_cases_are_checked_with_their_paths() {
     let e = errors(&dam.to_string());
     assert!(
         e.iter()
-            .any(|m| m.starts_with("domain.min: 3D fluid cases are not supported yet")),
+            .any(|m| m.starts_with("physics.fluid.edges: a 3D domain needs the face z_min")),
+        "{e:?}"
+    );
+    assert!(
+        e.iter()
+            .any(|m| m.starts_with("physics.fluid.gravity: must have 3 components")),
+        "{e:?}"
+    );
+    const TANK: &str = include_str!("../cases/hydrostatic_tank_3d.json");
+    let tank = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v: serde_json::Value = serde_json::from_str(TANK).unwrap();
+        f(&mut v["physics"]["fluid"]);
+        errors(&v.to_string())
+    };
+    assert_eq!(tank(&|_| {}), Vec::<String>::new());
+    let e = tank(&|f| f["edges"]["top"] = serde_json::json!({"moving_wall": [1.0, 0.0]}));
+    assert!(
+        e[0].starts_with("physics.fluid.edges.top.moving_wall: must have 3 components"),
+        "{e:?}"
+    );
+    let e = tank(&|f| f["edges"]["top"] = serde_json::json!({"moving_wall": [1.0, 0.5, 0.0]}));
+    assert!(
+        e[0].starts_with("physics.fluid.edges.top.moving_wall: a wall moves along itself"),
+        "{e:?}"
+    );
+    let e = tank(&|f| f["walls"] = "seed".into());
+    assert!(
+        e[0].starts_with("physics.fluid.walls: the seed walls"),
+        "{e:?}"
+    );
+    let e = tank(&|f| f["gravity"] = serde_json::json!([0.0, -9.81, -1.0]));
+    assert!(
+        e[0].starts_with("physics.fluid.gravity: a hydrostatic start"),
+        "{e:?}"
+    );
+    let e = tank(&|f| f["initial"] = "beltrami".into());
+    assert!(
+        e[0].starts_with("physics.fluid.initial: the Beltrami flow lives on a periodic cube"),
+        "{e:?}"
+    );
+    let e = tank(&|f| {
+        f["obstacles"] = serde_json::json!([
+            {"min": [0.1, 0.1, 0.0], "max": [0.5, 0.5, 0.5]},
+            {"min": [0.4, 0.4, 0.0], "max": [0.6, 0.6, 0.3]},
+            {"min": [0.1, 0.1], "max": [0.2, 0.2]}
+        ])
+    });
+    assert!(
+        e.iter()
+            .any(|m| m.starts_with("physics.fluid.obstacles[1]: overlaps obstacles[0]")),
+        "{e:?}"
+    );
+    assert!(
+        e.iter()
+            .any(|m| m.starts_with("physics.fluid.obstacles[2].min: must have 3 coordinates")),
+        "{e:?}"
+    );
+    let e =
+        tank(&|f| f["fluid_region"] = serde_json::json!({"min": [0.0, 0.0], "max": [0.5, 0.5]}));
+    assert!(
+        e.iter()
+            .any(|m| m.starts_with("physics.fluid.fluid_region.min: must have 3 coordinates")),
+        "{e:?}"
+    );
+    // A z face on a 2D fluid case.
+    let mut flat: serde_json::Value =
+        serde_json::from_str(include_str!("../cases/hydrostatic_tank.json")).unwrap();
+    flat["physics"]["fluid"]["edges"]["z_min"] = "wall".into();
+    let e = errors(&flat.to_string());
+    assert!(
+        e[0].starts_with("physics.fluid.edges.z_min: is a face of a 3D domain"),
         "{e:?}"
     );
 }

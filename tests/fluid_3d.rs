@@ -436,3 +436,220 @@ fn tg_amplitude_error<const D: usize>(sim: &FluidSim<D>) -> f64 {
     }
     (num / den / f - 1.0).abs()
 }
+
+// ---- 3D case files: the builder lays out the scenes above, the scorer measures what they do ----
+
+fn shipped_case(name: &str) -> tait::cases::Case {
+    tait::cases::parse_case(tait::cases::shipped::shipped(name).expect("a shipped case"))
+        .expect("parses")
+}
+
+fn fluid_spec(c: &tait::cases::Case) -> &tait::cases::fluid::FluidSpec {
+    match &c.physics {
+        tait::cases::model::Physics::Fluid(f) => f,
+        _ => panic!("{} is not a fluid case", c.name),
+    }
+}
+
+/// The case builder's scene against a hand-built one with the case's own parameters: the
+/// same particles in the same order with the same initial state, bit for bit.
+fn assert_same_layout(case: &tait::cases::Case, hand: impl Fn(FluidParams<3>) -> FluidProblem<3>) {
+    let spec = fluid_spec(case);
+    let dx = tait::cases::build::spacing(case);
+    let built = spec.problem_in::<3>(case, dx).expect("the case lays out");
+    let mut expected = hand(built.params.clone());
+    // The hand-built scenes leave the container and escape box to the caller.
+    expected.container = built.container;
+    assert_eq!(built.len(), expected.len(), "{}: particle count", case.name);
+    assert_eq!(built.kind, expected.kind, "{}: kinds", case.name);
+    assert_eq!(built.pos, expected.pos, "{}: positions", case.name);
+    assert_eq!(built.vel, expected.vel, "{}: velocities", case.name);
+    assert_eq!(built.rho, expected.rho, "{}: densities", case.name);
+    assert_eq!(built.mass, expected.mass, "{}: masses", case.name);
+    assert_eq!(
+        built.periodicity, expected.periodicity,
+        "{}: periodic axes",
+        case.name
+    );
+}
+
+#[test]
+fn the_3d_case_files_lay_out_the_scenes_the_tests_above_build() {
+    // cases/beltrami.json, cases/taylor_green_3d.json and cases/hydrostatic_tank_3d.json at a
+    // test resolution are exactly the hand-built scenes whose physics the tests above check.
+    let mut c = shipped_case("beltrami");
+    c.resolution.nx = Some(12);
+    assert_same_layout(&c, |p| beltrami(12, p));
+    let mut c = shipped_case("taylor_green_3d");
+    c.resolution.nx = Some(12);
+    c.domain.max = [1.0, 1.0, 8.0 * (1.0 / 12.0)].into();
+    assert_same_layout(&c, |p| taylor_green_3d(12, 8, 1.0, p));
+    let mut c = shipped_case("hydrostatic_tank_3d");
+    c.resolution.nx = Some(8);
+    assert_same_layout(&c, |p| tank_3d(8, 8, 3, 0.125, p));
+    // The tank's walls: sides and floor closed, the top open.
+    let built = fluid_spec(&c).problem_in::<3>(&c, 0.125).expect("lays out");
+    let container = built.container.expect("a container");
+    assert_eq!(container.min, [0.0; 3]);
+    assert_eq!(container.max, [1.0, 1.0, f64::INFINITY]);
+}
+
+#[test]
+fn a_3d_region_obstacle_and_lid_are_laid_out_on_the_lattice() {
+    // A walled box 1 × 0.5 × 0.4 m at dx = 0.05 (Wendland h = 1.3dx: 3 wall layers), fluid
+    // only where x < 0.4, an obstacle [0.6, 0.8] × [0, 0.2] × [0, 0.4] on the floor, the top
+    // (y = 0.5) a lid moving at 1 m/s in +x, the z faces walls.
+    let json = r#"{
+      "name": "box3d", "domain": {"min": [0, 0, 0], "max": [1.0, 0.5, 0.4]},
+      "resolution": {"dx": 0.05}, "kernel": {"type": "wendland_c2", "h_over_dx": 1.3},
+      "physics": {"fluid": {"density": 1000, "viscosity": 1e-6, "reference_velocity": 1,
+        "edges": {"bottom": "wall", "top": {"moving_wall": [1.0, 0.0, 0.0]}, "left": "wall",
+                  "right": "wall", "z_min": "wall", "z_max": "wall"},
+        "fluid_region": {"min": [0, 0, 0], "max": [0.4, 0.5, 0.4]},
+        "obstacles": [{"min": [0.6, 0.0, 0.0], "max": [0.8, 0.2, 0.4]}]}},
+      "run": {"stop": "time", "t_end": 0.01}}"#;
+    let case = tait::cases::parse_case(json).expect("parses");
+    assert!(tait::cases::validate::validate(&case).is_empty());
+    let p = fluid_spec(&case)
+        .problem_in::<3>(&case, 0.05)
+        .expect("lays out");
+    let layers = 3.0;
+    let reach = layers * 0.05;
+    let (mut fluid, mut obstacle, mut lid) = (0, 0, 0);
+    for i in 0..p.len() {
+        let x = [p.pos[0][i], p.pos[1][i], p.pos[2][i]];
+        let inside =
+            x[0] > 0.0 && x[0] < 1.0 && x[1] > 0.0 && x[1] < 0.5 && x[2] > 0.0 && x[2] < 0.4;
+        let in_obstacle = inside && x[0] > 0.6 && x[0] < 0.8 && x[1] < 0.2;
+        match p.kind[i] {
+            ParticleKind::Fluid => {
+                fluid += 1;
+                assert!(inside && x[0] < 0.4, "fluid at {x:?}");
+            }
+            ParticleKind::Boundary => {
+                assert!(
+                    !inside || in_obstacle,
+                    "a wall particle inside the fluid at {x:?}"
+                );
+                if in_obstacle {
+                    obstacle += 1;
+                    // Within `reach` of one of the obstacle's faces.
+                    let depth = (x[0] - 0.6)
+                        .min(0.8 - x[0])
+                        .min(x[1])
+                        .min(0.2 - x[1])
+                        .min(x[2])
+                        .min(0.4 - x[2]);
+                    assert!(
+                        depth < reach,
+                        "an obstacle particle {depth} m deep at {x:?}"
+                    );
+                }
+                // Every particle above the lid moves with it, edges and corners included; no
+                // other wall moves.
+                let v = [p.vel[0][i], p.vel[1][i], p.vel[2][i]];
+                if x[1] > 0.5 {
+                    lid += 1;
+                    assert_eq!(v, [1.0, 0.0, 0.0], "lid particle at {x:?}");
+                } else {
+                    assert_eq!(v, [0.0; 3], "wall particle at {x:?}");
+                }
+            }
+        }
+    }
+    // 8 × 10 × 8 fluid cells; the obstacle's 4 × 4 × 8 cells are all within 3 cells of a face;
+    // the lid frame is 3 layers over the (20 + 6) × (8 + 6) footprint.
+    assert_eq!(fluid, 8 * 10 * 8);
+    assert_eq!(obstacle, 4 * 4 * 8);
+    assert_eq!(lid, 3 * 26 * 14);
+    let est = tait::run::estimate(&case);
+    assert_eq!(est.particles.fluid, fluid);
+    assert_eq!(est.particles.boundary, p.len() - fluid);
+}
+
+/// The final state of a shipped case run through `run_case` (the service's path) at `nx`.
+fn run_shipped(
+    name: &str,
+    edit: impl Fn(&mut tait::cases::Case),
+) -> (tait::run::Summary, serde_json::Value, tempfile::TempDir) {
+    let mut c = shipped_case(name);
+    c.output.vtk = false;
+    c.output.checkpoint_interval = None;
+    edit(&mut c);
+    let dir = tempfile::tempdir().expect("temp dir");
+    let s = tait::run::run_case(
+        &c,
+        &tait::run::RunOptions::new(dir.path()),
+        &mut tait::sph::observer::NoObserver,
+        &tait::sph::observer::CancelToken::new(),
+    )
+    .expect("runs");
+    assert_eq!(s.status.as_str(), "completed", "{:?}", s.reason);
+    let text = std::fs::read_to_string(dir.path().join("final.json")).expect("final.json");
+    (s, serde_json::from_str(&text).expect("json"), dir)
+}
+
+fn column(v: &serde_json::Value, name: &str) -> Vec<f64> {
+    v["particles"][name]
+        .as_array()
+        .unwrap_or_else(|| panic!("final.json has no {name}"))
+        .iter()
+        .map(|x| x.as_f64().expect("a number"))
+        .collect()
+}
+
+#[test]
+fn the_beltrami_case_is_scored_on_its_final_state() {
+    // cases/beltrami.json at 12³: the summary's velocity_rel_rms recomputed here from
+    // final.json with this file's own exact field (agreement to 1e-6 relative: final.json
+    // prints shortest round-trip decimals of the f64 state, the sums are over 1728 particles).
+    // Bound 8 %: the hand-built 12³ scene measured 6.47 % (above), the case lands on output
+    // times every 0.05 s, which changes the trajectory by rounding only.
+    let (s, f, _dir) = run_shipped("beltrami", |c| c.resolution.nx = Some(12));
+    let e = s.errors["velocity_rel_rms"];
+    let (x, y, z) = (column(&f, "x"), column(&f, "y"), column(&f, "z"));
+    let v = [column(&f, "vx"), column(&f, "vy"), column(&f, "vz")];
+    let t = f["time"].as_f64().expect("time");
+    let (mut e2, mut u2) = (0.0, 0.0);
+    for i in 0..x.len() {
+        let u = beltrami_velocity([x[i], y[i], z[i]], t, 0.02);
+        for c in 0..3 {
+            e2 += (v[c][i] - u[c]).powi(2);
+            u2 += u[c] * u[c];
+        }
+    }
+    let mine = (e2 / u2).sqrt();
+    eprintln!("Beltrami 12³ through run_case: {e:.4e} (recomputed {mine:.4e})");
+    assert!(
+        (mine / e - 1.0).abs() < 1e-6,
+        "summary {e}, recomputed {mine}"
+    );
+    assert!(e < 0.08, "relative RMS velocity error {e}");
+}
+
+#[test]
+fn the_3d_tank_case_is_scored_on_its_bottom_layer() {
+    // cases/hydrostatic_tank_3d.json at 8³ for 0.5 s: bottom_pressure_rel recomputed from
+    // final.json (the fluid particles below z = dx against ρ₀g(H − dx/2)); bound 2 % (the 10³
+    // tank measured 0.51 % at 2 s; at 0.5 s the start-up wave has not settled).
+    let (s, f, _dir) = run_shipped("hydrostatic_tank_3d", |c| {
+        c.resolution.nx = Some(8);
+        c.run.t_end = Some(0.5);
+    });
+    let e = s.errors["bottom_pressure_rel"];
+    let (z, p) = (column(&f, "z"), column(&f, "p"));
+    let kind = f["particles"]["kind"].as_array().expect("kinds").clone();
+    let dx = 0.125;
+    let (mut sum, mut n) = (0.0, 0);
+    for i in 0..z.len() {
+        if kind[i] == "fluid" && z[i] < dx {
+            sum += p[i] / (1000.0 * 9.81 * (1.0 - 0.5 * dx));
+            n += 1;
+        }
+    }
+    assert_eq!(n, 64, "the bottom layer");
+    let mine = (sum / n as f64 - 1.0).abs();
+    eprintln!("3D tank 8³ at 0.5 s through run_case: {e:.4e} (recomputed {mine:.4e})");
+    assert!((mine - e).abs() < 1e-9, "summary {e}, recomputed {mine}");
+    assert!(e < 0.02, "bottom pressure off by {e}");
+}

@@ -2,11 +2,12 @@
 //! turns a case into a [`FluidProblem`] (fluid lattice filling the domain, wall layers outside
 //! each wall edge, periodic axes).
 
-use super::model::{Case, Domain, Edge, Edges};
+use super::model::{face_name, Case, Domain, Edges, Point};
+use super::reference::beltrami;
 use crate::sph::boundary::seed_reflect::Aabb;
 use crate::sph::fluid::{DensityMode, FluidParams, FluidProblem, PressureForm, WallMode};
 use crate::sph::integrate::Integrator;
-use crate::sph::neighbours::Periodicity;
+use crate::sph::neighbours::Periodic;
 use crate::sph::physics::tait_eos::TaitEos;
 use crate::sph::snapshot::ParticleKind;
 use schemars::JsonSchema;
@@ -34,11 +35,16 @@ pub struct FluidSpec {
     /// Tait stiffness B, Pa (e.g. the seed's 85000). Default ρ₀c₀²/γ.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub eos_stiffness: Option<f64>,
-    /// Body force per unit mass, m/s². Default 0.
-    #[serde(default)]
-    pub gravity: [f64; 2],
-    /// What each edge of the domain is.
+    /// Body force per unit mass, m/s², with as many components as the domain. Default 0.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gravity: Option<Point>,
+    /// What each edge of the domain is (in 3D also `z_min` and `z_max`).
     pub edges: Edges<FluidEdge>,
+    /// Solid boxes inside the domain (e.g. the obstacle of a 3D dam break), m: lattice sites
+    /// inside them are wall particles (the layers the kernel reaches from the box's faces),
+    /// not fluid. Default none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub obstacles: Vec<Domain>,
     /// Wall treatment. Default `adami2012`.
     #[serde(default)]
     pub walls: FluidWalls,
@@ -146,9 +152,8 @@ impl SplitMix64 {
 /// Moves every fluid particle (`fluid[i]`) by a uniform offset in ±`fraction`·`dx` per axis, then
 /// clamps it into `[lo + dx/4, hi − dx/4]` of `domain` on each axis (a no-op for fractions ≤ 0.25
 /// from cell-centred sites; kept so no start can ever be outside the container). m.
-pub fn jitter_positions(
-    x: &mut [f64],
-    y: &mut [f64],
+pub fn jitter_positions<const D: usize>(
+    pos: &mut [Vec<f64>; D],
     fluid: &[bool],
     domain: &Domain,
     dx: f64,
@@ -157,13 +162,14 @@ pub fn jitter_positions(
     let mut rng = SplitMix64(jitter.seed);
     let amp = jitter.fraction.clamp(0.0, MAX_JITTER_FRACTION) * dx;
     let margin = 0.25 * dx;
-    for i in 0..x.len() {
+    for i in 0..fluid.len() {
         if !fluid[i] {
             continue;
         }
-        let (ox, oy) = (amp * rng.symmetric(), amp * rng.symmetric());
-        x[i] = (x[i] + ox).clamp(domain.min[0] + margin, domain.max[0] - margin);
-        y[i] = (y[i] + oy).clamp(domain.min[1] + margin, domain.max[1] - margin);
+        let offset: [f64; D] = std::array::from_fn(|_| amp * rng.symmetric());
+        for (a, o) in offset.iter().enumerate() {
+            pos[a][i] = (pos[a][i] + o).clamp(domain.min[a] + margin, domain.max[a] - margin);
+        }
     }
 }
 
@@ -184,8 +190,9 @@ fn default_one() -> f64 {
 pub enum FluidEdge {
     /// A fixed no-slip wall.
     Wall,
-    /// A wall moving tangentially with this velocity, m/s (particles stay in place).
-    MovingWall([f64; 2]),
+    /// A wall moving tangentially with this velocity, m/s, as many components as the domain
+    /// (particles stay in place).
+    MovingWall(Point),
     /// Periodic with the opposite edge.
     Periodic,
     /// A free surface: no wall particles (use continuity density: summation is deficient there).
@@ -243,6 +250,10 @@ pub enum FluidInitial {
     /// At rest with the hydrostatic pressure p = ρ₀|g|(y_top − y) of a column filling the domain
     /// or the `fluid_region` (gravity along −y), densities from the inverse equation of state.
     Hydrostatic,
+    /// The Arnold–Beltrami–Childress flow with A = B = C = U on a periodic cube of side L
+    /// (3D only): u = U(sin kz + cos ky), v = U(sin kx + cos kz), w = U(sin ky + cos kx),
+    /// k = 2π/L, p = −ρ₀(|u|² − 3U²)/2 ([`beltrami::state`]).
+    Beltrami,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
@@ -260,8 +271,12 @@ pub enum FluidReference {
     Couette,
     /// Taylor–Green decay exp(−8π²νt/L²).
     TaylorGreen,
-    /// Hydrostatic pressure ρ₀|g|(H − y) at the bottom row of fluid particles.
+    /// Hydrostatic pressure ρ₀|g|H at the bottom layer of fluid particles (depth measured
+    /// along gravity).
     Hydrostatic,
+    /// The Beltrami (ABC) flow's exact decay e^(−νk²t): relative RMS velocity error of the
+    /// final state at the particles' positions.
+    Beltrami,
     /// Martin & Moyce (1952) surge front of a collapsing column (n² = 2: height 2a, width a =
     /// the `fluid_region` width, standing against the left wall): max relative error of the
     /// front x/a against T = t√(2g/a), up to T = 3.
@@ -292,12 +307,13 @@ impl FluidSpec {
         }
     }
 
-    fn periodic(&self, e: Edge) -> bool {
-        matches!(self.edges.get(e), FluidEdge::Periodic)
+    /// Numerics parameters for this (2D) case at spacing `dx`.
+    pub fn params(&self, case: &Case, dx: f64) -> FluidParams {
+        self.params_in::<2>(case, dx)
     }
 
-    /// Numerics parameters for this case at spacing `dx`.
-    pub fn params(&self, case: &Case, dx: f64) -> FluidParams {
+    /// Numerics parameters for this case in D dimensions at spacing `dx`.
+    pub fn params_in<const D: usize>(&self, case: &Case, dx: f64) -> FluidParams<D> {
         let c0 = self.c0();
         let h = case.kernel.h_over_dx * dx;
         let mut p = FluidParams {
@@ -307,7 +323,7 @@ impl FluidSpec {
             eos_b: self.eos_stiffness,
             background_pressure: self.eos_background_pressure,
             nu: self.viscosity,
-            gravity: self.gravity,
+            gravity: self.gravity_in::<D>(),
             kernel: case.kernel.kind,
             h,
             dx,
@@ -352,122 +368,182 @@ impl FluidSpec {
         p
     }
 
-    /// Lays the case out: fluid particles at the cell centres of the domain, wall particles on
-    /// the same lattice outside each wall edge.
+    /// Lays a 2D case out ([`FluidSpec::problem_in`] with D = 2).
     pub fn problem(&self, case: &Case, dx: f64) -> Result<FluidProblem, String> {
+        self.problem_in::<2>(case, dx)
+    }
+
+    /// Lays the case out in D dimensions (D = the domain's number of coordinates): fluid
+    /// particles at the cell centres of the domain (or of its `fluid_region`), wall particles
+    /// on the same lattice outside each wall face and inside each obstacle (as many layers as
+    /// the kernel reaches), periodic axes where both faces are periodic. Lattice order: x
+    /// fastest, then y, then z.
+    pub fn problem_in<const D: usize>(
+        &self,
+        case: &Case,
+        dx: f64,
+    ) -> Result<FluidProblem<D>, String> {
         let d = case.domain;
-        for (a, b, axis) in [
-            (Edge::Left, Edge::Right, "x"),
-            (Edge::Bottom, Edge::Top, "y"),
-        ] {
-            if self.periodic(a) != self.periodic(b) {
+        if d.dim() != D {
+            return Err(format!(
+                "domain.min: a {D}D scene needs {D} coordinates, got {}",
+                d.dim()
+            ));
+        }
+        let face = |axis: usize, high: bool| -> Result<FluidEdge, String> {
+            self.edges.face(axis, high).copied().ok_or_else(|| {
+                format!(
+                    "physics.fluid.edges.{}: a 3D domain needs all six faces",
+                    face_name(axis, high)
+                )
+            })
+        };
+        let mut faces = [[FluidEdge::Wall; 2]; D];
+        for (axis, f) in faces.iter_mut().enumerate() {
+            *f = [face(axis, false)?, face(axis, true)?];
+        }
+        for (axis, f) in faces.iter().enumerate() {
+            let periodic = f.map(|e| e == FluidEdge::Periodic);
+            if periodic[0] != periodic[1] {
                 return Err(format!(
-                    "physics.fluid.edges: {} and {} must both be periodic (axis {axis}) or both walls",
-                    a.as_str(),
-                    b.as_str()
+                    "physics.fluid.edges: {} and {} must both be periodic (axis {}) or both walls",
+                    face_name(axis, false),
+                    face_name(axis, true),
+                    ["x", "y", "z"][axis]
                 ));
             }
         }
-        let params = self.params(case, dx);
-        let (px, py) = (self.periodic(Edge::Left), self.periodic(Edge::Bottom));
-        let nx = (d.width() / dx).round() as isize;
-        let ny = (d.height() / dx).round() as isize;
+        let params = self.params_in::<D>(case, dx);
+        let periodic: [bool; D] = std::array::from_fn(|a| faces[a][0] == FluidEdge::Periodic);
+        let n: [isize; D] = std::array::from_fn(|a| ((d.max[a] - d.min[a]) / dx).round() as isize);
         let seed = self.walls == FluidWalls::Seed;
         let layers = if seed {
             2
         } else {
             (params.kernel.support() * case.kernel.h_over_dx).ceil() as isize
         };
-        let (lx, ly) = (if px { 0 } else { layers }, if py { 0 } else { layers });
-        let velocity = |e: Edge| match self.edges.get(e) {
-            FluidEdge::MovingWall(v) => *v,
-            _ => [0.0, 0.0],
+        let l: [isize; D] = std::array::from_fn(|a| if periodic[a] { 0 } else { layers });
+        // A wall particle beyond several faces (an edge or corner of the frame) takes the
+        // velocity of the first of them in this order: the lid of a cavity (top) owns its corners.
+        const PRIORITY: [(usize, bool); 6] = [
+            (1, true),
+            (1, false),
+            (2, true),
+            (2, false),
+            (0, false),
+            (0, true),
+        ];
+        let velocity = |e: FluidEdge| match e {
+            FluidEdge::MovingWall(v) => std::array::from_fn(|a| v[a]),
+            _ => [0.0; D],
         };
-        let (mut x, mut y, mut vx, mut vy, mut kind) = (vec![], vec![], vec![], vec![], vec![]);
-        for j in -ly..ny + ly {
-            for i in -lx..nx + lx {
-                let inside_x = (0..nx).contains(&i);
-                let inside_y = (0..ny).contains(&j);
-                if seed && !inside_x && !inside_y {
-                    continue; // the seed's walls have no corner particles
-                }
-                let (cx, cy) = (
-                    d.min[0] + (i as f64 + 0.5) * dx,
-                    d.min[1] + (j as f64 + 0.5) * dx,
-                );
-                let in_region = self.fluid_region.is_none_or(|r| {
-                    (r.min[0]..r.max[0]).contains(&cx) && (r.min[1]..r.max[1]).contains(&cy)
-                });
-                if inside_x && inside_y && !in_region {
-                    continue; // initially empty part of the domain
-                }
-                let fluid = inside_x && inside_y;
-                let beyond_free = (j >= ny && self.edges.top == FluidEdge::Free)
-                    || (j < 0 && self.edges.bottom == FluidEdge::Free)
-                    || (i < 0 && self.edges.left == FluidEdge::Free)
-                    || (i >= nx && self.edges.right == FluidEdge::Free);
-                if !fluid && beyond_free {
-                    continue;
-                }
-                let v = if fluid {
-                    [0.0, 0.0]
-                } else if j >= ny {
-                    velocity(Edge::Top)
-                } else if j < 0 {
-                    velocity(Edge::Bottom)
-                } else if i < 0 {
-                    velocity(Edge::Left)
+        // Obstacle sites deeper than `layers` cells inside the box see no fluid: left out
+        // (the core [min + reach, max − reach) on every axis; `count_particles` counts the same).
+        let reach = layers as f64 * dx;
+        let obstacle_site = |c: &[f64; D]| {
+            self.obstacles.iter().any(|o| {
+                (0..D).all(|a| (o.min[a]..o.max[a]).contains(&c[a]))
+                    && !(0..D).all(|a| (o.min[a] + reach..o.max[a] - reach).contains(&c[a]))
+            })
+        };
+        let in_obstacle = |c: &[f64; D]| {
+            self.obstacles
+                .iter()
+                .any(|o| (0..D).all(|a| (o.min[a]..o.max[a]).contains(&c[a])))
+        };
+        let mut pos: [Vec<f64>; D] = std::array::from_fn(|_| Vec::new());
+        let mut vel: [Vec<f64>; D] = std::array::from_fn(|_| Vec::new());
+        let mut kind = Vec::new();
+        let mut idx: [isize; D] = std::array::from_fn(|a| -l[a]);
+        'sites: loop {
+            let beyond = |a: usize, high: bool| {
+                if high {
+                    idx[a] >= n[a]
                 } else {
-                    velocity(Edge::Right)
-                };
-                x.push(d.min[0] + (i as f64 + 0.5) * dx);
-                y.push(d.min[1] + (j as f64 + 0.5) * dx);
-                vx.push(v[0]);
-                vy.push(v[1]);
+                    idx[a] < 0
+                }
+            };
+            let outside = (0..D).filter(|&a| !(0..n[a]).contains(&idx[a])).count();
+            let c: [f64; D] = std::array::from_fn(|a| d.min[a] + (idx[a] as f64 + 0.5) * dx);
+            let keep = 'site: {
+                if seed && outside >= 2 {
+                    break 'site None; // the seed's walls have no corner particles
+                }
+                if outside == 0 {
+                    if in_obstacle(&c) {
+                        break 'site obstacle_site(&c).then_some(([0.0; D], false));
+                    }
+                    let in_region = self
+                        .fluid_region
+                        .is_none_or(|r| (0..D).all(|a| (r.min[a]..r.max[a]).contains(&c[a])));
+                    // Outside the region: initially empty part of the domain.
+                    break 'site in_region.then_some(([0.0; D], true));
+                }
+                let beyond_free = (0..D).any(|a| {
+                    [false, true]
+                        .into_iter()
+                        .any(|h| beyond(a, h) && faces[a][h as usize] == FluidEdge::Free)
+                });
+                if beyond_free {
+                    break 'site None;
+                }
+                let v = PRIORITY
+                    .iter()
+                    .find(|&&(a, h)| a < D && beyond(a, h))
+                    .map_or([0.0; D], |&(a, h)| velocity(faces[a][h as usize]));
+                Some((v, false))
+            };
+            if let Some((v, fluid)) = keep {
+                for a in 0..D {
+                    pos[a].push(c[a]);
+                    vel[a].push(v[a]);
+                }
                 kind.push(if fluid {
                     ParticleKind::Fluid
                 } else {
                     ParticleKind::Boundary
                 });
             }
+            // Next site: x fastest.
+            for a in 0..D {
+                idx[a] += 1;
+                if idx[a] < n[a] + l[a] {
+                    continue 'sites;
+                }
+                idx[a] = -l[a];
+            }
+            break;
         }
         if let Some(j) = self.initial_jitter {
             let fluid: Vec<bool> = kind.iter().map(|k| *k == ParticleKind::Fluid).collect();
-            jitter_positions(&mut x, &mut y, &fluid, &d, dx, j);
+            jitter_positions(&mut pos, &fluid, &d, dx, j);
         }
-        let mut p = FluidProblem::lattice(x, y, kind, params);
-        p.vel = [vx, vy];
-        p.periodicity = Periodicity {
-            x: px.then_some((d.min[0], d.width())),
-            y: py.then_some((d.min[1], d.height())),
-        }
-        .into();
-        let open = |e: Edge| matches!(self.edges.get(e), FluidEdge::Periodic | FluidEdge::Free);
+        let mut p = FluidProblem::lattice_in(pos, kind, params);
+        p.vel = vel;
+        p.periodicity = Periodic {
+            axes: std::array::from_fn(|a| periodic[a].then_some((d.min[a], d.max[a] - d.min[a]))),
+        };
+        let open = |a: usize, high: bool| {
+            matches!(
+                faces[a][high as usize],
+                FluidEdge::Periodic | FluidEdge::Free
+            )
+        };
         p.container = Some(Aabb {
-            min: [
-                if open(Edge::Left) {
+            min: std::array::from_fn(|a| {
+                if open(a, false) {
                     f64::NEG_INFINITY
                 } else {
-                    d.min[0]
-                },
-                if open(Edge::Bottom) {
-                    f64::NEG_INFINITY
-                } else {
-                    d.min[1]
-                },
-            ],
-            max: [
-                if open(Edge::Right) {
+                    d.min[a]
+                }
+            }),
+            max: std::array::from_fn(|a| {
+                if open(a, true) {
                     f64::INFINITY
                 } else {
-                    d.max[0]
-                },
-                if open(Edge::Top) {
-                    f64::INFINITY
-                } else {
-                    d.max[1]
-                },
-            ],
+                    d.max[a]
+                }
+            }),
         });
         let eos = match self.eos_stiffness {
             Some(b) => TaitEos {
@@ -478,36 +554,83 @@ impl FluidSpec {
             },
             None => TaitEos::from_sound_speed(self.density, self.c0(), self.gamma),
         };
-        if self.initial == FluidInitial::Hydrostatic {
-            let g = self.gravity[1].abs();
-            let dx = p.params.dx;
-            let top = self.fluid_region.map_or(d.max[1], |r| r.max[1]);
-            for i in 0..p.len() {
-                if p.kind[i] == ParticleKind::Fluid {
-                    p.rho[i] = eos.density(self.density * g * (top - p.pos[1][i]));
-                    // The particle fills its lattice cell: V = m/ρ = Δx². With m = ρ₀Δx² the
-                    // compressed density would shrink every volume by ρ₀/ρ and the column's
-                    // weight would come out ≈ ρ₀gH(1 + 2δ₀) at the bottom (δ₀ = ρ/ρ₀ − 1 there).
-                    p.mass[i] = p.rho[i] * dx * dx;
+        match self.initial {
+            FluidInitial::Rest => {}
+            FluidInitial::Hydrostatic => {
+                let (up, g) = self.vertical().ok_or_else(|| {
+                    "physics.fluid.gravity: a hydrostatic start needs gravity along one axis"
+                        .to_owned()
+                })?;
+                let dx = p.params.dx;
+                let top = self.fluid_region.map_or(d.max[up], |r| r.max[up]);
+                for i in 0..p.len() {
+                    if p.kind[i] == ParticleKind::Fluid {
+                        p.rho[i] = eos.density(self.density * g * (top - p.pos[up][i]));
+                        // The particle fills its lattice cell: V = m/ρ = Δx^D. With m = ρ₀Δx^D
+                        // the compressed density would shrink every volume by ρ₀/ρ and the
+                        // column's weight would come out ≈ ρ₀gH(1 + 2δ₀) at the bottom
+                        // (δ₀ = ρ/ρ₀ − 1 there).
+                        p.mass[i] = (0..D).fold(p.rho[i], |m, _| m * dx);
+                    }
                 }
             }
-        }
-        if self.initial == FluidInitial::TaylorGreen {
-            let l = d.width();
-            let u = self.reference_velocity;
-            for i in 0..p.len() {
-                if p.kind[i] != ParticleKind::Fluid {
-                    continue;
+            FluidInitial::TaylorGreen => {
+                // The 2D vortex in the (x, y) plane; a 3D domain extrudes it along z (w = 0).
+                let l = d.width();
+                let u = self.reference_velocity;
+                for i in 0..p.len() {
+                    if p.kind[i] != ParticleKind::Fluid {
+                        continue;
+                    }
+                    let a = 2.0 * PI * (p.pos[0][i] - d.min[0]) / l;
+                    let b = 2.0 * PI * (p.pos[1][i] - d.min[1]) / l;
+                    p.vel[0][i] = -u * a.cos() * b.sin();
+                    p.vel[1][i] = u * a.sin() * b.cos();
+                    let pr = -0.25 * self.density * u * u * ((2.0 * a).cos() + (2.0 * b).cos());
+                    p.rho[i] = eos.density(pr);
                 }
-                let a = 2.0 * PI * (p.pos[0][i] - d.min[0]) / l;
-                let b = 2.0 * PI * (p.pos[1][i] - d.min[1]) / l;
-                p.vel[0][i] = -u * a.cos() * b.sin();
-                p.vel[1][i] = u * a.sin() * b.cos();
-                let pr = -0.25 * self.density * u * u * ((2.0 * a).cos() + (2.0 * b).cos());
-                p.rho[i] = eos.density(pr);
+            }
+            FluidInitial::Beltrami => {
+                let l = d.width();
+                for i in 0..p.len() {
+                    if p.kind[i] != ParticleKind::Fluid {
+                        continue;
+                    }
+                    let x: [f64; 3] =
+                        std::array::from_fn(|a| if a < D { p.pos[a][i] - d.min[a] } else { 0.0 });
+                    let (v, pr) = beltrami::state(
+                        x,
+                        0.0,
+                        self.reference_velocity,
+                        self.viscosity,
+                        l,
+                        self.density,
+                    );
+                    for a in 0..D {
+                        p.vel[a][i] = v[a];
+                    }
+                    p.rho[i] = eos.density(pr);
+                }
             }
         }
         p.validate().map_err(|e| format!("physics.fluid: {e}"))?;
         Ok(p)
+    }
+
+    /// The axis gravity points along and |g| (m/s²), when it has exactly one non-zero
+    /// component and that one points towards the axis' low end (the hydrostatic start and
+    /// score measure depth along it).
+    pub fn vertical(&self) -> Option<(usize, f64)> {
+        let g = self.gravity?;
+        let mut nonzero = g.iter().enumerate().filter(|(_, v)| **v != 0.0);
+        match (nonzero.next(), nonzero.next()) {
+            (Some((a, &v)), None) if v < 0.0 => Some((a, -v)),
+            _ => None,
+        }
+    }
+
+    /// Gravity's components in D dimensions, m/s² (zero where the case gives none).
+    pub fn gravity_in<const D: usize>(&self) -> [f64; D] {
+        std::array::from_fn(|a| self.gravity.map_or(0.0, |g| g[a]))
     }
 }

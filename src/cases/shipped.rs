@@ -32,6 +32,15 @@ pub const SHIPPED: &[(&str, &str)] = &[
         include_str!("../../cases/hydrostatic_tank.json"),
     ),
     ("dam_break", include_str!("../../cases/dam_break.json")),
+    ("beltrami", include_str!("../../cases/beltrami.json")),
+    (
+        "taylor_green_3d",
+        include_str!("../../cases/taylor_green_3d.json"),
+    ),
+    (
+        "hydrostatic_tank_3d",
+        include_str!("../../cases/hydrostatic_tank_3d.json"),
+    ),
     (
         "bench_dam_break",
         include_str!("../../cases/bench_dam_break.json"),

@@ -2,7 +2,9 @@
 //! reason (`physics.heat.material.conductivity: must be > 0, got -1`), all at once, before anything
 //! runs.
 
-use super::fluid::{DensityForm, FluidEdge, FluidIntegrator, FluidSpec};
+use super::fluid::{
+    DensityForm, FluidEdge, FluidInitial, FluidIntegrator, FluidReference, FluidSpec, FluidWalls,
+};
 use super::heat::{HeatEdge, HeatSpec, WallTreatment};
 use super::model::{Case, Physics, StopRule};
 use serde::Serialize;
@@ -216,21 +218,7 @@ pub fn validate(case: &Case) -> Vec<FieldError> {
 
     match &case.physics {
         Physics::Heat(h) => validate_heat(h, case, &mut c),
-        Physics::Fluid(f) => {
-            if d.dim() == 3 {
-                c.fail(
-                    "domain.min",
-                    "3D fluid cases are not supported yet (issue #14): only heat cases take [x, y, z]",
-                );
-            }
-            if f.edges.z_min.is_some() || f.edges.z_max.is_some() {
-                c.fail(
-                    "physics.fluid.edges",
-                    "z_min and z_max are faces of a 3D domain; this case is 2D",
-                );
-            }
-            validate_fluid(f, &mut c)
-        }
+        Physics::Fluid(f) => validate_fluid(f, case, &mut c),
     }
     c.errors
 }
@@ -315,7 +303,127 @@ fn validate_heat(h: &HeatSpec, case: &Case, c: &mut Checker) {
     }
 }
 
-fn validate_fluid(f: &FluidSpec, c: &mut Checker) {
+fn validate_fluid(f: &FluidSpec, case: &Case, c: &mut Checker) {
+    let dim = case.domain.dim();
+    let d = &case.domain;
+    for axis in 0..3 {
+        for high in [false, true] {
+            let name = super::model::face_name(axis, high);
+            match (f.edges.face(axis, high), axis < dim) {
+                (None, true) => c.fail(
+                    "physics.fluid.edges",
+                    format!(
+                        "a 3D domain needs the face {name} (z = {})",
+                        if high { "max" } else { "min" }
+                    ),
+                ),
+                (Some(_), false) => c.fail(
+                    format!("physics.fluid.edges.{name}"),
+                    "is a face of a 3D domain; this case is 2D (domain.min has 2 coordinates)",
+                ),
+                (Some(FluidEdge::MovingWall(v)), true) => {
+                    let path = format!("physics.fluid.edges.{name}.moving_wall");
+                    if v.dim() != dim {
+                        c.fail(
+                            &path,
+                            format!("must have {dim} components as the domain, got {}", v.dim()),
+                        );
+                    } else if v[axis] != 0.0 {
+                        c.fail(
+                            &path,
+                            format!(
+                                "a wall moves along itself: component {axis} (normal to the face) must be 0, got {}",
+                                v[axis]
+                            ),
+                        );
+                    }
+                    for (k, x) in v.iter().enumerate() {
+                        c.finite(&format!("{path}[{k}]"), *x);
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+    if dim == 3 && f.walls == FluidWalls::Seed {
+        c.fail(
+            "physics.fluid.walls",
+            "the seed walls are the 2D report's set-up: 3D cases take adami2012",
+        );
+    }
+    if let Some(g) = &f.gravity {
+        if g.dim() != dim {
+            c.fail(
+                "physics.fluid.gravity",
+                format!("must have {dim} components as the domain, got {}", g.dim()),
+            );
+        }
+    }
+    let needs_vertical = f.initial == FluidInitial::Hydrostatic
+        || matches!(
+            f.reference,
+            FluidReference::Hydrostatic | FluidReference::MartinMoyce
+        );
+    if needs_vertical && f.vertical().is_none() {
+        c.fail(
+            "physics.fluid.gravity",
+            "a hydrostatic start, the hydrostatic score and the dam-break score need gravity along one axis, towards its low end (e.g. [0, -9.81])",
+        );
+    }
+    if f.initial == FluidInitial::Beltrami || f.reference == FluidReference::Beltrami {
+        let cube = dim == 3
+            && (1..3).all(|a| ((d.max[a] - d.min[a]) - d.width()).abs() <= 1e-9 * d.width());
+        let periodic = (0..dim).all(|a| {
+            f.edges.face(a, false) == Some(&FluidEdge::Periodic)
+                && f.edges.face(a, true) == Some(&FluidEdge::Periodic)
+        });
+        if !(cube && periodic) {
+            c.fail(
+                "physics.fluid.initial",
+                "the Beltrami flow lives on a periodic cube: a 3D domain with equal sides, every face periodic",
+            );
+        }
+    }
+    for (i, o) in f.obstacles.iter().enumerate() {
+        for (field, p) in [("min", &o.min), ("max", &o.max)] {
+            if p.dim() != dim {
+                c.fail(
+                    format!("physics.fluid.obstacles[{i}].{field}"),
+                    format!("must have {dim} coordinates as the domain, got {}", p.dim()),
+                );
+            }
+        }
+        for ax in 0..dim.min(o.min.dim()).min(o.max.dim()) {
+            if !(o.min[ax].is_finite() && o.max[ax].is_finite() && o.max[ax] > o.min[ax]) {
+                c.fail(
+                    format!("physics.fluid.obstacles[{i}].max[{ax}]"),
+                    format!("must exceed min[{ax}] = {}, got {}", o.min[ax], o.max[ax]),
+                );
+            }
+        }
+    }
+    for (i, o) in f.obstacles.iter().enumerate() {
+        for (j, q) in f.obstacles.iter().enumerate().skip(i + 1) {
+            let apart = (0..dim.min(o.min.dim()).min(q.min.dim()))
+                .any(|a| o.max[a] <= q.min[a] || q.max[a] <= o.min[a]);
+            if !apart {
+                c.fail(
+                    format!("physics.fluid.obstacles[{j}]"),
+                    format!("overlaps obstacles[{i}]: give disjoint boxes"),
+                );
+            }
+        }
+    }
+    if let Some(r) = &f.fluid_region {
+        for (field, p) in [("min", &r.min), ("max", &r.max)] {
+            if p.dim() != dim {
+                c.fail(
+                    format!("physics.fluid.fluid_region.{field}"),
+                    format!("must have {dim} coordinates as the domain, got {}", p.dim()),
+                );
+            }
+        }
+    }
     c.positive("physics.fluid.density", f.density);
     c.non_negative("physics.fluid.viscosity", f.viscosity);
     c.positive("physics.fluid.reference_velocity", f.reference_velocity);
@@ -330,12 +438,14 @@ fn validate_fluid(f: &FluidSpec, c: &mut Checker) {
     c.non_negative("physics.fluid.artificial_viscosity", f.artificial_viscosity);
     c.non_negative("physics.fluid.delta_sph", f.delta_sph);
     if f.closed_volume {
-        let walled = |e: &FluidEdge| matches!(e, FluidEdge::Wall | FluidEdge::MovingWall(_));
-        let e = &f.edges;
-        if !(walled(&e.left) && walled(&e.right) && walled(&e.bottom) && walled(&e.top)) {
+        let walled =
+            |e: Option<&FluidEdge>| matches!(e, Some(FluidEdge::Wall | FluidEdge::MovingWall(_)));
+        let closed =
+            (0..dim).all(|a| walled(f.edges.face(a, false)) && walled(f.edges.face(a, true)));
+        if !closed {
             c.fail(
                 "physics.fluid.closed_volume",
-                "needs walls on all four edges (a closed container the fluid fills)",
+                "needs walls on every edge (face): a closed container the fluid fills",
             );
         }
         if f.density_form != DensityForm::Continuity {
@@ -378,7 +488,7 @@ fn validate_fluid(f: &FluidSpec, c: &mut Checker) {
     if let Some(pb) = f.background_pressure {
         c.non_negative("physics.fluid.background_pressure", pb);
     }
-    for (i, g) in f.gravity.iter().enumerate() {
+    for (i, g) in f.gravity.iter().flat_map(|g| g.iter()).enumerate() {
         c.finite(&format!("physics.fluid.gravity[{i}]"), *g);
     }
     if let Some(j) = f.initial_jitter {

@@ -22,10 +22,15 @@ use std::path::Path;
 /// walls: 3 844 particles × 22 000 steps in 85 s), particle-steps/s, for `check`'s estimate.
 const THROUGHPUT: f64 = 1.0e6;
 
-/// The fluid scene a case describes, ready to step (what `run` steps; benchmarks time it).
+/// The 2D fluid scene a case describes, ready to step (what `run` steps; benchmarks time it).
 pub fn build_sim(case: &Case) -> Result<FluidSim, RunError> {
+    build_sim_in::<2>(case)
+}
+
+/// The fluid scene of a case in D dimensions (D must be the domain's).
+pub fn build_sim_in<const D: usize>(case: &Case) -> Result<FluidSim<D>, RunError> {
     match &case.physics {
-        crate::cases::model::Physics::Fluid(spec) => Ok(build(case, spec)?.0),
+        crate::cases::model::Physics::Fluid(spec) => Ok(build::<D>(case, spec)?.0),
         _ => Err(RunError::Setup(format!(
             "{} is not a fluid case",
             case.name
@@ -33,9 +38,9 @@ pub fn build_sim(case: &Case) -> Result<FluidSim, RunError> {
     }
 }
 
-fn build(case: &Case, spec: &FluidSpec) -> Result<(FluidSim, f64), RunError> {
+fn build<const D: usize>(case: &Case, spec: &FluidSpec) -> Result<(FluidSim<D>, f64), RunError> {
     let dx = spacing(case);
-    let mut problem = spec.problem(case, dx).map_err(RunError::Setup)?;
+    let mut problem = spec.problem_in::<D>(case, dx).map_err(RunError::Setup)?;
     if let Some(f) = case.run.dt_factor {
         let ts = &mut problem.params.time_step;
         ts.cfl *= f;
@@ -53,7 +58,14 @@ fn build(case: &Case, spec: &FluidSpec) -> Result<(FluidSim, f64), RunError> {
 }
 
 pub fn check(case: &Case, spec: &FluidSpec) -> Result<CheckReport, RunError> {
-    let (sim, _) = build(case, spec)?;
+    match case.domain.dim() {
+        3 => check_in::<3>(case, spec),
+        _ => check_in::<2>(case, spec),
+    }
+}
+
+fn check_in<const D: usize>(case: &Case, spec: &FluidSpec) -> Result<CheckReport, RunError> {
+    let (sim, _) = build::<D>(case, spec)?;
     let (dt, lim) = sim.stable_time_step();
     let t = case.run.t_end.unwrap_or(0.0);
     let steps = ((t / dt).ceil() as u64).min(case.run.max_steps);
@@ -79,18 +91,20 @@ pub fn check(case: &Case, spec: &FluidSpec) -> Result<CheckReport, RunError> {
     })
 }
 
-/// The particle counts [`FluidSpec::problem`] lays out, without laying them out: the fluid
-/// lattice cells inside the `fluid_region` (a product of an x- and a y-interval of cells,
+/// The particle counts [`FluidSpec::problem_in`] lays out, without laying them out: the fluid
+/// lattice cells inside the `fluid_region` (a product of one interval of cells per axis,
 /// counted with the builder's own comparisons at the interval ends), and the wall frame of
-/// `layers` cells around the domain as nine blocks, less the corners (seed walls) and the
-/// blocks beyond free edges. O(1) work and memory.
+/// `layers` cells around the domain as 3^D blocks (per axis: below, inside, above), less the
+/// edges and corners (seed walls) and the blocks beyond free faces, plus each obstacle's
+/// shell of wall sites. O(1) work and memory.
 pub(crate) fn count_particles(case: &Case, spec: &FluidSpec) -> ParticleCounts {
     use crate::cases::fluid::{FluidEdge, FluidWalls};
-    use crate::cases::model::Edge;
     let d = case.domain;
+    let dim = d.dim();
     let dx = spacing(case);
-    let nx = (d.width() / dx).round().max(0.0) as u64;
-    let ny = (d.height() / dx).round().max(0.0) as u64;
+    let n: Vec<u64> = (0..dim)
+        .map(|a| ((d.max[a] - d.min[a]) / dx).round().max(0.0) as u64)
+        .collect();
     let seed = spec.walls == FluidWalls::Seed;
     let layers = if seed {
         2
@@ -99,43 +113,62 @@ pub(crate) fn count_particles(case: &Case, spec: &FluidSpec) -> ParticleCounts {
             .ceil()
             .max(0.0) as u64
     };
-    let edge = |e: Edge| *spec.edges.get(e);
-    let (px, py) = (
-        edge(Edge::Left) == FluidEdge::Periodic,
-        edge(Edge::Bottom) == FluidEdge::Periodic,
-    );
-    let (lx, ly) = (if px { 0 } else { layers }, if py { 0 } else { layers });
-    let (fx, fy) = match spec.fluid_region {
-        None => (nx, ny),
-        Some(r) => (
-            cells_in(nx, d.min[0], dx, r.min[0], r.max[0]),
-            cells_in(ny, d.min[1], dx, r.min[1], r.max[1]),
-        ),
+    let face = |a: usize, high: bool| spec.edges.face(a, high).copied();
+    let free = |a: usize, high: bool| face(a, high) == Some(FluidEdge::Free);
+    let l: Vec<u64> = (0..dim)
+        .map(|a| {
+            if face(a, false) == Some(FluidEdge::Periodic) {
+                0
+            } else {
+                layers
+            }
+        })
+        .collect();
+    let cells = |lo: &[f64], hi: &[f64]| -> u64 {
+        (0..dim)
+            .map(|a| cells_in(n[a], d.min[a], dx, lo[a], hi[a]))
+            .fold(1u64, u64::saturating_mul)
     };
-    let free = |e: Edge| edge(e) == FluidEdge::Free;
-    // Column blocks: 0 = left frame, 1 = inside, 2 = right frame; rows likewise bottom → top.
-    let widths = [lx, nx, lx];
-    let heights = [ly, ny, ly];
+    let (lo, hi): (Vec<f64>, Vec<f64>) = match spec.fluid_region {
+        None => (vec![f64::NEG_INFINITY; dim], vec![f64::INFINITY; dim]),
+        Some(r) => (r.min.as_slice().to_vec(), r.max.as_slice().to_vec()),
+    };
+    let mut fluid = cells(&lo, &hi);
+    // Obstacles (disjoint, validation checks): their lattice sites in the region are not
+    // fluid; their wall particles are the sites within `reach` of a face
+    // ([`FluidSpec::problem_in`]'s comparisons).
+    let reach = layers as f64 * dx;
+    let mut walls = 0u64;
+    for o in &spec.obstacles {
+        let (omin, omax) = (o.min.as_slice(), o.max.as_slice());
+        let both_lo: Vec<f64> = (0..dim).map(|a| omin[a].max(lo[a])).collect();
+        let both_hi: Vec<f64> = (0..dim).map(|a| omax[a].min(hi[a])).collect();
+        fluid = fluid.saturating_sub(cells(&both_lo, &both_hi));
+        let core_lo: Vec<f64> = (0..dim).map(|a| omin[a] + reach).collect();
+        let core_hi: Vec<f64> = (0..dim).map(|a| omax[a] - reach).collect();
+        walls = walls.saturating_add(cells(omin, omax).saturating_sub(cells(&core_lo, &core_hi)));
+    }
+    // Blocks: per axis 0 = below the low face, 1 = inside, 2 = above the high face.
     let mut boundary = 0u64;
-    for (c, &w) in widths.iter().enumerate() {
-        for (r, &h) in heights.iter().enumerate() {
-            if c == 1 && r == 1 {
-                continue;
-            }
-            let corner = c != 1 && r != 1;
-            let beyond_free = (r == 2 && free(Edge::Top))
-                || (r == 0 && free(Edge::Bottom))
-                || (c == 0 && free(Edge::Left))
-                || (c == 2 && free(Edge::Right));
-            if (seed && corner) || beyond_free {
-                continue;
-            }
-            boundary = boundary.saturating_add(w.saturating_mul(h));
+    for code in 0..3usize.pow(dim as u32) {
+        let block: Vec<usize> = (0..dim).map(|a| code / 3usize.pow(a as u32) % 3).collect();
+        let outside = block.iter().filter(|&&b| b != 1).count();
+        if outside == 0 {
+            continue;
         }
+        let beyond_free =
+            (0..dim).any(|a| (block[a] == 0 && free(a, false)) || (block[a] == 2 && free(a, true)));
+        if (seed && outside >= 2) || beyond_free {
+            continue;
+        }
+        let size = (0..dim)
+            .map(|a| if block[a] == 1 { n[a] } else { l[a] })
+            .fold(1u64, u64::saturating_mul);
+        boundary = boundary.saturating_add(size);
     }
     ParticleCounts {
-        fluid: fx.saturating_mul(fy) as usize,
-        boundary: boundary as usize,
+        fluid: fluid as usize,
+        boundary: boundary.saturating_add(walls) as usize,
     }
 }
 
@@ -276,10 +309,11 @@ pub struct FrontScale {
 impl FrontScale {
     pub fn of(case: &Case, spec: &FluidSpec) -> Self {
         let a = spec.fluid_region.map_or(case.domain.width(), |r| r.width());
+        let g = spec.vertical().map_or(0.0, |(_, g)| g);
         FrontScale {
             x0: case.domain.min[0],
             a,
-            t_scale: (2.0 * spec.gravity[1].abs() / a).sqrt(),
+            t_scale: (2.0 * g / a).sqrt(),
         }
     }
 
@@ -313,16 +347,52 @@ pub fn taylor_green_error(s: &Snapshot, u: f64, nu: f64, l: f64) -> Option<f64> 
     peak_speed(s).map(|m| (m / taylor_green::peak_speed(u, nu, l, s.time) - 1.0).abs())
 }
 
+/// The largest fluid speed, m/s (with w in a 3D state).
 fn peak_speed(s: &Snapshot) -> Option<f64> {
     let vx = &s.field("vx")?.values;
     let vy = &s.field("vy")?.values;
+    let vz = s.field("vz").map(|f| &f.values);
     let mut m: f64 = 0.0;
     for i in 0..s.len() {
         if s.kind[i] == ParticleKind::Fluid {
-            m = m.max(vx[i].hypot(vy[i]));
+            let w = vz.map_or(0.0, |w| w[i]);
+            m = m.max((vx[i] * vx[i] + vy[i] * vy[i] + w * w).sqrt());
         }
     }
     Some(m)
+}
+
+/// The Beltrami flow's relative RMS velocity error of one state: √(Σ|v − v_ex|² / Σ|v_ex|²) over
+/// the fluid particles, the exact field taken at their current positions and the state's time
+/// ([`crate::cases::reference::beltrami`]). `None` without 3D velocities.
+pub fn beltrami_error(s: &Snapshot, case: &Case, spec: &FluidSpec) -> Option<f64> {
+    use crate::cases::reference::beltrami;
+    let d = case.domain;
+    let v = [
+        &s.field("vx")?.values,
+        &s.field("vy")?.values,
+        &s.field("vz")?.values,
+    ];
+    let (mut e2, mut u2) = (0.0, 0.0);
+    for i in 0..s.len() {
+        if s.kind[i] != ParticleKind::Fluid {
+            continue;
+        }
+        let x = [s.x[i] - d.min[0], s.y[i] - d.min[1], s.z_of(i) - d.min[2]];
+        let (u, _) = beltrami::state(
+            x,
+            s.time,
+            spec.reference_velocity,
+            spec.viscosity,
+            d.width(),
+            spec.density,
+        );
+        for c in 0..3 {
+            e2 += (v[c][i] - u[c]).powi(2);
+            u2 += u[c] * u[c];
+        }
+    }
+    (u2 > 0.0).then(|| (e2 / u2).sqrt())
 }
 
 /// Runs the fluid case, from `resume` = (a checkpoint, whether it starts a new folder) when given.
@@ -334,7 +404,21 @@ pub fn run(
     cancel: &CancelToken,
     resume: Option<(Checkpoint, bool)>,
 ) -> Result<Outcome, RunError> {
-    let (mut sim, _) = build(case, spec)?;
+    match case.domain.dim() {
+        3 => run_in::<3>(case, spec, dir, obs, cancel, resume),
+        _ => run_in::<2>(case, spec, dir, obs, cancel, resume),
+    }
+}
+
+fn run_in<const D: usize>(
+    case: &Case,
+    spec: &FluidSpec,
+    dir: &Path,
+    obs: &mut dyn Observer,
+    cancel: &CancelToken,
+    resume: Option<(Checkpoint, bool)>,
+) -> Result<Outcome, RunError> {
+    let (mut sim, _) = build::<D>(case, spec)?;
     sim.configure_residuals(case.output.residual_every, spec.reference_velocity);
     let mut restored: Option<TransientState> = None;
     let from = match resume {
@@ -435,7 +519,7 @@ pub fn run(
 pub(crate) fn state_error(case: &Case, spec: &FluidSpec, s: &Snapshot) -> Option<f64> {
     let d = case.domain;
     let (l, nu, u) = (d.height(), spec.viscosity, spec.reference_velocity);
-    let f = spec.gravity[0];
+    let f = spec.gravity.map_or(0.0, |g| g[0]);
     match spec.reference {
         FluidReference::Poiseuille => channel_error(
             s,
@@ -468,7 +552,7 @@ pub(crate) fn figures(
     let dx = spacing(case);
     let d = case.domain;
     let (l, nu, u) = (d.height(), spec.viscosity, spec.reference_velocity);
-    let f = spec.gravity[0];
+    let f = spec.gravity.map_or(0.0, |g| g[0]);
     let mut errors = BTreeMap::new();
     let mut rows: Vec<ProfileRow> = Vec::new();
     match spec.reference {
@@ -524,13 +608,16 @@ pub(crate) fn figures(
             }
         }
         FluidReference::Hydrostatic => {
-            // Mean pressure of the bottom row of fluid particles against ρ₀|g|(H − y_row).
-            let g = spec.gravity[1].abs();
+            // Mean pressure of the bottom layer of fluid particles against ρ₀|g|(H − y_layer),
+            // depth along gravity (y in 2D cases, any axis in 3D).
+            let (up, g) = spec.vertical().unwrap_or((1, 0.0));
+            let (lo, hi) = (d.min[up], d.max[up]);
             let (mut s, mut n) = (0.0, 0usize);
             if let Some(p) = last.field("p") {
+                let height = last.coord(up);
                 for i in 0..last.len() {
-                    if last.kind[i] == ParticleKind::Fluid && last.y[i] < d.min[1] + dx {
-                        s += p.values[i] / (spec.density * g * (d.max[1] - (d.min[1] + 0.5 * dx)));
+                    if last.kind[i] == ParticleKind::Fluid && height[i] < lo + dx {
+                        s += p.values[i] / (spec.density * g * (hi - (lo + 0.5 * dx)));
                         n += 1;
                     }
                 }
@@ -538,11 +625,18 @@ pub(crate) fn figures(
             if n > 0 {
                 errors.insert("bottom_pressure_rel".to_owned(), (s / n as f64 - 1.0).abs());
             }
-            for k in 0..=20 {
-                let y = d.min[1] + (k as f64 + 0.5) / 21.0 * d.height();
-                let v =
-                    shepard(last, "p", 1.3 * dx, d.min[0] + 0.5 * d.width(), y).unwrap_or(f64::NAN);
-                rows.push(("p_vs_y".to_owned(), y, v, spec.density * g * (d.max[1] - y)));
+            if !last.is_3d() {
+                for k in 0..=20 {
+                    let y = d.min[1] + (k as f64 + 0.5) / 21.0 * d.height();
+                    let v = shepard(last, "p", 1.3 * dx, d.min[0] + 0.5 * d.width(), y)
+                        .unwrap_or(f64::NAN);
+                    rows.push(("p_vs_y".to_owned(), y, v, spec.density * g * (d.max[1] - y)));
+                }
+            }
+        }
+        FluidReference::Beltrami => {
+            if let Some(e) = beltrami_error(last, case, spec) {
+                errors.insert("velocity_rel_rms".to_owned(), e);
             }
         }
     }

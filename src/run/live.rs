@@ -147,7 +147,9 @@ impl LiveScorer {
                     FluidReference::Couette => "Couette series (Morris et al. 1997)",
                     FluidReference::Hydrostatic => "hydrostatic ρ₀|g|(H − y)",
                     FluidReference::MartinMoyce => "Martin & Moyce 1952, n² = 2",
-                    FluidReference::TaylorGreen | FluidReference::None => "",
+                    FluidReference::TaylorGreen
+                    | FluidReference::Beltrami
+                    | FluidReference::None => "",
                 };
                 (errors, profiles(&rows, label, &spec.reference))
             }

@@ -201,6 +201,42 @@ pub fn entries() -> Vec<Entry> {
             limits: &[("peak_speed_decay_rel", 0.03)],
             full_limits: Some(&[("peak_speed_decay_rel", 0.01)]),
         },
+        Entry {
+            label: "Taylor-Green Re=100 extruded along z (3D)",
+            case: "taylor_green_3d",
+            // The 2D row's numerics in a periodic box 8 particles deep. Coarse 25² × 8 (depth
+            // 0.32 m): 2.19 % (2D 25²: 2.22 %); tolerance the 2D row's 3 %. Full: the shipped
+            // 50² × 8, tolerance the 2D 1 %. Issue #14: the 3D error equals the 2D one to
+            // 0.1 point (docs/fluid.md has both figures side by side).
+            coarse: |c| {
+                nx(c, 25);
+                c.domain.max = [1.0, 1.0, 0.32].into();
+            },
+            full: |_| {},
+            limits: &[("peak_speed_decay_rel", 0.03)],
+            full_limits: Some(&[("peak_speed_decay_rel", 0.01)]),
+        },
+        Entry {
+            label: "Beltrami (ABC) flow, periodic cube (3D)",
+            case: "beltrami",
+            // Exact Navier–Stokes solution, relative RMS velocity error of the final state
+            // (t = 0.25 s). Coarse 16³: 3.17 %, tolerance 4 %; full: the shipped 32³, 0.99 %,
+            // issue #14 target 1 % (20³: 2.26 %; order ≈ 1.7 from 16³ to 32³).
+            coarse: |c| nx(c, 16),
+            full: |_| {},
+            limits: &[("velocity_rel_rms", 0.04)],
+            full_limits: Some(&[("velocity_rel_rms", 0.01)]),
+        },
+        Entry {
+            label: "hydrostatic tank 3D, 2 s",
+            case: "hydrostatic_tank_3d",
+            // Bottom pressure against ρ₀gH, issue #14 target 1 %. Coarse 10³: 0.51 %; full: the
+            // shipped 20³, 0.76 %.
+            coarse: |c| nx(c, 10),
+            full: |_| {},
+            limits: &[("bottom_pressure_rel", 0.01)],
+            full_limits: None,
+        },
     ]
 }
 

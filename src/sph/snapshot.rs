@@ -149,6 +149,15 @@ impl Snapshot {
         self.z.get(i).copied().unwrap_or(0.0)
     }
 
+    /// The coordinates along `axis` (0 x, 1 y, 2 z; z is empty in a 2D snapshot), m.
+    pub fn coord(&self, axis: usize) -> &[f64] {
+        match axis {
+            0 => &self.x,
+            1 => &self.y,
+            _ => &self.z,
+        }
+    }
+
     /// Particles of `kind`.
     pub fn count(&self, kind: ParticleKind) -> usize {
         self.kind.iter().filter(|&&k| k == kind).count()

@@ -1,5 +1,6 @@
 //! Reference solutions runs are scored against: exact series and published data.
 
+pub mod beltrami;
 pub mod couette;
 pub mod ghia1982;
 pub mod heat_cube;
