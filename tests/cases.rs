@@ -400,6 +400,17 @@ fn three_dimensional_cases_are_checked_with_their_paths() {
             .any(|m| m.starts_with("physics.fluid.fluid_region.min: must have 3 coordinates")),
         "{e:?}"
     );
+    let e = tank(&|f| f["reference"] = "duct_poiseuille".into());
+    assert!(
+        e.iter()
+            .any(|m| m.starts_with("physics.fluid.reference: duct_poiseuille is a 3D duct")),
+        "{e:?}"
+    );
+    assert!(
+        e.iter()
+            .any(|m| m.starts_with("physics.fluid.gravity: duct_poiseuille is driven")),
+        "{e:?}"
+    );
     // A z face on a 2D fluid case.
     let mut flat: serde_json::Value =
         serde_json::from_str(include_str!("../cases/hydrostatic_tank.json")).unwrap();

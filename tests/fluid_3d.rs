@@ -653,3 +653,39 @@ fn the_3d_tank_case_is_scored_on_its_bottom_layer() {
     assert!((mine - e).abs() < 1e-9, "summary {e}, recomputed {mine}");
     assert!(e < 0.02, "bottom pressure off by {e}");
 }
+
+#[test]
+fn the_duct_case_converges_to_the_series_at_second_order() {
+    // cases/duct_poiseuille.json at 6 and 10 particles across (dx = 1/6 and 1/10 mm, 8 along
+    // the periodic axis): the summary's steady L∞ recomputed from final.json with the library's
+    // steady series (tested against White's tabulated centre speed and ∇²u = −F/ν in
+    // `cases::reference::duct`), then the observed order. Measured 2.44 % at 10 across, 0.64 %
+    // at 20 (the shipped case, order 1.9); bounds: 3 % at 10 across and order above 1.5.
+    let run = |n: u32| {
+        let dx = 1e-3 / n as f64;
+        let (s, f, _dir) = run_shipped("duct_poiseuille", |c| {
+            c.resolution.dx = Some(dx);
+            c.domain.max = [8.0 * dx, 1e-3, 1e-3].into();
+        });
+        let e = s.errors["steady_linf_rel"];
+        let (y, z, u) = (column(&f, "y"), column(&f, "z"), column(&f, "vx"));
+        let (force, nu, a) = (2e-4, 1e-6, 5e-4);
+        let umax = tait::cases::reference::duct::u_max(force, nu, a, a);
+        let kind = f["particles"]["kind"].as_array().expect("kinds").clone();
+        let mut mine: f64 = 0.0;
+        for i in (0..y.len()).filter(|&i| kind[i] == "fluid") {
+            let exact = tait::cases::reference::duct::steady(y[i] - a, z[i] - a, force, nu, a, a);
+            mine = mine.max((u[i] - exact).abs() / umax);
+        }
+        assert!(
+            (mine / e - 1.0).abs() < 1e-6,
+            "summary {e}, recomputed {mine}"
+        );
+        e
+    };
+    let (e6, e10) = (run(6), run(10));
+    let order = (e6 / e10).ln() / (10.0f64 / 6.0).ln();
+    eprintln!("duct steady L∞/u_max: 6 across {e6:.4e}, 10 across {e10:.4e}, order {order:.2}");
+    assert!(e10 < 0.03, "steady L∞ {e10} at 10 across");
+    assert!(order > 1.5, "observed order {order}");
+}

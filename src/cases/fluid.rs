@@ -247,8 +247,9 @@ pub enum FluidInitial {
     /// u = −U cos(2πx/L) sin(2πy/L), v = U sin(2πx/L) cos(2πy/L), p = −ρ₀U²/4 (cos 4πx/L +
     /// cos 4πy/L) on a square periodic domain of side L.
     TaylorGreen,
-    /// At rest with the hydrostatic pressure p = ρ₀|g|(y_top − y) of a column filling the domain
-    /// or the `fluid_region` (gravity along −y), densities from the inverse equation of state.
+    /// At rest with the hydrostatic pressure p = ρ₀|g|(top − height) of a column filling the
+    /// domain or the `fluid_region`, height measured along the axis gravity points down (y in
+    /// the 2D cases, z in the 3D ones), densities from the inverse equation of state.
     Hydrostatic,
     /// The Arnold–Beltrami–Childress flow with A = B = C = U on a periodic cube of side L
     /// (3D only): u = U(sin kz + cos ky), v = U(sin kx + cos kz), w = U(sin ky + cos kx),
@@ -277,6 +278,11 @@ pub enum FluidReference {
     /// The Beltrami (ABC) flow's exact decay e^(−νk²t): relative RMS velocity error of the
     /// final state at the particles' positions.
     Beltrami,
+    /// Body-force Poiseuille flow in a rectangular duct along x (3D: walls on the y and z
+    /// faces, x periodic, gravity the driving force along x): L∞ of u against the start-up
+    /// series at every snapshot and against the steady series at the end, over the steady
+    /// centre-line speed ([`crate::cases::reference::duct`]).
+    DuctPoiseuille,
     /// Martin & Moyce (1952) surge front of a collapsing column (n² = 2: height 2a, width a =
     /// the `fluid_region` width, standing against the left wall): max relative error of the
     /// front x/a against T = t√(2g/a), up to T = 3.

@@ -34,6 +34,10 @@ pub const SHIPPED: &[(&str, &str)] = &[
     ("dam_break", include_str!("../../cases/dam_break.json")),
     ("beltrami", include_str!("../../cases/beltrami.json")),
     (
+        "duct_poiseuille",
+        include_str!("../../cases/duct_poiseuille.json"),
+    ),
+    (
         "taylor_green_3d",
         include_str!("../../cases/taylor_green_3d.json"),
     ),

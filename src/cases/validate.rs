@@ -384,6 +384,30 @@ fn validate_fluid(f: &FluidSpec, case: &Case, c: &mut Checker) {
             );
         }
     }
+    if f.reference == FluidReference::DuctPoiseuille {
+        let face = |a: usize, h: bool| f.edges.face(a, h).copied();
+        let walled = |a: usize| {
+            [false, true]
+                .into_iter()
+                .all(|h| face(a, h) == Some(FluidEdge::Wall))
+        };
+        let ok = dim == 3 && face(0, false) == Some(FluidEdge::Periodic) && walled(1) && walled(2);
+        if !ok {
+            c.fail(
+                "physics.fluid.reference",
+                "duct_poiseuille is a 3D duct along x: left/right periodic, bottom/top and z_min/z_max fixed walls",
+            );
+        }
+        let along_x = f
+            .gravity
+            .is_some_and(|g| g[0] != 0.0 && g[1] == 0.0 && g[2] == 0.0);
+        if !along_x {
+            c.fail(
+                "physics.fluid.gravity",
+                "duct_poiseuille is driven by a body force along x only, e.g. [2e-4, 0, 0]",
+            );
+        }
+    }
     for (i, o) in f.obstacles.iter().enumerate() {
         for (field, p) in [("min", &o.min), ("max", &o.max)] {
             if p.dim() != dim {

@@ -451,7 +451,10 @@ fn run_in<const D: usize>(
     let front: RefCell<Vec<(f64, f64)>> = RefCell::new(Vec::new());
     let front_scale = FrontScale::of(case, spec);
     let scorer: Option<SnapshotScore> = match spec.reference {
-        FluidReference::Poiseuille | FluidReference::Couette | FluidReference::TaylorGreen => {
+        FluidReference::Poiseuille
+        | FluidReference::Couette
+        | FluidReference::TaylorGreen
+        | FluidReference::DuctPoiseuille => {
             Some(Box::new(move |s: &Snapshot| state_error(case, spec, s)))
         }
         FluidReference::MartinMoyce => {
@@ -534,7 +537,65 @@ pub(crate) fn state_error(case: &Case, spec: &FluidSpec, s: &Snapshot) -> Option
             u,
         ),
         FluidReference::TaylorGreen => taylor_green_error(s, u, nu, d.width()),
+        FluidReference::DuctPoiseuille => {
+            let duct = Duct::of(case, spec);
+            let series = duct.start_up(s.time);
+            duct.error(s, |y, z| series.velocity(y, z))
+        }
         _ => None,
+    }
+}
+
+/// A duct case's cross-section (centre and half-widths along y and z, m), forcing (m/s²) and
+/// viscosity (m²/s), for [`crate::cases::reference::duct`].
+struct Duct {
+    centre: [f64; 2],
+    half: [f64; 2],
+    f: f64,
+    nu: f64,
+}
+
+impl Duct {
+    fn of(case: &Case, spec: &FluidSpec) -> Self {
+        let d = case.domain;
+        Duct {
+            centre: [0.5 * (d.min[1] + d.max[1]), 0.5 * (d.min[2] + d.max[2])],
+            half: [0.5 * (d.max[1] - d.min[1]), 0.5 * (d.max[2] - d.min[2])],
+            f: spec.gravity.map_or(0.0, |g| g[0]),
+            nu: spec.viscosity,
+        }
+    }
+
+    /// The start-up series at time t (s).
+    fn start_up(&self, t: f64) -> crate::cases::reference::duct::StartUp {
+        crate::cases::reference::duct::StartUp::at(t, self.f, self.nu, self.half[0], self.half[1])
+    }
+
+    /// The steady series at centred (y, z), m/s.
+    fn steady(&self, y: f64, z: f64) -> f64 {
+        crate::cases::reference::duct::steady(y, z, self.f, self.nu, self.half[0], self.half[1])
+    }
+
+    fn u_max(&self) -> f64 {
+        crate::cases::reference::duct::u_max(self.f, self.nu, self.half[0], self.half[1])
+    }
+
+    /// max over fluid particles of |u − exact(y, z)| / u_max (y, z centred); `None` for a 2D
+    /// state.
+    fn error(&self, s: &Snapshot, exact: impl Fn(f64, f64) -> f64) -> Option<f64> {
+        if !s.is_3d() {
+            return None;
+        }
+        let vx = &s.field("vx")?.values;
+        let scale = self.u_max();
+        let mut e: f64 = 0.0;
+        for i in 0..s.len() {
+            if s.kind[i] == ParticleKind::Fluid {
+                let (y, z) = (s.y[i] - self.centre[0], s.z[i] - self.centre[1]);
+                e = e.max((vx[i] - exact(y, z)).abs() / scale);
+            }
+        }
+        Some(e)
     }
 }
 
@@ -637,6 +698,15 @@ pub(crate) fn figures(
         FluidReference::Beltrami => {
             if let Some(e) = beltrami_error(last, case, spec) {
                 errors.insert("velocity_rel_rms".to_owned(), e);
+            }
+        }
+        FluidReference::DuctPoiseuille => {
+            let duct = Duct::of(case, spec);
+            if let Some(e) = transient {
+                errors.insert("transient_linf_rel".to_owned(), e);
+            }
+            if let Some(e) = duct.error(last, |y, z| duct.steady(y, z)) {
+                errors.insert("steady_linf_rel".to_owned(), e);
             }
         }
     }

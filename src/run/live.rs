@@ -147,6 +147,7 @@ impl LiveScorer {
                     FluidReference::Couette => "Couette series (Morris et al. 1997)",
                     FluidReference::Hydrostatic => "hydrostatic ρ₀|g|(H − y)",
                     FluidReference::MartinMoyce => "Martin & Moyce 1952, n² = 2",
+                    FluidReference::DuctPoiseuille => "duct Poiseuille series (White 2006)",
                     FluidReference::TaylorGreen
                     | FluidReference::Beltrami
                     | FluidReference::None => "",

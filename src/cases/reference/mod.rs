@@ -2,6 +2,7 @@
 
 pub mod beltrami;
 pub mod couette;
+pub mod duct;
 pub mod ghia1982;
 pub mod heat_cube;
 pub mod heat_plate;
