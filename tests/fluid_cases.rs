@@ -86,7 +86,7 @@ fn closed_volume_needs_a_filled_walled_box_and_continuity() {
     assert_eq!(with(&|_| {}), None, "the shipped cavity holds its volume");
     let open = with(&|v| v["physics"]["fluid"]["edges"]["top"] = "free".into()).expect("rejected");
     assert!(
-        open.contains("physics.fluid.closed_volume: needs walls on all four edges"),
+        open.contains("physics.fluid.closed_volume: needs walls on every edge (face)"),
         "{open}"
     );
     let summation =
