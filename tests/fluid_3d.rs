@@ -689,3 +689,46 @@ fn the_duct_case_converges_to_the_series_at_second_order() {
     assert!(e10 < 0.03, "steady L∞ {e10} at 10 across");
     assert!(order > 1.5, "observed order {order}");
 }
+
+/// The surge front series (T, x_front/a) a dam-break run wrote to profiles.csv.
+fn front_series(dir: &std::path::Path) -> Vec<(f64, f64)> {
+    let text = std::fs::read_to_string(dir.join("profiles.csv")).expect("profiles.csv");
+    text.lines()
+        .filter(|l| l.starts_with("front_vs_T,"))
+        .map(|l| {
+            let f: Vec<f64> = l
+                .split(',')
+                .skip(1)
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect();
+            (f[0], f[1])
+        })
+        .collect()
+}
+
+#[test]
+fn a_column_across_a_3d_tank_surges_as_the_2d_one() {
+    // cases/dam_break_column_3d.json at dx = 0.1 m (10 × 20 × 8 particles in the column, no-slip
+    // walls on both z faces) against cases/dam_break.json at the same spacing: the fronts at
+    // every output time (0.01 s) within 2 % of each other (issue #14). Measured 1.90 %: the 3D
+    // front leads by up to 1.7 % at T ≈ 0.9 and trails by up to 1.9 % at T = 3.1 (the z walls'
+    // drag).
+    let (_, _, dir3) = run_shipped("dam_break_column_3d", |c| {
+        c.resolution.dx = Some(0.1);
+        c.domain.max = [5.0, 2.4, 0.8].into();
+        if let tait::cases::model::Physics::Fluid(f) = &mut c.physics {
+            f.fluid_region.as_mut().expect("a column").max = [1.0, 2.0, 0.8].into();
+        }
+    });
+    let (_, _, dir2) = run_shipped("dam_break", |c| c.resolution.nx = Some(50));
+    let (a, b) = (front_series(dir2.path()), front_series(dir3.path()));
+    assert_eq!(a.len(), b.len(), "the same output times");
+    assert!(a.len() > 60, "{} front points", a.len());
+    let mut worst: f64 = 0.0;
+    for (p, q) in a.iter().zip(&b) {
+        assert!((p.0 - q.0).abs() < 1e-9, "T {} vs {}", p.0, q.0);
+        worst = worst.max((q.1 - p.1).abs() / p.1);
+    }
+    eprintln!("3D column front against 2D at dx = 0.1 m: max relative difference {worst:.4e}");
+    assert!(worst < 0.02, "fronts differ by {worst}");
+}

@@ -34,6 +34,10 @@ pub const SHIPPED: &[(&str, &str)] = &[
     ("dam_break", include_str!("../../cases/dam_break.json")),
     ("beltrami", include_str!("../../cases/beltrami.json")),
     (
+        "dam_break_column_3d",
+        include_str!("../../cases/dam_break_column_3d.json"),
+    ),
+    (
         "duct_poiseuille",
         include_str!("../../cases/duct_poiseuille.json"),
     ),

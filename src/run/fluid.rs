@@ -22,6 +22,11 @@ use std::path::Path;
 /// walls: 3 844 particles × 22 000 steps in 85 s), particle-steps/s, for `check`'s estimate.
 const THROUGHPUT: f64 = 1.0e6;
 
+/// The same in 3D, the slowest shipped 3D case rounded down: `beltrami` at 32³ ran 2.88·10⁷
+/// particle-steps in 79 s (3.6·10⁵/s; the walled `hydrostatic_tank_3d` 5.8·10⁵/s counting its
+/// wall particles, `duct_poiseuille` 7.3·10⁵/s). Slurm's time limit is 3× this estimate.
+const THROUGHPUT_3D: f64 = 3.5e5;
+
 /// The 2D fluid scene a case describes, ready to step (what `run` steps; benchmarks time it).
 pub fn build_sim(case: &Case) -> Result<FluidSim, RunError> {
     build_sim_in::<2>(case)
@@ -72,7 +77,7 @@ fn check_in<const D: usize>(case: &Case, spec: &FluidSpec) -> Result<CheckReport
     let n = sim.fluid_count() + sim.boundary_count();
     let ps = n as f64 * steps as f64;
     let (snaps, rows) = super::output_counts(case, steps, false);
-    let scheme = super::Scheme::Fluid;
+    let scheme = super::Scheme::fluid(D);
     Ok(CheckReport {
         case: case.name.clone(),
         method: sim.plan().describe(sim.params()),
@@ -87,7 +92,7 @@ fn check_in<const D: usize>(case: &Case, spec: &FluidSpec) -> Result<CheckReport
         dt_limit: lim.as_str().to_owned(),
         estimated_steps: steps,
         estimated_particle_steps: ps,
-        estimated_seconds: ps / THROUGHPUT,
+        estimated_seconds: ps / if D == 3 { THROUGHPUT_3D } else { THROUGHPUT },
     })
 }
 

@@ -248,6 +248,8 @@ pub(crate) enum Scheme {
     HeatMarch,
     /// WCSPH fluid.
     Fluid,
+    /// WCSPH fluid in 3D (more neighbours and pair records per particle).
+    Fluid3,
 }
 
 impl Scheme {
@@ -261,7 +263,10 @@ impl Scheme {
     /// | heat, direct  | `heat_plate` 200/400 | 42 436 / 164 836 | 40 548 / 135 628 KiB | 795 B, 7.8 MB |
     /// | heat, march   | same, `"march"`      | 42 436 / 164 836 | 40 836 / 135 844 KiB | 795 B, 8.1 MB |
     /// | fluid (WCSPH) | `lid_driven_cavity` 100/200 | 11 236 / 42 436 | 31 392 / 90 052 KiB | 1 925 B, 10.5 MB |
+    /// | fluid, 3D     | `beltrami` 24/40     | 13 824 / 64 000 | 102 008 / 437 520 KiB | 6 847 B, 9.8 MB |
+    /// | fluid, 3D     | `hydrostatic_tank_3d` 24/40 | 24 300 / 90 988 | 106 136 / 435 728 KiB | 5 061 B |
     ///
+    /// (3D, measured 2026-12-20: the pair records of ~140 neighbours a particle dominate.)
     /// The figures below round these up (a longer run adds nothing per particle: the arrays are
     /// allocated before the first step, `tests/no_alloc.rs`).
     fn memory(self) -> (u64, u64) {
@@ -269,6 +274,16 @@ impl Scheme {
             Scheme::HeatDirect => MEM_HEAT_DIRECT,
             Scheme::HeatMarch => MEM_HEAT_MARCH,
             Scheme::Fluid => MEM_FLUID,
+            Scheme::Fluid3 => MEM_FLUID_3D,
+        }
+    }
+
+    /// The fluid scheme of a domain with `dim` coordinates.
+    pub(crate) fn fluid(dim: usize) -> Self {
+        if dim == 3 {
+            Scheme::Fluid3
+        } else {
+            Scheme::Fluid
         }
     }
 
@@ -276,7 +291,9 @@ impl Scheme {
     fn output_shape(self) -> (u64, bool, u64) {
         match self {
             Scheme::HeatDirect | Scheme::HeatMarch => (1, false, 4),
-            Scheme::Fluid => (4, true, 3 + crate::sph::fluid::RESIDUAL_NAMES.len() as u64),
+            Scheme::Fluid | Scheme::Fluid3 => {
+                (4, true, 3 + crate::sph::fluid::RESIDUAL_NAMES.len() as u64)
+            }
         }
     }
 }
@@ -285,6 +302,7 @@ impl Scheme {
 const MEM_HEAT_DIRECT: (u64, u64) = (800, 8_000_000);
 const MEM_HEAT_MARCH: (u64, u64) = (800, 8_500_000);
 const MEM_FLUID: (u64, u64) = (1950, 11_000_000);
+const MEM_FLUID_3D: (u64, u64) = (7000, 11_000_000);
 
 /// Estimated peak resident memory of a run of `particles` (fluid + boundary), bytes.
 pub(crate) fn memory_bytes(scheme: Scheme, particles: u64) -> u64 {
@@ -351,13 +369,15 @@ pub(crate) fn output_bytes(
 /// Estimated size of one checkpoint file of `particles` particles, bytes: per particle 260
 /// for a fluid (positions, velocities, density, the integrator's previous level, the wall
 /// state: 216 measured on the 20² cavity, 258 on the 100² Re = 1000 cavity with
-/// `tait bench checkpoint`) and 16 for the marched heat plate (10.5 measured), plus 2 KiB of
+/// `tait bench checkpoint`), 380 for a 3D fluid (378–379 measured on `beltrami` at 24³ and 40³,
+/// 315 on the walled 3D tank), 16 for the marched heat plate (10.5 measured), plus 2 KiB of
 /// header, runner and observer state. The direct heat solve takes none.
 pub(crate) fn checkpoint_bytes(scheme: Scheme, particles: u64) -> u64 {
     let per = match scheme {
         Scheme::HeatDirect => return 0,
         Scheme::HeatMarch => 16,
         Scheme::Fluid => 260,
+        Scheme::Fluid3 => 380,
     };
     particles.saturating_mul(per).saturating_add(2048)
 }
@@ -410,7 +430,7 @@ pub fn estimate(case: &Case) -> Estimate {
         }
         Physics::Fluid(spec) => (
             fluid::count_particles(case, spec),
-            Scheme::Fluid,
+            Scheme::fluid(case.domain.dim()),
             case.run.max_steps,
         ),
     };

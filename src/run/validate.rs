@@ -250,6 +250,27 @@ pub fn entries() -> Vec<Entry> {
             full_limits: Some(&[("steady_linf_rel", 0.01), ("transient_linf_rel", 0.02)]),
         },
         Entry {
+            label: "dam break column across a 3D tank (Martin & Moyce)",
+            case: "dam_break_column_3d",
+            // The 2D dam break with the column spanning the tank wall to wall (no-slip z walls).
+            // Coarse: dx = 0.1 m (10 × 20 × 8 in the column), 8.08 % (2D at the same spacing
+            // 6.42 %; the two fronts within 1.90 % of each other at every T, issue #14: 2 %,
+            // `tests/fluid_3d.rs`); tolerance the 2D coarse row's 15 %. Full: the shipped
+            // dx = 0.05 m, against the issue's 5 % as the 2D full row (not met in 2D either).
+            coarse: |c| {
+                c.resolution.dx = Some(0.1);
+                c.domain.max = [5.0, 2.4, 0.8].into();
+                if let crate::cases::model::Physics::Fluid(f) = &mut c.physics {
+                    if let Some(r) = f.fluid_region.as_mut() {
+                        r.max = [1.0, 2.0, 0.8].into();
+                    }
+                }
+            },
+            full: |_| {},
+            limits: &[("front_rel_max", 0.15)],
+            full_limits: Some(&[("front_rel_max", 0.05)]),
+        },
+        Entry {
             label: "hydrostatic tank 3D, 2 s",
             case: "hydrostatic_tank_3d",
             // Bottom pressure against ρ₀gH, issue #14 target 1 %. Coarse 10³: 0.51 %; full: the
