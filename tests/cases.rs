@@ -400,6 +400,21 @@ fn three_dimensional_cases_are_checked_with_their_paths() {
             .any(|m| m.starts_with("physics.fluid.fluid_region.min: must have 3 coordinates")),
         "{e:?}"
     );
+    let e = tank(&|f| {
+        f["fluid_region"] = serde_json::json!({"min": [0.0, 0.6, 0.0], "max": [0.5, 0.5, 0.5]})
+    });
+    assert!(
+        e.iter().any(|m| m
+            .starts_with("physics.fluid.fluid_region.max[1]: must exceed min[1] = 0.6, got 0.5")),
+        "{e:?}"
+    );
+    // The cube's reference on the tank (lid missing, z_max free).
+    let e = tank(&|f| f["reference"] = "albensoeder2005_re1000".into());
+    assert!(
+        e.iter().any(|m| m
+            .starts_with("physics.fluid.reference: albensoeder2005_re1000 is the lid-driven cube")),
+        "{e:?}"
+    );
     let e = tank(&|f| f["reference"] = "duct_poiseuille".into());
     assert!(
         e.iter()

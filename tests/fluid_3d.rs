@@ -732,3 +732,98 @@ fn a_column_across_a_3d_tank_surges_as_the_2d_one() {
     eprintln!("3D column front against 2D at dx = 0.1 m: max relative difference {worst:.4e}");
     assert!(worst < 0.02, "fronts differ by {worst}");
 }
+
+/// Shepard-normalised cubic-spline average of `f` over the fluid particles at `p` with
+/// smoothing length h (the team's measuring convention, written out here independently of the
+/// library's `shepard_at`: the kernel's normalisation cancels in the ratio).
+fn shepard_3d(x: &[Vec<f64>; 3], fluid: &[bool], f: &[f64], h: f64, p: [f64; 3]) -> f64 {
+    let (mut s, mut w) = (0.0, 0.0);
+    for i in 0..f.len() {
+        if !fluid[i] {
+            continue;
+        }
+        let r2: f64 = (0..3).map(|a| (x[a][i] - p[a]).powi(2)).sum();
+        let q = r2.sqrt() / h;
+        let wi = if q < 1.0 {
+            1.0 - 1.5 * q * q + 0.75 * q * q * q
+        } else if q < 2.0 {
+            0.25 * (2.0 - q).powi(3)
+        } else {
+            0.0
+        };
+        s += wi * f[i];
+        w += wi;
+    }
+    s / w
+}
+
+#[test]
+fn the_lid_driven_cube_is_scored_on_its_mid_plane_centre_lines() {
+    // cases/lid_driven_cube_re1000.json at 10³ to t = 5 s (5 L/U, the primary vortex spinning
+    // up): the summary's errors recomputed from final.json against Albensoeder & Kuhlmann's
+    // tables with this file's own Shepard average (agreement 1e-9: the same sums over the same
+    // printed state), and the flow the lid drives: forward under the lid, backward near the
+    // floor, mirror-symmetric about the mid plane z = ½ (the cube's symmetry; shifting and
+    // rounding break it only at the level bounded below).
+    let (s, f, _dir) = run_shipped("lid_driven_cube_re1000", |c| {
+        c.resolution.nx = Some(10);
+        c.run.t_end = Some(5.0);
+    });
+    let x = [column(&f, "x"), column(&f, "y"), column(&f, "z")];
+    let (vx, vy) = (column(&f, "vx"), column(&f, "vy"));
+    let kind = f["particles"]["kind"].as_array().expect("kinds").clone();
+    let fluid: Vec<bool> = kind.iter().map(|k| k == "fluid").collect();
+    let h = 1.3 * 0.1;
+    let rms = |v: &[f64], t: &[(f64, f64)], along_y: bool| {
+        let s2: f64 = t
+            .iter()
+            .map(|&(c, g)| {
+                let p = if along_y {
+                    [0.5, c, 0.5]
+                } else {
+                    [c, 0.5, 0.5]
+                };
+                (shepard_3d(&x, &fluid, v, h, p) - g).powi(2)
+            })
+            .sum();
+        (s2 / t.len() as f64).sqrt()
+    };
+    use tait::cases::reference::albensoeder2005 as ak;
+    let (eu, ev) = (
+        s.errors["albensoeder_u_rel_l2"],
+        s.errors["albensoeder_v_rel_l2"],
+    );
+    let (mu, mv) = (
+        rms(&vx, &ak::U_VS_Y_RE1000, true),
+        rms(&vy, &ak::V_VS_X_RE1000, false),
+    );
+    eprintln!(
+        "lid-driven cube 10³ at t = 5 s: u {eu:.4e} v {ev:.4e} (recomputed {mu:.4e} {mv:.4e})"
+    );
+    assert!((mu / eu - 1.0).abs() < 1e-9 && (mv / ev - 1.0).abs() < 1e-9);
+    // Measured 19.1 % / 19.5 % (the shipped 20³ at t = 50 s: 7.8 % / 7.0 %); bound 25 %, the
+    // coarse validation row's.
+    assert!(eu < 0.25 && ev < 0.25, "u {eu}, v {ev}");
+    let at = |v: &[f64], p: [f64; 3]| shepard_3d(&x, &fluid, v, h, p);
+    assert!(
+        at(&vx, [0.5, 0.95, 0.5]) > 0.1,
+        "the fluid under the lid moves with it"
+    );
+    assert!(
+        at(&vx, [0.5, 0.15, 0.5]) < 0.0,
+        "the return flow along the floor"
+    );
+    // Mirror symmetry about z = ½: vx(x, y, z) = vx(x, y, 1 − z) on a grid of probes.
+    let mut asym: f64 = 0.0;
+    for i in 1..5 {
+        for j in 1..5 {
+            let (px, py) = (0.2 * i as f64, 0.2 * j as f64);
+            asym = asym.max((at(&vx, [px, py, 0.3]) - at(&vx, [px, py, 0.7])).abs());
+        }
+    }
+    eprintln!("  mirror asymmetry of u about z = 1/2: {asym:.3e} U");
+    assert!(
+        asym < 0.02,
+        "u differs by {asym} U between z = 0.3 and z = 0.7"
+    );
+}

@@ -266,6 +266,9 @@ pub enum FluidReference {
     Ghia1982Re100,
     /// Ghia, Ghia & Shin (1982) centre-line profiles at Re = 1000 (Tables I and II).
     Ghia1982Re1000,
+    /// Albensoeder & Kuhlmann (2005) Tables 5–6: the lid-driven cube at Re = 1000, u(y) on
+    /// x = z = ½ and v(x) on y = z = ½ (3D cube, lid y = max moving in +x).
+    Albensoeder2005Re1000,
     /// Morris et al. (1997) body-force Poiseuille series.
     Poiseuille,
     /// Morris et al. (1997) Couette series.
@@ -290,12 +293,14 @@ pub enum FluidReference {
 }
 
 impl FluidReference {
-    /// Ghia's column this reference scores against, if it is a cavity reference.
-    pub fn ghia(self) -> Option<crate::cases::reference::ghia1982::GhiaRe> {
-        use crate::cases::reference::ghia1982::GhiaRe;
+    /// The published centre-line profiles this reference scores against, if it is a
+    /// lid-driven cavity reference.
+    pub fn cavity_table(self) -> Option<crate::cases::reference::cavity::CavityTable> {
+        use crate::cases::reference::cavity::CavityTable;
         match self {
-            FluidReference::Ghia1982Re100 => Some(GhiaRe::Re100),
-            FluidReference::Ghia1982Re1000 => Some(GhiaRe::Re1000),
+            FluidReference::Ghia1982Re100 => Some(CavityTable::Ghia1982Re100),
+            FluidReference::Ghia1982Re1000 => Some(CavityTable::Ghia1982Re1000),
+            FluidReference::Albensoeder2005Re1000 => Some(CavityTable::Albensoeder2005Re1000),
             _ => None,
         }
     }

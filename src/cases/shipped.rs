@@ -50,8 +50,16 @@ pub const SHIPPED: &[(&str, &str)] = &[
         include_str!("../../cases/hydrostatic_tank_3d.json"),
     ),
     (
+        "lid_driven_cube_re1000",
+        include_str!("../../cases/lid_driven_cube_re1000.json"),
+    ),
+    (
         "bench_dam_break",
         include_str!("../../cases/bench_dam_break.json"),
+    ),
+    (
+        "bench_dam_break_3d",
+        include_str!("../../cases/bench_dam_break_3d.json"),
     ),
 ];
 

@@ -6,7 +6,7 @@ use super::fluid::{
     DensityForm, FluidEdge, FluidInitial, FluidIntegrator, FluidReference, FluidSpec, FluidWalls,
 };
 use super::heat::{HeatEdge, HeatSpec, WallTreatment};
-use super::model::{Case, Physics, StopRule};
+use super::model::{Case, Physics, Point, StopRule};
 use serde::Serialize;
 
 /// One invalid field.
@@ -56,6 +56,27 @@ impl Checker {
     pub fn finite(&mut self, path: &str, v: f64) {
         if !v.is_finite() {
             self.fail(path, format!("must be a finite number, got {v}"));
+        }
+    }
+
+    /// A box `path` given by its corners: both with `dim` coordinates (the domain's), and
+    /// min < max along every axis, both finite.
+    pub fn corners(&mut self, path: &str, min: &Point, max: &Point, dim: usize) {
+        for (field, p) in [("min", min), ("max", max)] {
+            if p.dim() != dim {
+                self.fail(
+                    format!("{path}.{field}"),
+                    format!("must have {dim} coordinates as the domain, got {}", p.dim()),
+                );
+            }
+        }
+        for ax in 0..dim.min(min.dim()).min(max.dim()) {
+            if !(min[ax].is_finite() && max[ax].is_finite() && max[ax] > min[ax]) {
+                self.fail(
+                    format!("{path}.max[{ax}]"),
+                    format!("must exceed min[{ax}] = {}, got {}", min[ax], max[ax]),
+                );
+            }
         }
     }
 
@@ -235,22 +256,7 @@ fn validate_heat(h: &HeatSpec, case: &Case, c: &mut Checker) {
             &format!("physics.heat.regions[{i}].conductivity"),
             r.conductivity,
         );
-        for (field, p) in [("min", &r.min), ("max", &r.max)] {
-            if p.dim() != dim {
-                c.fail(
-                    format!("physics.heat.regions[{i}].{field}"),
-                    format!("must have {dim} coordinates as the domain, got {}", p.dim()),
-                );
-            }
-        }
-        for ax in 0..dim.min(r.min.dim()).min(r.max.dim()) {
-            if r.max[ax].is_nan() || r.max[ax] <= r.min[ax] {
-                c.fail(
-                    format!("physics.heat.regions[{i}].max[{ax}]"),
-                    format!("must exceed min[{ax}] = {}, got {}", r.min[ax], r.max[ax]),
-                );
-            }
-        }
+        c.corners(&format!("physics.heat.regions[{i}]"), &r.min, &r.max, dim);
     }
     for axis in 0..3 {
         for high in [false, true] {
@@ -408,23 +414,30 @@ fn validate_fluid(f: &FluidSpec, case: &Case, c: &mut Checker) {
             );
         }
     }
+    if f.reference == FluidReference::Albensoeder2005Re1000 {
+        // The tables are in the unit cube's frame: lid y = max moving in +x, every other face
+        // a fixed wall (Albensoeder & Kuhlmann's rigid end walls).
+        let cube = dim == 3
+            && (1..3).all(|a| ((d.max[a] - d.min[a]) - d.width()).abs() <= 1e-9 * d.width());
+        let lid = matches!(f.edges.face(1, true), Some(FluidEdge::MovingWall(v))
+            if v.dim() == 3 && v[0] > 0.0 && v[1] == 0.0 && v[2] == 0.0);
+        let walls = [(0, false), (0, true), (1, false), (2, false), (2, true)]
+            .into_iter()
+            .all(|(a, h)| f.edges.face(a, h) == Some(&FluidEdge::Wall));
+        if !(cube && lid && walls) {
+            c.fail(
+                "physics.fluid.reference",
+                "albensoeder2005_re1000 is the lid-driven cube: a 3D domain with equal sides, top a moving wall along +x (e.g. [1, 0, 0]), every other face a fixed wall",
+            );
+        }
+    }
     for (i, o) in f.obstacles.iter().enumerate() {
-        for (field, p) in [("min", &o.min), ("max", &o.max)] {
-            if p.dim() != dim {
-                c.fail(
-                    format!("physics.fluid.obstacles[{i}].{field}"),
-                    format!("must have {dim} coordinates as the domain, got {}", p.dim()),
-                );
-            }
-        }
-        for ax in 0..dim.min(o.min.dim()).min(o.max.dim()) {
-            if !(o.min[ax].is_finite() && o.max[ax].is_finite() && o.max[ax] > o.min[ax]) {
-                c.fail(
-                    format!("physics.fluid.obstacles[{i}].max[{ax}]"),
-                    format!("must exceed min[{ax}] = {}, got {}", o.min[ax], o.max[ax]),
-                );
-            }
-        }
+        c.corners(
+            &format!("physics.fluid.obstacles[{i}]"),
+            &o.min,
+            &o.max,
+            dim,
+        );
     }
     for (i, o) in f.obstacles.iter().enumerate() {
         for (j, q) in f.obstacles.iter().enumerate().skip(i + 1) {
@@ -439,14 +452,7 @@ fn validate_fluid(f: &FluidSpec, case: &Case, c: &mut Checker) {
         }
     }
     if let Some(r) = &f.fluid_region {
-        for (field, p) in [("min", &r.min), ("max", &r.max)] {
-            if p.dim() != dim {
-                c.fail(
-                    format!("physics.fluid.fluid_region.{field}"),
-                    format!("must have {dim} coordinates as the domain, got {}", p.dim()),
-                );
-            }
-        }
+        c.corners("physics.fluid.fluid_region", &r.min, &r.max, dim);
     }
     c.positive("physics.fluid.density", f.density);
     c.non_negative("physics.fluid.viscosity", f.viscosity);

@@ -6,7 +6,7 @@ use crate::cases::build::spacing;
 use crate::cases::fluid::{FluidReference, FluidSpec};
 use crate::cases::model::Case;
 use crate::cases::reference::{
-    couette, ghia1982, martin_moyce, poiseuille, shepard, taylor_green, ProfileRow,
+    cavity, couette, martin_moyce, poiseuille, shepard, taylor_green, ProfileRow,
 };
 use crate::io::csv::write_csv_labeled;
 use crate::sph::checkpoint::{Checkpoint, Moment, Resume};
@@ -623,9 +623,11 @@ pub(crate) fn figures(
     let mut rows: Vec<ProfileRow> = Vec::new();
     match spec.reference {
         FluidReference::None => {}
-        FluidReference::Ghia1982Re100 | FluidReference::Ghia1982Re1000 => {
-            let re = spec.reference.ghia().expect("a Ghia reference");
-            let (e, r) = ghia1982::score(last, d.min.to_xy(), d.width(), u, dx, re);
+        FluidReference::Ghia1982Re100
+        | FluidReference::Ghia1982Re1000
+        | FluidReference::Albensoeder2005Re1000 => {
+            let table = spec.reference.cavity_table().expect("a cavity reference");
+            let (e, r) = cavity::score(last, d.min.to_xyz(), d.width(), u, dx, table);
             errors.extend(e);
             rows = r;
         }

@@ -141,8 +141,11 @@ impl LiveScorer {
                 }
                 let (errors, rows) = super::fluid::figures(case, spec, snap, worst, &front);
                 let label = match spec.reference {
-                    FluidReference::Ghia1982Re100 => "Ghia, Ghia & Shin 1982, Re = 100",
-                    FluidReference::Ghia1982Re1000 => "Ghia, Ghia & Shin 1982, Re = 1000",
+                    FluidReference::Ghia1982Re100
+                    | FluidReference::Ghia1982Re1000
+                    | FluidReference::Albensoeder2005Re1000 => {
+                        spec.reference.cavity_table().map_or("", |t| t.label())
+                    }
                     FluidReference::Poiseuille => "Poiseuille series (Morris et al. 1997)",
                     FluidReference::Couette => "Couette series (Morris et al. 1997)",
                     FluidReference::Hydrostatic => "hydrostatic ρ₀|g|(H − y)",

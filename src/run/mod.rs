@@ -480,16 +480,16 @@ pub(crate) fn steady_score(
             crate::cases::reference::heat_plate::score(case, spec, snap, true, dx),
             Vec::new(),
         )),
-        Physics::Fluid(spec) => match spec.reference.ghia() {
-            Some(re) => {
+        Physics::Fluid(spec) => match spec.reference.cavity_table() {
+            Some(table) => {
                 let d = case.domain;
-                Ok(crate::cases::reference::ghia1982::score(
+                Ok(crate::cases::reference::cavity::score(
                     snap,
-                    d.min.to_xy(),
+                    d.min.to_xyz(),
                     d.width(),
                     spec.reference_velocity,
                     dx,
-                    re,
+                    table,
                 ))
             }
             None => Err(RunError::Setup(format!(

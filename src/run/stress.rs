@@ -277,7 +277,7 @@ pub fn snapshot_errors(case: &Case, snap: &Snapshot) -> BTreeMap<String, f64> {
     let Physics::Fluid(f) = &case.physics else {
         return BTreeMap::new();
     };
-    if f.reference.ghia().is_some() {
+    if f.reference.cavity_table().is_some() {
         return super::score_steady(case, snap).unwrap_or_default();
     }
     let mut e = BTreeMap::new();

@@ -271,6 +271,30 @@ pub fn entries() -> Vec<Entry> {
             full_limits: Some(&[("front_rel_max", 0.05)]),
         },
         Entry {
+            label: "lid-driven cube Re=1000 (Albensoeder & Kuhlmann)",
+            case: "lid_driven_cube_re1000",
+            // RMS of u(y) on x = z = ½ and v(x) on y = z = ½ over U against Albensoeder &
+            // Kuhlmann (2005) Tables 5–6 on the final state. Coarse: 10³ to t = 10 s, the
+            // vortex still spinning up: 17.5 % / 14.6 %, report only at the 2D Re = 1000 coarse
+            // row's 25 %. Full: the shipped 20³ to t = 50 s, 7.79 % / 7.04 % (12³: 12.2 / 9.58 %,
+            // 16³: 9.57 / 8.26 %; order ≈ 0.9 / 0.7), tolerance 10 %: issue #14's goal of 5 %
+            // each is for the finest resolution affordable in about two hours (≈ 30³, not yet
+            // run; docs/fluid.md).
+            coarse: |c| {
+                nx(c, 10);
+                c.run.t_end = Some(10.0);
+            },
+            full: |_| {},
+            limits: &[
+                ("albensoeder_u_rel_l2", 0.25),
+                ("albensoeder_v_rel_l2", 0.25),
+            ],
+            full_limits: Some(&[
+                ("albensoeder_u_rel_l2", 0.10),
+                ("albensoeder_v_rel_l2", 0.10),
+            ]),
+        },
+        Entry {
             label: "hydrostatic tank 3D, 2 s",
             case: "hydrostatic_tank_3d",
             // Bottom pressure against ρ₀gH, issue #14 target 1 %. Coarse 10³: 0.51 %; full: the

@@ -1,8 +1,8 @@
 //! Shared set-ups for the fluid tests and the `fluid_*` examples; scoring is the library's
-//! (`cases/reference/ghia1982.rs`).
+//! (`cases/reference/cavity.rs`).
 #![allow(dead_code)]
 
-use tait::cases::reference::ghia1982;
+use tait::cases::reference::cavity;
 use tait::sph::fluid::{FluidParams, FluidProblem};
 use tait::sph::snapshot::{ParticleKind, Snapshot};
 
@@ -14,7 +14,7 @@ pub fn ghia_errors(snap: &Snapshot, dx: f64, u: f64) -> (f64, f64) {
 
 /// As [`ghia_errors`] for a cavity of side `l` (m) with lid speed `u` (m/s).
 pub fn ghia_errors_scaled(snap: &Snapshot, dx: f64, u: f64, l: f64) -> (f64, f64) {
-    let (e, _) = ghia1982::score(snap, [0.0, 0.0], l, u, dx, ghia1982::GhiaRe::Re100);
+    let (e, _) = cavity::score(snap, [0.0; 3], l, u, dx, cavity::CavityTable::Ghia1982Re100);
     (e["ghia_u_rel_l2"], e["ghia_v_rel_l2"])
 }
 

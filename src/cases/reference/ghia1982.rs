@@ -4,13 +4,7 @@
 //! Re = 100 and Re = 1000 (the `re100` and `re1000` columns of Tables I and II, copied from
 //! `shared/reference/ghia1982_cavity.csv`).
 //!
-//! Score: the RMS over Ghia's 15 interior points of u(y) on x = ½ and of v(x) on y = ½, divided
-//! by the lid speed U, measured on the final particle state by Shepard-normalised cubic-spline
-//! interpolation over fluid particles with h = 1.3·dx (never a time average).
-
-use super::{shepard, ProfileRow};
-use crate::sph::snapshot::Snapshot;
-use std::collections::BTreeMap;
+//! Scored by [`super::cavity::score`].
 
 /// (y, u/U) on x = ½, Table I, Re = 100, interior points.
 pub const U_VS_Y_RE100: [(f64, f64); 15] = [
@@ -87,56 +81,3 @@ pub const V_VS_X_RE1000: [(f64, f64); 15] = [
     (0.0703, 0.29012),
     (0.0625, 0.27485),
 ];
-
-/// Ghia's 15 interior points of one profile: (coordinate, velocity / U).
-pub type GhiaTable = [(f64, f64); 15];
-
-/// Which of Ghia's Reynolds-number columns a cavity is scored against.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum GhiaRe {
-    Re100,
-    Re1000,
-}
-
-impl GhiaRe {
-    /// (u(y) on x = ½, v(x) on y = ½) interior points of this column.
-    pub fn tables(self) -> (&'static GhiaTable, &'static GhiaTable) {
-        match self {
-            GhiaRe::Re100 => (&U_VS_Y_RE100, &V_VS_X_RE100),
-            GhiaRe::Re1000 => (&U_VS_Y_RE1000, &V_VS_X_RE1000),
-        }
-    }
-}
-
-/// Errors `ghia_u_rel_l2`, `ghia_v_rel_l2` (fractions of U) of a cavity of side `l` (m) whose
-/// lower-left corner is `origin`, with lid speed `u` (m/s) and particle spacing `dx` (m), plus the
-/// profile rows (coordinates in units of l, velocities in units of U).
-pub fn score(
-    snap: &Snapshot,
-    origin: [f64; 2],
-    l: f64,
-    u: f64,
-    dx: f64,
-    re: GhiaRe,
-) -> (BTreeMap<String, f64>, Vec<ProfileRow>) {
-    let h = 1.3 * dx;
-    let mut rows = Vec::new();
-    let mut err = |name: &str, field: &str, pts: &[(f64, f64)], along_y: bool| {
-        let mut s2 = 0.0;
-        for &(c, g) in pts {
-            let (px, py) = if along_y { (0.5, c) } else { (c, 0.5) };
-            let v = shepard(snap, field, h, origin[0] + px * l, origin[1] + py * l)
-                .map_or(f64::NAN, |v| v / u);
-            s2 += (v - g).powi(2);
-            rows.push((name.to_owned(), c, v, g));
-        }
-        (s2 / pts.len() as f64).sqrt()
-    };
-    let (tu, tv) = re.tables();
-    let eu = err("u_vs_y", "vx", tu, true);
-    let ev = err("v_vs_x", "vy", tv, false);
-    let mut out = BTreeMap::new();
-    out.insert("ghia_u_rel_l2".to_owned(), eu);
-    out.insert("ghia_v_rel_l2".to_owned(), ev);
-    (out, rows)
-}
