@@ -1324,6 +1324,32 @@ fn request(r: &mut Rng, corpus: &Corpus, addr: SocketAddr) -> Request {
 /// Input `index` of the run with `seed`.
 pub fn input(seed: u64, index: u64, corpus: &Corpus, addr: SocketAddr) -> Input {
     let mut r = Rng::for_input(seed, index);
+    if index % 100 == 50 {
+        // Every 100th input submits a shrunk shipped case unmutated, so the run always
+        // exercises job creation and dismissal: the random submissions are mutated, framed
+        // oddly or aimed at the wrong method most of the time, and whether any of them yields
+        // a valid job otherwise depended on how many cases the shipped list holds.
+        let (name, case) = r.pick(&corpus.cases);
+        let body = case.to_string().into_bytes();
+        let mut bytes = format!(
+            "POST /jobs HTTP/1.1\r\nhost: {addr}\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\r\n",
+            body.len()
+        )
+        .into_bytes();
+        bytes.extend_from_slice(&body);
+        return Input {
+            requests: vec![Request {
+                bytes,
+                well_framed: true,
+                limit: false,
+                head: false,
+                http10: false,
+                half_close: false,
+                submits: true,
+                label: format!("POST /jobs [clean submission] {name}"),
+            }],
+        };
+    }
     if r.chance(0.03) {
         // Raw garbage, half a request line, or nothing: never a valid request.
         let bytes: Vec<u8> = match r.below(4) {
