@@ -71,11 +71,12 @@ run_dsph() { # case t_end round
     > "$dir/run.log" 2>&1 || { echo "DualSPHysics failed (see $dir/run.log)" >&2; exit 1; }
   local log="$dir/run.log"
   # "Total particles: 171,496 (bound=43186 (fx=43186 mv=0 ft=0) fluid=128310)",
-  # "Steps of simulation......: 231", "Simulation Runtime.......: 99.160179 sec."
+  # "Steps of simulation......: 231" (1,571 in 2D: thousands are comma-grouped),
+  # "Simulation Runtime.......: 99.160179 sec."
   local fluid bound steps secs
   fluid=$(grep -m1 -oP 'Total particles:.*fluid=\K[0-9]+' "$log")
   bound=$(grep -m1 -oP 'Total particles:.*bound=\K[0-9]+' "$log")
-  steps=$(grep -m1 -oP 'Steps of simulation\.*: *\K[0-9]+' "$log")
+  steps=$(grep -m1 -oP 'Steps of simulation\.*: *\K[0-9,]+' "$log" | tr -d ,)
   secs=$(grep -m1 -oP 'Simulation Runtime\.*: *\K[0-9.]+' "$log")
   row dualsphysics "$1" "$3" "$fluid" "$bound" "$steps" "$2" "$secs"
 }

@@ -18,15 +18,6 @@ use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::path::Path;
 
-/// Measured throughput of the fluid step on the 2-core reference machine (50×50 cavity with
-/// walls: 3 844 particles × 22 000 steps in 85 s), particle-steps/s, for `check`'s estimate.
-const THROUGHPUT: f64 = 1.0e6;
-
-/// The same in 3D, the slowest shipped 3D case rounded down: `beltrami` at 32³ ran 2.88·10⁷
-/// particle-steps in 79 s (3.6·10⁵/s; the walled `hydrostatic_tank_3d` 5.8·10⁵/s counting its
-/// wall particles, `duct_poiseuille` 7.3·10⁵/s). Slurm's time limit is 3× this estimate.
-const THROUGHPUT_3D: f64 = 3.5e5;
-
 /// The 2D fluid scene a case describes, ready to step (what `run` steps; benchmarks time it).
 pub fn build_sim(case: &Case) -> Result<FluidSim, RunError> {
     build_sim_in::<2>(case)
@@ -92,7 +83,10 @@ fn check_in<const D: usize>(case: &Case, spec: &FluidSpec) -> Result<CheckReport
         dt_limit: lim.as_str().to_owned(),
         estimated_steps: steps,
         estimated_particle_steps: ps,
-        estimated_seconds: ps / if D == 3 { THROUGHPUT_3D } else { THROUGHPUT },
+        estimated_seconds: scheme.seconds(
+            sim.fluid_count() as f64 * steps as f64,
+            sim.boundary_count() as f64 * steps as f64,
+        ),
     })
 }
 
@@ -604,6 +598,26 @@ impl Duct {
     }
 }
 
+/// The cavity score of `snap` (square or cube, [`cavity::score`]) when the case's reference is a
+/// cavity table, else `None`: the centre-line errors and profile rows, shared by a run's
+/// figures and the steady scoring of a peer's state.
+pub(crate) fn cavity_score(
+    case: &Case,
+    spec: &FluidSpec,
+    snap: &Snapshot,
+) -> Option<(BTreeMap<String, f64>, Vec<ProfileRow>)> {
+    let table = spec.reference.cavity_table()?;
+    let d = case.domain;
+    Some(cavity::score(
+        snap,
+        d.min.to_xyz(),
+        d.width(),
+        spec.reference_velocity,
+        spacing(case),
+        table,
+    ))
+}
+
 /// A fluid run's figures against its reference from its state `last`, the worst transient
 /// error over its output snapshots (`transient`, [`state_error`]) and the dam break's front
 /// series (T, Z): `summary.json`'s `errors` and `profiles.csv`'s rows. The live score calls this
@@ -626,10 +640,10 @@ pub(crate) fn figures(
         FluidReference::Ghia1982Re100
         | FluidReference::Ghia1982Re1000
         | FluidReference::Albensoeder2005Re1000 => {
-            let table = spec.reference.cavity_table().expect("a cavity reference");
-            let (e, r) = cavity::score(last, d.min.to_xyz(), d.width(), u, dx, table);
-            errors.extend(e);
-            rows = r;
+            if let Some((e, r)) = cavity_score(case, spec, last) {
+                errors.extend(e);
+                rows = r;
+            }
         }
         FluidReference::Poiseuille | FluidReference::Couette => {
             let pois = spec.reference == FluidReference::Poiseuille;

@@ -20,10 +20,6 @@ use std::path::Path;
 /// Default fraction of the explicit-Euler limit a heat step takes.
 pub const HEAT_DT_FACTOR: f64 = 0.9;
 
-/// Measured throughput of the explicit conduction step (one sparse mat-vec) on the 2-core
-/// reference machine, particle-steps/s, used only for `check`'s time estimate.
-const MARCH_THROUGHPUT: f64 = 4e7;
-
 /// Steps `check` assumes for a conjugate-gradient solve: CG needs ~√κ·ln(2/tol) iterations;
 /// the SPH Laplacian's condition number grows like (L/dx)².
 pub(crate) fn cg_iterations(n_across: f64, tol: f64) -> u64 {
@@ -113,7 +109,7 @@ pub fn check(case: &Case, spec: &HeatSpec) -> Result<CheckReport, RunError> {
         .to_owned(),
         estimated_steps: steps,
         estimated_particle_steps: ps,
-        estimated_seconds: ps / MARCH_THROUGHPUT,
+        estimated_seconds: scheme.seconds(ps, 0.0),
     })
 }
 

@@ -278,6 +278,29 @@ impl Scheme {
         }
     }
 
+    /// Estimated wall time on the 2-core reference machine, s, of `inner` particle-steps of
+    /// the stepped particles (fluid; heat: the inner particles, its boundary is not stepped)
+    /// and `wall` particle-steps of wall particles: `check`'s figure, and Slurm's time limit
+    /// (3× it). The rates, particle-steps/s, measured on 2 threads:
+    ///
+    /// | scheme   | inner  | walls  | measured as |
+    /// |----------|--------|--------|-------------|
+    /// | heat     | 4·10⁷  | –      | the explicit conduction step (one sparse mat-vec); a CG iteration costs about the same |
+    /// | fluid 2D | 1·10⁶  | 1·10⁶  | the 50×50 cavity: 3 844 particles (walls included) × 22 000 steps in 85 s |
+    /// | fluid 3D | 3.5·10⁵ | 1.6·10⁶ | `beltrami` 32³, no walls: 2.88·10⁷ in 79 s (3.6·10⁵/s); then walls from `hydrostatic_tank_3d` 20³ (8 000 + 7 548 × 7 092 steps in 190 s: 1.67·10⁶/s) and `dam_break_column_3d` (1 600 + 11 568 × 1 907 in 21 s: 1.76·10⁶/s) |
+    ///
+    /// Counting 3D walls at the fluid's rate put the 3D dam break (`bench_dam_break_3d`, 58 %
+    /// walls) at 2.3× its measured time; with their own rate the estimate is ~1.25× it. In 2D
+    /// the measured rate counts walls as fluid, as it was measured.
+    pub(crate) fn seconds(self, inner: f64, wall: f64) -> f64 {
+        let (inner_rate, wall_rate) = match self {
+            Scheme::HeatDirect | Scheme::HeatMarch => (4e7, f64::INFINITY),
+            Scheme::Fluid => (1.0e6, 1.0e6),
+            Scheme::Fluid3 => (3.5e5, 1.6e6),
+        };
+        inner / inner_rate + wall / wall_rate
+    }
+
     /// The fluid scheme of a domain with `dim` coordinates.
     pub(crate) fn fluid(dim: usize) -> Self {
         if dim == 3 {
@@ -480,18 +503,8 @@ pub(crate) fn steady_score(
             crate::cases::reference::heat_plate::score(case, spec, snap, true, dx),
             Vec::new(),
         )),
-        Physics::Fluid(spec) => match spec.reference.cavity_table() {
-            Some(table) => {
-                let d = case.domain;
-                Ok(crate::cases::reference::cavity::score(
-                    snap,
-                    d.min.to_xyz(),
-                    d.width(),
-                    spec.reference_velocity,
-                    dx,
-                    table,
-                ))
-            }
+        Physics::Fluid(spec) => match fluid::cavity_score(case, spec, snap) {
+            Some(scored) => Ok(scored),
             None => Err(RunError::Setup(format!(
                 "no steady reference to score against ({:?})",
                 spec.reference

@@ -276,22 +276,23 @@ pub fn entries() -> Vec<Entry> {
             // RMS of u(y) on x = z = ½ and v(x) on y = z = ½ over U against Albensoeder &
             // Kuhlmann (2005) Tables 5–6 on the final state. Coarse: 10³ to t = 10 s, the
             // vortex still spinning up: 17.5 % / 14.6 %, report only at the 2D Re = 1000 coarse
-            // row's 25 %. Full: the shipped 20³ to t = 50 s, 7.79 % / 7.04 % (12³: 12.2 / 9.58 %,
-            // 16³: 9.57 / 8.26 %; order ≈ 0.9 / 0.7), tolerance 10 %: issue #14's goal of 5 %
-            // each is for the finest resolution affordable in about two hours (≈ 30³, not yet
-            // run; docs/fluid.md).
+            // row's 25 %. Full: 30³ to t = 50 s, the finest run here (53 min on 2 threads):
+            // 4.84 % / 4.17 % against issue #14's goal of 5 % each, the tolerance (the shipped
+            // 20³: 7.79 / 7.04 %; 12³: 12.2 / 9.58 %, 16³: 9.57 / 8.26 %; order 1.2 / 1.3 from
+            // 20³ to 30³; docs/fluid.md). The run is deterministic at any thread count, so the
+            // 3 % margin is the scheme's, not noise's.
             coarse: |c| {
                 nx(c, 10);
                 c.run.t_end = Some(10.0);
             },
-            full: |_| {},
+            full: |c| nx(c, 30),
             limits: &[
                 ("albensoeder_u_rel_l2", 0.25),
                 ("albensoeder_v_rel_l2", 0.25),
             ],
             full_limits: Some(&[
-                ("albensoeder_u_rel_l2", 0.10),
-                ("albensoeder_v_rel_l2", 0.10),
+                ("albensoeder_u_rel_l2", 0.05),
+                ("albensoeder_v_rel_l2", 0.05),
             ]),
         },
         Entry {

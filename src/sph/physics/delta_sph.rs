@@ -15,10 +15,13 @@ pub fn pair(delta_h_c0: f64, v_b: f64, rho_a: f64, rho_b: f64, f_ab: f64, inv_r2
 /// g·x_ba (m²/s²) the body-force potential difference from a to b. Without it δ-SPH diffuses
 /// the hydrostatic stratification where the kernel is truncated (walls, free surface).
 ///
-/// Within a kernel support u = ρ₀ g·x_ba / B is tiny (the dam break of DualSPHysics: |u| ≤ 3·10⁻⁴),
-/// so for |u| ≤ 10⁻³ the power is its binomial series (1 + u)^{1/γ} − 1 = Σ_{k=1..5} C(1/γ, k) uᵏ:
-/// the truncation |C(1/γ, 6)|u⁶ is below 10⁻¹⁵ of the leading term u/γ (γ ≥ 1), i.e. rounding —
-/// a few multiplications instead of a `powf` per pair.
+/// Within a kernel support u = ρ₀ g·x_ba / B is small (u = γ g r / c₀²: the 2D dam break of
+/// DualSPHysics |u| ≤ 3·10⁻⁴, its 3D `CaseDambreak` with h = √3 dp up to 1.7·10⁻³), so for
+/// |u| ≤ 10⁻² the power is its binomial series (1 + u)^{1/γ} − 1 = Σ_{k=1..8} C(1/γ, k) uᵏ:
+/// for 0 < 1/γ ≤ 1, |C(1/γ, k)| ≤ (1/γ)/k, so the truncation |C(1/γ, 9)||u|⁹ is below u⁸/9 ≤
+/// 1.2·10⁻¹⁷ of the leading term u/γ, i.e. rounding — a few multiplications instead of a
+/// `powf` per pair (with the 10⁻³ switch of five terms, a quarter of the 3D dam break's pairs
+/// took two `powf`: 14 % of its step time, `perf record`).
 #[inline]
 pub fn hydrostatic_difference(rho0: f64, b: f64, gamma: f64, g_dot_xba: f64) -> f64 {
     Hydrostatic::new(rho0, b, gamma).difference(g_dot_xba)
@@ -26,21 +29,29 @@ pub fn hydrostatic_difference(rho0: f64, b: f64, gamma: f64, g_dot_xba: f64) -> 
 
 /// [`hydrostatic_difference`] with everything that depends only on the scene (ρ₀/B, 1/γ, the
 /// series coefficients) computed once, for the pair loop: no division per pair.
+/// Terms of the binomial series in [`Hydrostatic`].
+const SERIES_TERMS: usize = 8;
+
+/// |u| up to which [`Hydrostatic`] sums the series instead of calling `powf`.
+const SERIES_LIMIT: f64 = 1e-2;
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hydrostatic {
     rho0: f64,
     rho0_over_b: f64,
     inv_gamma: f64,
     linear: bool,
-    /// C(1/γ, k) for k = 1 … 5.
-    c: [f64; 5],
+    /// γ ≥ 1, where the series' truncation bound holds (else `powf` always).
+    series: bool,
+    /// C(1/γ, k) for k = 1 … 8.
+    c: [f64; SERIES_TERMS],
 }
 
 impl Hydrostatic {
     /// ρ₀ kg/m³, B Pa, γ.
     pub fn new(rho0: f64, b: f64, gamma: f64) -> Self {
         let n = 1.0 / gamma;
-        let mut c = [0.0; 5];
+        let mut c = [0.0; SERIES_TERMS];
         let mut ck = 1.0;
         for (k, slot) in c.iter_mut().enumerate() {
             // C(n, k) = C(n, k − 1)(n − k + 1)/k
@@ -52,6 +63,7 @@ impl Hydrostatic {
             rho0_over_b: rho0 / b,
             inv_gamma: n,
             linear: gamma == 1.0,
+            series: gamma >= 1.0,
             c,
         }
     }
@@ -63,9 +75,9 @@ impl Hydrostatic {
         if self.linear {
             return self.rho0 * u.max(1e-6 - 1.0);
         }
-        if u.abs() <= 1e-3 {
-            let c = &self.c;
-            return self.rho0 * u * (c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * c[4]))));
+        if self.series && u.abs() <= SERIES_LIMIT {
+            let (even, odd) = self.series(u);
+            return self.rho0 * (even + odd);
         }
         let s = (u + 1.0).max(1e-6);
         self.rho0 * (s.powf(self.inv_gamma) - 1.0)
@@ -77,14 +89,21 @@ impl Hydrostatic {
     #[inline]
     pub fn difference_pair(&self, g_dot_xba: f64) -> (f64, f64) {
         let u = self.rho0_over_b * g_dot_xba;
-        if self.linear || u.abs() > 1e-3 {
+        if self.linear || !self.series || u.abs() > SERIES_LIMIT {
             return (self.difference(g_dot_xba), self.difference(-g_dot_xba));
         }
+        let (even, odd) = self.series(u);
+        (self.rho0 * (even + odd), self.rho0 * (even - odd))
+    }
+
+    /// The even and odd parts of Σ_{k=1..8} C(1/γ, k) uᵏ (Horner in u²).
+    #[inline]
+    fn series(&self, u: f64) -> (f64, f64) {
         let c = &self.c;
         let u2 = u * u;
-        let even = u2 * (c[1] + u2 * c[3]);
-        let odd = u * (c[0] + u2 * (c[2] + u2 * c[4]));
-        (self.rho0 * (even + odd), self.rho0 * (even - odd))
+        let even = u2 * (c[1] + u2 * (c[3] + u2 * (c[5] + u2 * c[7])));
+        let odd = u * (c[0] + u2 * (c[2] + u2 * (c[4] + u2 * c[6])));
+        (even, odd)
     }
 }
 
@@ -110,7 +129,9 @@ mod tests {
     fn pair_sides_equal_two_evaluations() {
         for (gamma, b) in [(7.0, 1.116e6), (1.0, 1.0e5)] {
             let hy = Hydrostatic::new(1000.0, b, gamma);
-            for u in [-2e-3, -1e-3, -3e-4, 1e-7, 2.5e-4, 9e-4, 5e-3] {
+            for u in [
+                -2e-2, -1e-2, -2e-3, -1e-3, -3e-4, 1e-7, 2.5e-4, 9e-4, 5e-3, 1e-2, 3e-2,
+            ] {
                 let gx = u * b / 1000.0;
                 let (ba, ab) = hy.difference_pair(gx);
                 let (wba, wab) = (hy.difference(gx), hy.difference(-gx));
@@ -127,21 +148,34 @@ mod tests {
     }
 
     /// The series branch equals the closed form where both are accurate: against `powf` to
-    /// 1e-12 relative at |u| up to the 1e-3 switch (the closed form itself loses digits
-    /// to cancellation in s^{1/γ} − 1 there: ~1e-16/u relative), and is continuous at the switch.
+    /// 1e-12 relative at |u| up to the 1e-2 switch (the closed form itself loses digits
+    /// to cancellation in s^{1/γ} − 1 there: ~1e-16/u relative), for γ = 7 and γ = 1.5, and is
+    /// continuous at the switch on both sides (the series' truncation there is ≤ 1.2e-17 of
+    /// the term, the closed form's cancellation ~1e-14 relative).
     #[test]
     fn series_matches_the_closed_form() {
-        let (rho0, b, gamma) = (1000.0, 1.116e6, 7.0);
-        for u in [-1e-3, -3e-4, -1e-5, 1e-7, 2.5e-4, 1e-3] {
-            let gx = u * b / rho0;
-            let got = hydrostatic_difference(rho0, b, gamma, gx);
-            let want = rho0 * ((1.0 + u).powf(1.0 / gamma) - 1.0);
-            assert!(
-                (got - want).abs() <= 1e-12 * want.abs() + 1e-13,
-                "u = {u}: {got} vs {want}"
-            );
+        for (rho0, b, gamma) in [(1000.0, 1.116e6, 7.0), (1000.0, 2.0e5, 1.5)] {
+            for u in [
+                -1e-2, -4e-3, -1e-3, -3e-4, -1e-5, 1e-7, 2.5e-4, 1e-3, 1.7e-3, 6e-3, 1e-2,
+            ] {
+                let gx = u * b / rho0;
+                let got = hydrostatic_difference(rho0, b, gamma, gx);
+                let want = rho0 * ((1.0 + u).powf(1.0 / gamma) - 1.0);
+                assert!(
+                    (got - want).abs() <= 1e-12 * want.abs() + 1e-13,
+                    "γ = {gamma}, u = {u}: {got} vs {want}"
+                );
+            }
+            let at = |u: f64| hydrostatic_difference(rho0, b, gamma, u * b / rho0);
+            for edge in [1e-2, -1e-2] {
+                // u moves by 1e-12 relative across the switch, and so does ρ^H (≈ ρ₀u/γ);
+                // a jump would show above that plus the closed form's ~1e-14.
+                let (inside, outside) = (at(edge), at(edge * (1.0 + 1e-12)));
+                assert!(
+                    (outside - inside).abs() < 2e-12 * inside.abs(),
+                    "γ = {gamma}, u = {edge}: {inside} vs {outside}"
+                );
+            }
         }
-        let at = |u: f64| hydrostatic_difference(rho0, b, gamma, u * b / rho0);
-        assert!((at(1e-3 * (1.0 + 1e-12)) - at(1e-3)).abs() < 1e-9 * at(1e-3).abs());
     }
 }
