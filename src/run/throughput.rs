@@ -136,8 +136,8 @@ fn sized(case: &Case, nx: Option<u32>) -> Case {
 /// Drives `sim` through the run loop ([`runner::run_quiet`]) for `more` steps or to `t_end`, s:
 /// what a run does per step with its observers and residual sampling left out.
 /// Returns the steps taken; a run that ends any other way is an error naming why.
-fn drive(
-    sim: &mut crate::sph::fluid::FluidSim,
+fn drive<const D: usize>(
+    sim: &mut crate::sph::fluid::FluidSim<D>,
     more: Option<u64>,
     t_end: Option<f64>,
 ) -> Result<u64, String> {
@@ -161,8 +161,20 @@ fn drive(
     Ok(term.steps - before)
 }
 
-/// The child's measurement (runs in the `--single` process; `log` goes to stderr).
+/// The child's measurement (runs in the `--single` process; `log` goes to stderr), in the
+/// case's dimension.
 pub fn measure_single(
+    case: &Case,
+    spec: &SingleSpec,
+    log: impl FnMut(&str),
+) -> Result<SingleResult, String> {
+    match case.domain.dim() {
+        3 => measure_single_in::<3>(case, spec, log),
+        _ => measure_single_in::<2>(case, spec, log),
+    }
+}
+
+fn measure_single_in<const D: usize>(
     case: &Case,
     spec: &SingleSpec,
     mut log: impl FnMut(&str),
@@ -170,7 +182,7 @@ pub fn measure_single(
     let c = sized(case, spec.nx);
     // Residual sampling off (an interval no step count reaches): the timed loop is the step.
     let build = || {
-        super::fluid::build_sim(&c)
+        super::fluid::build_sim_in::<D>(&c)
             .map(|mut sim| {
                 sim.configure_residuals(u64::MAX, 1.0);
                 sim
