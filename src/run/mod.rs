@@ -285,9 +285,9 @@ impl Scheme {
     ///
     /// | scheme   | inner  | walls  | measured as |
     /// |----------|--------|--------|-------------|
-    /// | heat     | 4·10⁷  | –      | the explicit conduction step (one sparse mat-vec); a CG iteration costs about the same |
+    /// | heat     | 4·10⁷  | –      | the explicit conduction step (one sparse mat-vec); also charged per CG iteration (not measured separately) |
     /// | fluid 2D | 1·10⁶  | 1·10⁶  | the 50×50 cavity: 3 844 particles (walls included) × 22 000 steps in 85 s |
-    /// | fluid 3D | 3.5·10⁵ | 1.6·10⁶ | `beltrami` 32³, no walls: 2.88·10⁷ in 79 s (3.6·10⁵/s); then walls from `hydrostatic_tank_3d` 20³ (8 000 + 7 548 × 7 092 steps in 190 s: 1.67·10⁶/s) and `dam_break_column_3d` (1 600 + 11 568 × 1 907 in 21 s: 1.76·10⁶/s) |
+    /// | fluid 3D | 3.5·10⁵ | 1.6·10⁶ | `beltrami` 32³, no walls: 2.88·10⁷ in 79 s (3.6·10⁵/s); then walls from `hydrostatic_tank_3d` 20³ (8 000 + 7 548 × 7 092 steps in 190 s: 1.65·10⁶/s) and `dam_break_column_3d` (1 600 + 11 568 × 1 907 in 21 s: 1.76·10⁶/s) |
     ///
     /// Counting 3D walls at the fluid's rate put the 3D dam break (`bench_dam_break_3d`, 58 %
     /// walls) at 2.3× its measured time; with their own rate the estimate is ~1.25× it. In 2D

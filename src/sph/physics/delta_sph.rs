@@ -27,14 +27,14 @@ pub fn hydrostatic_difference(rho0: f64, b: f64, gamma: f64, g_dot_xba: f64) -> 
     Hydrostatic::new(rho0, b, gamma).difference(g_dot_xba)
 }
 
-/// [`hydrostatic_difference`] with everything that depends only on the scene (ρ₀/B, 1/γ, the
-/// series coefficients) computed once, for the pair loop: no division per pair.
 /// Terms of the binomial series in [`Hydrostatic`].
 const SERIES_TERMS: usize = 8;
 
 /// |u| up to which [`Hydrostatic`] sums the series instead of calling `powf`.
 const SERIES_LIMIT: f64 = 1e-2;
 
+/// [`hydrostatic_difference`] with everything that depends only on the scene (ρ₀/B, 1/γ, the
+/// series coefficients) computed once, for the pair loop: no division per pair.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Hydrostatic {
     rho0: f64,
