@@ -432,15 +432,13 @@ pub fn rss_mib(pid: u32) -> f64 {
         .map_or(f64::NAN, |kib| kib / 1024.0)
 }
 
-/// One well-formed request on a fresh connection (set-up and liveness checks).
-pub fn simple(
-    addr: SocketAddr,
-    method: &str,
-    path: &str,
-    body: Option<&[u8]>,
-    timeout: Duration,
-) -> Outcome {
-    let mut req = format!("{method} {path} HTTP/1.1\r\nhost: {addr}\r\nconnection: close\r\n");
+/// The bytes of one well-framed HTTP/1.1 request: a JSON `body` with its length, and
+/// `connection: close` when `close`.
+fn frame(addr: SocketAddr, method: &str, path: &str, body: Option<&[u8]>, close: bool) -> Vec<u8> {
+    let mut req = format!("{method} {path} HTTP/1.1\r\nhost: {addr}\r\n");
+    if close {
+        req.push_str("connection: close\r\n");
+    }
     if let Some(b) = body {
         req.push_str(&format!(
             "content-type: application/json\r\ncontent-length: {}\r\n",
@@ -452,6 +450,18 @@ pub fn simple(
     if let Some(b) = body {
         bytes.extend_from_slice(b);
     }
+    bytes
+}
+
+/// One well-formed request on a fresh connection (set-up and liveness checks).
+pub fn simple(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    body: Option<&[u8]>,
+    timeout: Duration,
+) -> Outcome {
+    let bytes = frame(addr, method, path, body, true);
     let deadline = Instant::now() + timeout;
     match Conn::open(addr, timeout) {
         Ok(mut c) => c.exchange(&bytes, method == "HEAD", false, deadline),
@@ -1331,12 +1341,7 @@ pub fn input(seed: u64, index: u64, corpus: &Corpus, addr: SocketAddr) -> Input 
         // a valid job otherwise depended on how many cases the shipped list holds.
         let (name, case) = r.pick(&corpus.cases);
         let body = case.to_string().into_bytes();
-        let mut bytes = format!(
-            "POST /jobs HTTP/1.1\r\nhost: {addr}\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\r\n",
-            body.len()
-        )
-        .into_bytes();
-        bytes.extend_from_slice(&body);
+        let bytes = frame(addr, "POST", "/jobs", Some(&body), false);
         return Input {
             requests: vec![Request {
                 bytes,

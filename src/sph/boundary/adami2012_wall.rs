@@ -63,6 +63,7 @@ pub fn extrapolate<K: Kernel, const D: usize>(
 ) {
     let nf = inp.n_fluid;
     let img = inp.periodicity.min_image();
+    let rad2 = k.radius() * k.radius();
     out.par_iter_mut().enumerate().for_each(|(iw, o)| {
         let w = nf + iw;
         let (mut sw, mut sp) = (0.0, 0.0);
@@ -74,7 +75,12 @@ pub fn extrapolate<K: Kernel, const D: usize>(
                 continue;
             }
             let d = img.delta_d(std::array::from_fn(|i| xw[i] - inp.pos[i][f]));
-            let wgt = k.w(norm2(&d).sqrt());
+            let r2 = norm2(&d);
+            if r2 >= rad2 {
+                // Beyond the support (the list reaches support + skin): W = 0 adds nothing.
+                continue;
+            }
+            let wgt = k.w(r2.sqrt());
             sw += wgt;
             sp += inp.p[f] * wgt;
             for i in 0..D {

@@ -110,6 +110,35 @@ fn sep<const D: usize, const PER: bool>(img: &MinImage<D>, a: &[f64; D], b: &[f6
     separation::<D, PER>(img, std::array::from_fn(|i| a[i] - b[i]))
 }
 
+/// x_a − x_b and r² of a listed pair, or `None` when r² ≥ `rad2` (the kernel's support radius
+/// squared): the lists reach support + skin, and such pairs contribute exact zeros to every
+/// term (each is a multiple of W or dW/dr, both zero from the support radius on), so skipping
+/// them leaves every sum bit-identical. `sqrt(fl(R²)) = R` in IEEE arithmetic and `sqrt` is
+/// monotone, so r² ≥ fl(R²) implies r ≥ R. A NaN r² is not skipped: it reaches the sums, where
+/// the run's checks name it.
+#[inline(always)]
+fn within<const D: usize, const PER: bool>(
+    img: &MinImage<D>,
+    rad2: f64,
+    a: &[f64; D],
+    b: &[f64; D],
+) -> Option<([f64; D], f64)> {
+    let d = sep::<D, PER>(img, a, b);
+    let r2 = norm2(&d);
+    if r2 >= rad2 {
+        None
+    } else {
+        Some((d, r2))
+    }
+}
+
+/// R² of kernel `k`, m².
+#[inline(always)]
+fn support2<K: Kernel>(k: &K) -> f64 {
+    let r = k.radius();
+    r * r
+}
+
 /// Summation density (Adami et al. 2013, Eq. 4): ρ_a = m_a Σ_b W_ab with the self term, and
 /// the volume V_a = 1/Σ_b W_ab (m^D), over fluid and wall neighbours, for the fluid particles
 /// `0..vol.len()`.
@@ -123,6 +152,7 @@ pub(crate) fn summation<K: Kernel, const D: usize, const PER: bool>(
     rho: &mut [f64],
 ) {
     let w0 = k.w(0.0);
+    let rad2 = support2(k);
     vol.par_iter_mut()
         .zip(rho.par_iter_mut())
         .with_min_len(64)
@@ -131,8 +161,9 @@ pub(crate) fn summation<K: Kernel, const D: usize, const PER: bool>(
             let pa = &pos[a];
             let mut s = w0;
             for &b in nl.of(a) {
-                let d = sep::<D, PER>(img, pa, &pos[b as usize]);
-                s += k.w(norm2(&d).sqrt());
+                if let Some((_, r2)) = within::<D, PER>(img, rad2, pa, &pos[b as usize]) {
+                    s += k.w(r2.sqrt());
+                }
             }
             *v = 1.0 / s;
             *r = mass[a] * s;
@@ -237,19 +268,18 @@ fn momentum_with<
         .for_each(|(a, d)| {
             let me = &nbs[a];
             let mut acc = MomentumAcc::<D>::default();
-            let (mut drho, mut drho_d) = (0.0, 0.0);
-            for &bb in nl.of(a) {
-                let nb = &nbs[bb as usize];
-                let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(
-                    k, c, me, nb,
-                );
-                acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
-                if CONT {
-                    acc.add_diffusive(&q, 1.0, me.inv_mass, nb.mass);
-                    drho += q.xd[0];
-                    drho_d += q.xdd[0];
-                }
-            }
+            let mut dr = [0.0; 2];
+            gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(
+                k,
+                c,
+                nbs,
+                me,
+                nl.of(a),
+                (mform, sform),
+                &mut acc,
+                &mut dr,
+            );
+            let [drho, drho_d] = dr;
             d.a = std::array::from_fn(|i| acc.a[i] + c.g_body[i]);
             d.ab = acc.ab;
             d.gc = acc.gc;
@@ -259,6 +289,51 @@ fn momentum_with<
                 d.drho_d = drho_d;
             }
         });
+}
+
+/// Adds to particle a's accumulators (`acc`; `dr` = dρ/dt and its δ-SPH part) the pairs of
+/// `list` within the support, a's side only: the gather loop's whole list, the half loop's far
+/// and wall neighbours (`WALL`: every b is a wall). `forms` = (mform, sform) of
+/// [`MomentumAcc::add_as`].
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn gather<
+    K: Kernel,
+    const D: usize,
+    const VISC: bool,
+    const AV: bool,
+    const TVF: bool,
+    const SHIFT: bool,
+    const SYM: bool,
+    const PER: bool,
+    const CONT: bool,
+    const WALL: bool,
+>(
+    k: &K,
+    c: &MomentumConsts<D>,
+    nbs: &[Nb<D>],
+    me: &Nb<D>,
+    list: &[u32],
+    (mform, sform): (bool, bool),
+    acc: &mut MomentumAcc<D>,
+    dr: &mut [f64; 2],
+) {
+    let rad2 = support2(k);
+    for &bb in list {
+        let nb = &nbs[bb as usize];
+        let Some((dx, r2)) = within::<D, PER>(&c.img, rad2, &me.x, &nb.x) else {
+            continue;
+        };
+        let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, CONT, false, WALL>(
+            k, c, me, nb, dx, r2,
+        );
+        acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
+        if CONT {
+            acc.add_diffusive(&q, 1.0, me.inv_mass, nb.mass);
+            dr[0] += q.xd[0];
+            dr[1] += q.xdd[0];
+        }
+    }
 }
 
 /// What one pair (a, b) contributes to the momentum equation, split by how it scales with the
@@ -293,17 +368,17 @@ fn momentum_pair<
     const TVF: bool,
     const SHIFT: bool,
     const SYM: bool,
-    const PER: bool,
     const CONT: bool,
     const BOTH: bool,
+    const WALL: bool,
 >(
     k: &K,
     c: &MomentumConsts<D>,
     me: &Nb<D>,
     nb: &Nb<D>,
+    d: [f64; D],
+    r2: f64,
 ) -> MomentumPair<D> {
-    let d = sep::<D, PER>(&c.img, &me.x, &nb.x);
-    let r2 = norm2(&d);
     let r = r2.sqrt();
     let r2e = r2 + c.eps2;
     let inv = if r > 0.0 { 1.0 / (r * r2e) } else { 0.0 };
@@ -346,9 +421,11 @@ fn momentum_pair<
     if TVF {
         let cb = tvf::background(1.0, vv, c.pb);
         out.xb = g.map(|gi| cb * gi);
-        let f = tvf::stress_force(1.0, vv, &me.stress, &nb.stress, g);
-        for i in 0..D {
-            out.xm[i] += nb.fluid * f[i];
+        if !WALL {
+            let f = tvf::stress_force(1.0, vv, &me.stress, &nb.stress, g);
+            for i in 0..D {
+                out.xm[i] += nb.fluid * f[i];
+            }
         }
     }
     if AV {
@@ -368,7 +445,11 @@ fn momentum_pair<
     }
     if CONT {
         // The continuity loop's pair, on the same geometry: walls count with u_b = 0.
-        let u: [f64; D] = std::array::from_fn(|i| me.v[i] - nb.fluid * nb.v[i]);
+        let u: [f64; D] = if WALL {
+            me.v
+        } else {
+            std::array::from_fn(|i| me.v[i] - nb.fluid * nb.v[i])
+        };
         let vg = dot(&u, &g);
         let (a, b) = (
             Side {
@@ -385,7 +466,7 @@ fn momentum_pair<
             },
         );
         let dc = &c.density;
-        let t = match (c.delta, c.delta_gravity) {
+        let t = match (c.delta && !WALL, c.delta_gravity) {
             (false, _) => {
                 density_terms::<D, false, false, BOTH>(dc, &d, fw, r2, inv_r2e, vg, &a, &b)
             }
@@ -557,6 +638,7 @@ fn momentum_half_with<
     let mform = !SYM || VISC || TVF;
     let sform = SYM || AV;
     let g_body = c.g_body;
+    let rad2 = support2(k);
     deriv.par_iter_mut().with_min_len(1024).for_each(|d| {
         d.a = g_body;
         d.ab = [0.0; D];
@@ -580,7 +662,12 @@ fn momentum_half_with<
         for &bb in half.near(a) {
             let b = bb as usize;
             let nb = &nbs[b];
-            let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(k, c, me, nb);
+            let Some((dx, r2)) = within::<D, PER>(&c.img, rad2, &me.x, &nb.x) else {
+                continue;
+            };
+            let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, CONT, true, false>(
+                k, c, me, nb, dx, r2,
+            );
             acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
             let db = &mut win[b - off];
             let mut other = MomentumAcc {
@@ -601,17 +688,19 @@ fn momentum_half_with<
             }
             (db.a, db.ab, db.gc) = (other.a, other.ab, other.gc);
         }
-        for &bb in half.far(a).iter().chain(half.second(a)) {
-            let nb = &nbs[bb as usize];
-            let q =
-                momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(k, c, me, nb);
-            acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
-            if CONT {
-                acc.add_diffusive(&q, 1.0, me.inv_mass, nb.mass);
-                drho += q.xd[0];
-                drho_d += q.xdd[0];
-            }
-        }
+        // Far fluid neighbours, then walls (`WALL`: the fluid-only terms, artificial stress
+        // and δ-SPH, are left out at compile time instead of multiplied by `fluid` = 0).
+        let mut dr = [drho, drho_d];
+        let forms = (mform, sform);
+        let far = half.far(a);
+        gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(
+            k, c, nbs, me, far, forms, &mut acc, &mut dr,
+        );
+        let walls = half.second(a);
+        gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(
+            k, c, nbs, me, walls, forms, &mut acc, &mut dr,
+        );
+        let [drho, drho_d] = dr;
         let da = &mut win[a - off];
         (da.a, da.ab, da.gc) = (acc.a, acc.ab, acc.gc);
         if CONT {
@@ -635,20 +724,23 @@ pub(crate) fn summation_half<K: Kernel, const D: usize, const PER: bool>(
     rho: &mut [f64],
 ) {
     let w0 = k.w(0.0);
+    let rad2 = support2(k);
     vol.par_iter_mut().with_min_len(1024).for_each(|v| *v = w0);
     let w = |a: usize, b: usize| {
-        let d = sep::<D, PER>(img, &pos[a], &pos[b]);
-        k.w(norm2(&d).sqrt())
+        within::<D, PER>(img, rad2, &pos[a], &pos[b]).map(|(_, r2)| k.w(r2.sqrt()))
     };
     let step = |a: usize, win: &mut [f64], off: usize| {
         let mut s = win[a - off];
         for &b in half.near(a) {
-            let wab = w(a, b as usize);
-            s += wab;
-            win[b as usize - off] += wab;
+            if let Some(wab) = w(a, b as usize) {
+                s += wab;
+                win[b as usize - off] += wab;
+            }
         }
         for &b in half.far(a).iter().chain(half.second(a)) {
-            s += w(a, b as usize);
+            if let Some(wab) = w(a, b as usize) {
+                s += wab;
+            }
         }
         win[a - off] = s;
     };
@@ -693,6 +785,7 @@ pub(crate) fn continuity<
     nl: &NeighbourList,
     drho: &mut [Deriv<D>],
 ) {
+    let rad2 = support2(k);
     drho.par_iter_mut()
         .with_min_len(64)
         .enumerate()
@@ -700,9 +793,10 @@ pub(crate) fn continuity<
             let me = &cbs[a];
             let mut s = 0.0;
             for &bb in nl.of(a) {
-                let (sa, _) =
-                    continuity_pair::<K, D, DELTA, GRAV, PER, false>(k, c, me, &cbs[bb as usize]);
-                s += sa;
+                let nb = &cbs[bb as usize];
+                if let Some((dx, r2)) = within::<D, PER>(&c.img, rad2, &me.x, &nb.x) {
+                    s += continuity_pair::<K, D, DELTA, GRAV, false, false>(k, c, me, nb, dx, r2).0;
+                }
             }
             d.drho = s;
         });
@@ -717,16 +811,16 @@ fn continuity_pair<
     const D: usize,
     const DELTA: bool,
     const GRAV: bool,
-    const PER: bool,
     const BOTH: bool,
+    const WALL: bool,
 >(
     k: &K,
     c: &ContinuityConsts<D>,
     me: &Cb<D>,
     nb: &Cb<D>,
+    d: [f64; D],
+    r2: f64,
 ) -> (f64, f64) {
-    let d = sep::<D, PER>(&c.img, &me.x, &nb.x);
-    let r2 = norm2(&d);
     let r = r2.sqrt();
     // One division for 1/r and 1/(r² + ε²) together (as in the momentum loop); r = 0
     // (coincident particles) gives no gradient.
@@ -743,7 +837,12 @@ fn continuity_pair<
         vol: p.vol,
         fluid: p.fluid,
     };
-    let t = density_terms::<D, DELTA, GRAV, BOTH>(c, &d, fw, r2, inv_r2e, vg, &side(me), &side(nb));
+    // Walls (`WALL`, fluid = 0) take no δ-SPH diffusion: left out at compile time.
+    let t = if WALL {
+        density_terms::<D, false, false, BOTH>(c, &d, fw, r2, inv_r2e, vg, &side(me), &side(nb))
+    } else {
+        density_terms::<D, DELTA, GRAV, BOTH>(c, &d, fw, r2, inv_r2e, vg, &side(me), &side(nb))
+    };
     (t.a, t.b)
 }
 
@@ -829,6 +928,7 @@ pub(crate) fn continuity_half<
     half: &HalfList,
     drho: &mut [Deriv<D>],
 ) {
+    let rad2 = support2(k);
     drho.par_iter_mut()
         .with_min_len(1024)
         .for_each(|d| d.drho = 0.0);
@@ -837,14 +937,25 @@ pub(crate) fn continuity_half<
         let mut s = win[a - off].drho;
         for &bb in half.near(a) {
             let b = bb as usize;
-            let (sa, sb) = continuity_pair::<K, D, DELTA, GRAV, PER, true>(k, c, me, &cbs[b]);
-            s += sa;
-            win[b - off].drho += sb;
+            let nb = &cbs[b];
+            if let Some((dx, r2)) = within::<D, PER>(&c.img, rad2, &me.x, &nb.x) {
+                let (sa, sb) =
+                    continuity_pair::<K, D, DELTA, GRAV, true, false>(k, c, me, nb, dx, r2);
+                s += sa;
+                win[b - off].drho += sb;
+            }
         }
-        for &bb in half.far(a).iter().chain(half.second(a)) {
-            let (sa, _) =
-                continuity_pair::<K, D, DELTA, GRAV, PER, false>(k, c, me, &cbs[bb as usize]);
-            s += sa;
+        for &bb in half.far(a) {
+            let nb = &cbs[bb as usize];
+            if let Some((dx, r2)) = within::<D, PER>(&c.img, rad2, &me.x, &nb.x) {
+                s += continuity_pair::<K, D, DELTA, GRAV, false, false>(k, c, me, nb, dx, r2).0;
+            }
+        }
+        for &bb in half.second(a) {
+            let nb = &cbs[bb as usize];
+            if let Some((dx, r2)) = within::<D, PER>(&c.img, rad2, &me.x, &nb.x) {
+                s += continuity_pair::<K, D, DELTA, GRAV, false, true>(k, c, me, nb, dx, r2).0;
+            }
         }
         win[a - off].drho = s;
     };
@@ -878,4 +989,58 @@ macro_rules! const_bools {
             $crate::const_bools!($f, [$($done)* , false], ($($arg),*) ; $($rest),*)
         }
     };
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{support2, within};
+    use crate::sph::kernel::{CubicSpline, Dim, Kernel, QuinticSpline, WendlandC2};
+    use crate::sph::neighbours::MinImage;
+
+    /// What makes skipping exact: at every separation `within` drops, W = dW/dr = 0 at the r
+    /// the pair would have used (√(d²); the terms are multiples of W or dW/dr), for the three
+    /// kernels in 2D and 3D and smoothing lengths that are not powers of two (so R² rounds),
+    /// on separations from 0.95 R to 1.05 R plus the 16 floats around R; and a NaN separation
+    /// is kept, so a broken state still reaches the run's checks.
+    fn check<K: Kernel>() {
+        for dim in [Dim::Two, Dim::Three] {
+            for h in [0.0147224, 1.0 / 3.0, 0.0085 * 1.7320508, 0.1] {
+                let k = K::new_in(h, dim);
+                let (rad, rad2) = (k.radius(), support2(&k));
+                let img = MinImage::<1>::of(&[None]);
+                let mut ds: Vec<f64> = (0..=2000)
+                    .map(|i| rad * (0.95 + 0.1 * f64::from(i) / 2000.0))
+                    .collect();
+                let mut d = rad;
+                for _ in 0..8 {
+                    d = d.next_down();
+                }
+                for _ in 0..16 {
+                    ds.push(d);
+                    d = d.next_up();
+                }
+                let mut dropped = 0;
+                for d in ds {
+                    if within::<1, false>(&img, rad2, &[d], &[0.0]).is_none() {
+                        dropped += 1;
+                        let r = (d * d).sqrt();
+                        assert_eq!(k.w(r), 0.0, "W({r}), R = {rad}");
+                        assert_eq!(k.dw(r), 0.0, "dW/dr({r}), R = {rad}");
+                    } else {
+                        assert!(d < rad * (1.0 + 1e-15), "{d} kept, R = {rad}");
+                    }
+                }
+                // About half the sweep lies beyond R: the check is not vacuous.
+                assert!(dropped > 900, "{dropped} dropped");
+                assert!(within::<1, false>(&img, rad2, &[f64::NAN], &[0.0]).is_some());
+            }
+        }
+    }
+
+    #[test]
+    fn skipped_pairs_contribute_exact_zeros() {
+        check::<CubicSpline>();
+        check::<WendlandC2>();
+        check::<QuinticSpline>();
+    }
 }

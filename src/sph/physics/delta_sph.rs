@@ -86,18 +86,27 @@ impl Hydrostatic {
     /// (ρ^H_ba, ρ^H_ab) of one pair: for g·x_ba and for g·x_ab = −g·x_ba, the two sides of a
     /// pair evaluated once. In the series branch both come from the even and odd parts of one
     /// polynomial, (1 ± u)^{1/γ} − 1 = E(u) ± O(u).
-    #[inline]
+    /// Inlined in the pair loop (the compiler had kept it a call: 5 % of the 3D dam break's
+    /// step); the closed form stays out of line.
+    #[inline(always)]
     pub fn difference_pair(&self, g_dot_xba: f64) -> (f64, f64) {
         let u = self.rho0_over_b * g_dot_xba;
         if self.linear || !self.series || u.abs() > SERIES_LIMIT {
-            return (self.difference(g_dot_xba), self.difference(-g_dot_xba));
+            return self.difference_pair_closed(g_dot_xba);
         }
         let (even, odd) = self.series(u);
         (self.rho0 * (even + odd), self.rho0 * (even - odd))
     }
 
+    /// [`Self::difference_pair`] outside the series' range: [`Self::difference`] twice.
+    #[inline(never)]
+    #[cold]
+    fn difference_pair_closed(&self, g_dot_xba: f64) -> (f64, f64) {
+        (self.difference(g_dot_xba), self.difference(-g_dot_xba))
+    }
+
     /// The even and odd parts of Σ_{k=1..8} C(1/γ, k) uᵏ (Horner in u²).
-    #[inline]
+    #[inline(always)]
     fn series(&self, u: f64) -> (f64, f64) {
         let c = &self.c;
         let u2 = u * u;
