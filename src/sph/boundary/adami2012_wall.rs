@@ -63,7 +63,7 @@ pub fn extrapolate<K: Kernel, const D: usize>(
 ) {
     let nf = inp.n_fluid;
     let img = inp.periodicity.min_image();
-    let rad2 = k.radius() * k.radius();
+    let rad2 = k.radius2();
     out.par_iter_mut().enumerate().for_each(|(iw, o)| {
         let w = nf + iw;
         let (mut sw, mut sp) = (0.0, 0.0);

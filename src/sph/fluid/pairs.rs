@@ -132,13 +132,6 @@ fn within<const D: usize, const PER: bool>(
     }
 }
 
-/// R² of kernel `k`, m².
-#[inline(always)]
-fn support2<K: Kernel>(k: &K) -> f64 {
-    let r = k.radius();
-    r * r
-}
-
 /// Summation density (Adami et al. 2013, Eq. 4): ρ_a = m_a Σ_b W_ab with the self term, and
 /// the volume V_a = 1/Σ_b W_ab (m^D), over fluid and wall neighbours, for the fluid particles
 /// `0..vol.len()`.
@@ -152,7 +145,7 @@ pub(crate) fn summation<K: Kernel, const D: usize, const PER: bool>(
     rho: &mut [f64],
 ) {
     let w0 = k.w(0.0);
-    let rad2 = support2(k);
+    let rad2 = k.radius2();
     vol.par_iter_mut()
         .zip(rho.par_iter_mut())
         .with_min_len(64)
@@ -174,6 +167,9 @@ pub(crate) fn summation<K: Kernel, const D: usize, const PER: bool>(
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct MomentumConsts<const D: usize = 2> {
     pub img: MinImage<D>,
+    /// The kernel's support radius squared, [`Kernel::radius2`], m²: listed pairs at or beyond
+    /// it are skipped ([`within`]).
+    pub rad2: f64,
     /// ε² = [`EPS2_OVER_H2`]·h², m².
     pub eps2: f64,
     /// Kinematic viscosity ν, m²/s.
@@ -318,10 +314,13 @@ fn gather<
     acc: &mut MomentumAcc<D>,
     dr: &mut [f64; 2],
 ) {
-    let rad2 = support2(k);
+    debug_assert!(
+        !WALL || list.iter().all(|&b| nbs[b as usize].fluid == 0.0),
+        "the wall specialisation was handed a fluid neighbour"
+    );
     for &bb in list {
         let nb = &nbs[bb as usize];
-        let Some((dx, r2)) = within::<D, PER>(&c.img, rad2, &me.x, &nb.x) else {
+        let Some((dx, r2)) = within::<D, PER>(&c.img, c.rad2, &me.x, &nb.x) else {
             continue;
         };
         let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, CONT, false, WALL>(
@@ -638,7 +637,6 @@ fn momentum_half_with<
     let mform = !SYM || VISC || TVF;
     let sform = SYM || AV;
     let g_body = c.g_body;
-    let rad2 = support2(k);
     deriv.par_iter_mut().with_min_len(1024).for_each(|d| {
         d.a = g_body;
         d.ab = [0.0; D];
@@ -662,7 +660,7 @@ fn momentum_half_with<
         for &bb in half.near(a) {
             let b = bb as usize;
             let nb = &nbs[b];
-            let Some((dx, r2)) = within::<D, PER>(&c.img, rad2, &me.x, &nb.x) else {
+            let Some((dx, r2)) = within::<D, PER>(&c.img, c.rad2, &me.x, &nb.x) else {
                 continue;
             };
             let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, CONT, true, false>(
@@ -724,7 +722,7 @@ pub(crate) fn summation_half<K: Kernel, const D: usize, const PER: bool>(
     rho: &mut [f64],
 ) {
     let w0 = k.w(0.0);
-    let rad2 = support2(k);
+    let rad2 = k.radius2();
     vol.par_iter_mut().with_min_len(1024).for_each(|v| *v = w0);
     let w = |a: usize, b: usize| {
         within::<D, PER>(img, rad2, &pos[a], &pos[b]).map(|(_, r2)| k.w(r2.sqrt()))
@@ -785,21 +783,56 @@ pub(crate) fn continuity<
     nl: &NeighbourList,
     drho: &mut [Deriv<D>],
 ) {
-    let rad2 = support2(k);
+    let rad2 = k.radius2();
     drho.par_iter_mut()
         .with_min_len(64)
         .enumerate()
         .for_each(|(a, d)| {
             let me = &cbs[a];
-            let mut s = 0.0;
-            for &bb in nl.of(a) {
-                let nb = &cbs[bb as usize];
-                if let Some((dx, r2)) = within::<D, PER>(&c.img, rad2, &me.x, &nb.x) {
-                    s += continuity_pair::<K, D, DELTA, GRAV, false, false>(k, c, me, nb, dx, r2).0;
-                }
-            }
-            d.drho = s;
+            d.drho = continuity_gather::<K, D, DELTA, GRAV, PER, false>(
+                k,
+                c,
+                cbs,
+                me,
+                nl.of(a),
+                rad2,
+                0.0,
+            );
         });
+}
+
+/// `s` plus a's side of dρ_a/dt from the pairs of `list` within the support (`rad2` = R², m²),
+/// added one by one in list order: the gather loop's whole list, the half loop's far and wall
+/// neighbours (`WALL`: every b is a wall), kg/(m³·s).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn continuity_gather<
+    K: Kernel,
+    const D: usize,
+    const DELTA: bool,
+    const GRAV: bool,
+    const PER: bool,
+    const WALL: bool,
+>(
+    k: &K,
+    c: &ContinuityConsts<D>,
+    cbs: &[Cb<D>],
+    me: &Cb<D>,
+    list: &[u32],
+    rad2: f64,
+    mut s: f64,
+) -> f64 {
+    debug_assert!(
+        !WALL || list.iter().all(|&b| cbs[b as usize].fluid == 0.0),
+        "the wall specialisation was handed a fluid neighbour"
+    );
+    for &bb in list {
+        let nb = &cbs[bb as usize];
+        if let Some((dx, r2)) = within::<D, PER>(&c.img, rad2, &me.x, &nb.x) {
+            s += continuity_pair::<K, D, DELTA, GRAV, false, WALL>(k, c, me, nb, dx, r2).0;
+        }
+    }
+    s
 }
 
 /// What one pair contributes to dρ/dt of a and of b (continuity is symmetric in v_ab·∇W, δ-SPH
@@ -928,7 +961,7 @@ pub(crate) fn continuity_half<
     half: &HalfList,
     drho: &mut [Deriv<D>],
 ) {
-    let rad2 = support2(k);
+    let rad2 = k.radius2();
     drho.par_iter_mut()
         .with_min_len(1024)
         .for_each(|d| d.drho = 0.0);
@@ -945,19 +978,18 @@ pub(crate) fn continuity_half<
                 win[b - off].drho += sb;
             }
         }
-        for &bb in half.far(a) {
-            let nb = &cbs[bb as usize];
-            if let Some((dx, r2)) = within::<D, PER>(&c.img, rad2, &me.x, &nb.x) {
-                s += continuity_pair::<K, D, DELTA, GRAV, false, false>(k, c, me, nb, dx, r2).0;
-            }
-        }
-        for &bb in half.second(a) {
-            let nb = &cbs[bb as usize];
-            if let Some((dx, r2)) = within::<D, PER>(&c.img, rad2, &me.x, &nb.x) {
-                s += continuity_pair::<K, D, DELTA, GRAV, false, true>(k, c, me, nb, dx, r2).0;
-            }
-        }
-        win[a - off].drho = s;
+        // Far fluid neighbours, then walls (`WALL`: no δ-SPH, left out at compile time).
+        let s =
+            continuity_gather::<K, D, DELTA, GRAV, PER, false>(k, c, cbs, me, half.far(a), rad2, s);
+        win[a - off].drho = continuity_gather::<K, D, DELTA, GRAV, PER, true>(
+            k,
+            c,
+            cbs,
+            me,
+            half.second(a),
+            rad2,
+            s,
+        );
     };
     half.sweep(drho, &step);
 }
@@ -993,7 +1025,7 @@ macro_rules! const_bools {
 
 #[cfg(test)]
 mod tests {
-    use super::{support2, within};
+    use super::within;
     use crate::sph::kernel::{CubicSpline, Dim, Kernel, QuinticSpline, WendlandC2};
     use crate::sph::neighbours::MinImage;
 
@@ -1006,7 +1038,7 @@ mod tests {
         for dim in [Dim::Two, Dim::Three] {
             for h in [0.0147224, 1.0 / 3.0, 0.0085 * 1.7320508, 0.1] {
                 let k = K::new_in(h, dim);
-                let (rad, rad2) = (k.radius(), support2(&k));
+                let (rad, rad2) = (k.radius(), k.radius2());
                 let img = MinImage::<1>::of(&[None]);
                 let mut ds: Vec<f64> = (0..=2000)
                     .map(|i| rad * (0.95 + 0.1 * f64::from(i) / 2000.0))

@@ -589,6 +589,7 @@ impl<const D: usize> FluidSim<D> {
         });
         let consts = MomentumConsts {
             img: per.min_image(),
+            rad2: k.radius2(),
             eps2: EPS2_OVER_H2 * prm.h * prm.h,
             nu: prm.nu,
             pb: prm.transport_velocity.unwrap_or(0.0),

@@ -90,6 +90,14 @@ pub trait Kernel: Copy + Send + Sync + std::fmt::Debug {
         Self::SUPPORT * self.h()
     }
 
+    /// Support radius squared, m²: the bound the pair loops compare r² against (`r² ≥ R²` ⇒
+    /// `r ≥ R`, since `sqrt(fl(R²)) = R` and `sqrt` is monotone, so W = dW/dr = 0 there).
+    #[inline]
+    fn radius2(&self) -> f64 {
+        let r = self.radius();
+        r * r
+    }
+
     /// dW/dr / r (1/m^(D+2)), the factor that turns x_ab into ∇_a W_ab. Finite at r = 0 for these
     /// kernels (returns 0 there: the self term never contributes a gradient).
     #[inline]

@@ -87,11 +87,17 @@ impl Hydrostatic {
     /// pair evaluated once. In the series branch both come from the even and odd parts of one
     /// polynomial, (1 ± u)^{1/γ} − 1 = E(u) ± O(u).
     /// Inlined in the pair loop (the compiler had kept it a call: 5 % of the 3D dam break's
-    /// step); the closed form stays out of line.
+    /// step), the linear equation of state (γ = 1) included; the closed form of γ ≠ 1 outside
+    /// the series' range stays out of line.
     #[inline(always)]
     pub fn difference_pair(&self, g_dot_xba: f64) -> (f64, f64) {
         let u = self.rho0_over_b * g_dot_xba;
-        if self.linear || !self.series || u.abs() > SERIES_LIMIT {
+        if self.linear {
+            // ρ₀ g·x_ab / B = −u exactly (negation is exact), as `difference(−g·x_ba)` has it.
+            let floor = 1e-6 - 1.0;
+            return (self.rho0 * u.max(floor), self.rho0 * (-u).max(floor));
+        }
+        if !self.series || u.abs() > SERIES_LIMIT {
             return self.difference_pair_closed(g_dot_xba);
         }
         let (even, odd) = self.series(u);
@@ -133,7 +139,7 @@ mod tests {
 
     /// Both sides of a pair at once equal two separate evaluations, to 1e-14 relative (the
     /// even/odd split sums the same series terms in another order), in and out of the series
-    /// branch and for γ = 1.
+    /// branch, and exactly for γ = 1.
     #[test]
     fn pair_sides_equal_two_evaluations() {
         for (gamma, b) in [(7.0, 1.116e6), (1.0, 1.0e5)] {
@@ -144,6 +150,10 @@ mod tests {
                 let gx = u * b / 1000.0;
                 let (ba, ab) = hy.difference_pair(gx);
                 let (wba, wab) = (hy.difference(gx), hy.difference(-gx));
+                if gamma == 1.0 {
+                    // The linear form is the same arithmetic on both paths: bit-equal.
+                    assert_eq!((ba, ab), (wba, wab), "γ = 1, u = {u}");
+                }
                 assert!(
                     (ba - wba).abs() <= 1e-14 * wba.abs(),
                     "u = {u}: {ba} vs {wba}"
