@@ -15,7 +15,10 @@ use tait::sph::runner::{self, Control};
 use tait::sph::snapshot::{ParticleKind, Snapshot};
 
 /// Runs `steps` steps (or to `t_end`) through the one run loop.
-fn run<const D: usize>(sim: &mut FluidSim<D>, steps: u64, t_end: Option<f64>) -> Snapshot {
+fn run<const D: usize>(sim: &mut FluidSim<D>, steps: u64, t_end: Option<f64>) -> Snapshot
+where
+    FluidSim<D>: runner::Scheme,
+{
     let ctl = Control {
         max_steps: steps,
         t_end,

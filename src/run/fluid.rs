@@ -10,7 +10,7 @@ use crate::cases::reference::{
 };
 use crate::io::csv::write_csv_labeled;
 use crate::sph::checkpoint::{Checkpoint, Moment, Resume};
-use crate::sph::fluid::{FluidSim, RESIDUAL_NAMES};
+use crate::sph::fluid::{Compiled, FluidSim, RESIDUAL_NAMES};
 use crate::sph::observer::{CancelToken, Observer, Resumed, RunInfo, StepReport, Termination};
 use crate::sph::runner;
 use crate::sph::snapshot::{ParticleKind, Snapshot};
@@ -24,7 +24,10 @@ pub fn build_sim(case: &Case) -> Result<FluidSim, RunError> {
 }
 
 /// The fluid scene of a case in D dimensions (D must be the domain's).
-pub fn build_sim_in<const D: usize>(case: &Case) -> Result<FluidSim<D>, RunError> {
+pub fn build_sim_in<const D: usize>(case: &Case) -> Result<FluidSim<D>, RunError>
+where
+    FluidSim<D>: Compiled<D>,
+{
     match &case.physics {
         crate::cases::model::Physics::Fluid(spec) => Ok(build::<D>(case, spec)?.0),
         _ => Err(RunError::Setup(format!(
@@ -34,7 +37,10 @@ pub fn build_sim_in<const D: usize>(case: &Case) -> Result<FluidSim<D>, RunError
     }
 }
 
-fn build<const D: usize>(case: &Case, spec: &FluidSpec) -> Result<(FluidSim<D>, f64), RunError> {
+fn build<const D: usize>(case: &Case, spec: &FluidSpec) -> Result<(FluidSim<D>, f64), RunError>
+where
+    FluidSim<D>: Compiled<D>,
+{
     let dx = spacing(case);
     let mut problem = spec.problem_in::<D>(case, dx).map_err(RunError::Setup)?;
     if let Some(f) = case.run.dt_factor {
@@ -60,7 +66,10 @@ pub fn check(case: &Case, spec: &FluidSpec) -> Result<CheckReport, RunError> {
     }
 }
 
-fn check_in<const D: usize>(case: &Case, spec: &FluidSpec) -> Result<CheckReport, RunError> {
+fn check_in<const D: usize>(case: &Case, spec: &FluidSpec) -> Result<CheckReport, RunError>
+where
+    FluidSim<D>: Compiled<D>,
+{
     let (sim, _) = build::<D>(case, spec)?;
     let (dt, lim) = sim.stable_time_step();
     let t = case.run.t_end.unwrap_or(0.0);
@@ -416,7 +425,10 @@ fn run_in<const D: usize>(
     obs: &mut dyn Observer,
     cancel: &CancelToken,
     resume: Option<(Checkpoint, bool)>,
-) -> Result<Outcome, RunError> {
+) -> Result<Outcome, RunError>
+where
+    FluidSim<D>: Compiled<D>,
+{
     let (mut sim, _) = build::<D>(case, spec)?;
     sim.configure_residuals(case.output.residual_every, spec.reference_velocity);
     let mut restored: Option<TransientState> = None;

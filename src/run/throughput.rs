@@ -13,6 +13,7 @@
 //! sampling every `output.residual_every` steps and the observers' reports.
 
 use crate::cases::Case;
+use crate::sph::fluid::{Compiled, FluidSim};
 use crate::sph::observer::Status;
 use crate::sph::runner;
 use serde::{Deserialize, Serialize};
@@ -137,10 +138,13 @@ fn sized(case: &Case, nx: Option<u32>) -> Case {
 /// what a run does per step with its observers and residual sampling left out.
 /// Returns the steps taken; a run that ends any other way is an error naming why.
 fn drive<const D: usize>(
-    sim: &mut crate::sph::fluid::FluidSim<D>,
+    sim: &mut FluidSim<D>,
     more: Option<u64>,
     t_end: Option<f64>,
-) -> Result<u64, String> {
+) -> Result<u64, String>
+where
+    FluidSim<D>: Compiled<D>,
+{
     let before = sim.steps();
     let to_step = more.map(|n| before + n);
     let ctl = runner::Control {
@@ -178,7 +182,10 @@ fn measure_single_in<const D: usize>(
     case: &Case,
     spec: &SingleSpec,
     mut log: impl FnMut(&str),
-) -> Result<SingleResult, String> {
+) -> Result<SingleResult, String>
+where
+    FluidSim<D>: Compiled<D>,
+{
     let c = sized(case, spec.nx);
     // Residual sampling off (an interval no step count reaches): the timed loop is the step.
     let build = || {

@@ -75,6 +75,41 @@ impl<const D: usize> MinImage<D> {
     pub fn delta_d(&self, d: [f64; D]) -> [f64; D] {
         std::array::from_fn(|i| select_image(d[i], self.l[i], self.half[i]))
     }
+
+    /// x_a − x_b, m, by the minimum image only when some axis is periodic (`PER`): on a closed
+    /// domain the pair loop does no image arithmetic at all.
+    #[inline(always)]
+    pub fn separation<const PER: bool>(&self, a: &[f64; D], b: &[f64; D]) -> [f64; D] {
+        let d = std::array::from_fn(|i| a[i] - b[i]);
+        if PER {
+            self.delta_d(d)
+        } else {
+            d
+        }
+    }
+
+    /// x_a − x_b (m) and r² (m²) of a listed pair, or `None` when r² ≥ `rad2` (the kernel's
+    /// support radius squared, [`crate::sph::kernel::Kernel::radius2`]): the lists reach
+    /// support + skin, and such pairs contribute exact zeros to every SPH sum (each term is a
+    /// multiple of W or dW/dr, both zero from the support radius on), so skipping them leaves
+    /// every sum bit-identical. `sqrt(fl(R²)) = R` in IEEE arithmetic and `sqrt` is monotone, so
+    /// r² ≥ fl(R²) implies r ≥ R. A NaN r² is not skipped: it reaches the sums, where the run's
+    /// checks name it.
+    #[inline(always)]
+    pub fn within<const PER: bool>(
+        &self,
+        rad2: f64,
+        a: &[f64; D],
+        b: &[f64; D],
+    ) -> Option<([f64; D], f64)> {
+        let d = self.separation::<PER>(a, b);
+        let r2 = crate::sph::kernel::norm2(&d);
+        if r2 >= rad2 {
+            None
+        } else {
+            Some((d, r2))
+        }
+    }
 }
 
 impl MinImage<2> {

@@ -8,7 +8,7 @@
 //!
 //! A wall particle with no fluid neighbour keeps p = 0, ρ = ρ₀ and ṽ = v_wall.
 
-use crate::sph::kernel::{norm2, Kernel};
+use crate::sph::kernel::Kernel;
 use crate::sph::neighbours::{NeighbourList, Periodic};
 use crate::sph::physics::tait_eos::TaitEos;
 use rayon::prelude::*;
@@ -74,12 +74,11 @@ pub fn extrapolate<K: Kernel, const D: usize>(
             if f >= nf {
                 continue;
             }
-            let d = img.delta_d(std::array::from_fn(|i| xw[i] - inp.pos[i][f]));
-            let r2 = norm2(&d);
-            if r2 >= rad2 {
-                // Beyond the support (the list reaches support + skin): W = 0 adds nothing.
+            let xf = std::array::from_fn(|i| inp.pos[i][f]);
+            // Beyond the support (the list reaches support + skin), W = 0 adds nothing.
+            let Some((d, r2)) = img.within::<true>(rad2, &xw, &xf) else {
                 continue;
-            }
+            };
             let wgt = k.w(r2.sqrt());
             sw += wgt;
             sp += inp.p[f] * wgt;

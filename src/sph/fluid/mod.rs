@@ -14,10 +14,12 @@
 //! Particle order inside the scene is fluid first, then walls; `id` maps back to the caller's
 //! order, which snapshots keep.
 
+mod compiled;
 mod pairs;
 mod run;
 mod sim;
 
+pub use compiled::Compiled;
 pub use run::{FluidResiduals, RESIDUAL_NAMES};
 pub use sim::{FluidSim, FluidState};
 

@@ -17,7 +17,7 @@
 
 use super::sim::Deriv;
 use crate::sph::half_list::HalfList;
-use crate::sph::kernel::{dot, norm2, Kernel};
+use crate::sph::kernel::{dot, Kernel};
 use crate::sph::neighbours::{MinImage, NeighbourList};
 use crate::sph::physics::{
     adami2013_transport_velocity as tvf, continuity as cont, delta_sph,
@@ -104,34 +104,6 @@ impl<const D: usize> Default for Cb<D> {
     }
 }
 
-/// x_a − x_b of two records, by the minimum image when some axis is periodic (`PER`).
-#[inline(always)]
-fn sep<const D: usize, const PER: bool>(img: &MinImage<D>, a: &[f64; D], b: &[f64; D]) -> [f64; D] {
-    separation::<D, PER>(img, std::array::from_fn(|i| a[i] - b[i]))
-}
-
-/// x_a − x_b and r² of a listed pair, or `None` when r² ≥ `rad2` (the kernel's support radius
-/// squared): the lists reach support + skin, and such pairs contribute exact zeros to every
-/// term (each is a multiple of W or dW/dr, both zero from the support radius on), so skipping
-/// them leaves every sum bit-identical. `sqrt(fl(R²)) = R` in IEEE arithmetic and `sqrt` is
-/// monotone, so r² ≥ fl(R²) implies r ≥ R. A NaN r² is not skipped: it reaches the sums, where
-/// the run's checks name it.
-#[inline(always)]
-fn within<const D: usize, const PER: bool>(
-    img: &MinImage<D>,
-    rad2: f64,
-    a: &[f64; D],
-    b: &[f64; D],
-) -> Option<([f64; D], f64)> {
-    let d = sep::<D, PER>(img, a, b);
-    let r2 = norm2(&d);
-    if r2 >= rad2 {
-        None
-    } else {
-        Some((d, r2))
-    }
-}
-
 /// Summation density (Adami et al. 2013, Eq. 4): ρ_a = m_a Σ_b W_ab with the self term, and
 /// the volume V_a = 1/Σ_b W_ab (m^D), over fluid and wall neighbours, for the fluid particles
 /// `0..vol.len()`.
@@ -154,7 +126,7 @@ pub(crate) fn summation<K: Kernel, const D: usize, const PER: bool>(
             let pa = &pos[a];
             let mut s = w0;
             for &b in nl.of(a) {
-                if let Some((_, r2)) = within::<D, PER>(img, rad2, pa, &pos[b as usize]) {
+                if let Some((_, r2)) = img.within::<PER>(rad2, pa, &pos[b as usize]) {
                     s += k.w(r2.sqrt());
                 }
             }
@@ -167,9 +139,6 @@ pub(crate) fn summation<K: Kernel, const D: usize, const PER: bool>(
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct MomentumConsts<const D: usize = 2> {
     pub img: MinImage<D>,
-    /// The kernel's support radius squared, [`Kernel::radius2`], m²: listed pairs at or beyond
-    /// it are skipped ([`within`]).
-    pub rad2: f64,
     /// ε² = [`EPS2_OVER_H2`]·h², m².
     pub eps2: f64,
     /// Kinematic viscosity ν, m²/s.
@@ -314,13 +283,13 @@ fn gather<
     acc: &mut MomentumAcc<D>,
     dr: &mut [f64; 2],
 ) {
-    debug_assert!(
-        !WALL || list.iter().all(|&b| nbs[b as usize].fluid == 0.0),
-        "the wall specialisation was handed a fluid neighbour"
-    );
     for &bb in list {
         let nb = &nbs[bb as usize];
-        let Some((dx, r2)) = within::<D, PER>(&c.img, c.rad2, &me.x, &nb.x) else {
+        debug_assert!(
+            !WALL || nb.fluid == 0.0,
+            "the wall specialisation was handed a fluid neighbour"
+        );
+        let Some((dx, r2)) = c.img.within::<PER>(c.density.rad2, &me.x, &nb.x) else {
             continue;
         };
         let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, CONT, false, WALL>(
@@ -660,7 +629,7 @@ fn momentum_half_with<
         for &bb in half.near(a) {
             let b = bb as usize;
             let nb = &nbs[b];
-            let Some((dx, r2)) = within::<D, PER>(&c.img, c.rad2, &me.x, &nb.x) else {
+            let Some((dx, r2)) = c.img.within::<PER>(c.density.rad2, &me.x, &nb.x) else {
                 continue;
             };
             let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, CONT, true, false>(
@@ -725,7 +694,8 @@ pub(crate) fn summation_half<K: Kernel, const D: usize, const PER: bool>(
     let rad2 = k.radius2();
     vol.par_iter_mut().with_min_len(1024).for_each(|v| *v = w0);
     let w = |a: usize, b: usize| {
-        within::<D, PER>(img, rad2, &pos[a], &pos[b]).map(|(_, r2)| k.w(r2.sqrt()))
+        img.within::<PER>(rad2, &pos[a], &pos[b])
+            .map(|(_, r2)| k.w(r2.sqrt()))
     };
     let step = |a: usize, win: &mut [f64], off: usize| {
         let mut s = win[a - off];
@@ -758,6 +728,9 @@ pub(crate) fn summation_half<K: Kernel, const D: usize, const PER: bool>(
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct ContinuityConsts<const D: usize = 2> {
     pub img: MinImage<D>,
+    /// The kernel's support radius squared, [`Kernel::radius2`], m²: listed pairs at or beyond
+    /// it are skipped ([`MinImage::within`]); the momentum loops read it here too.
+    pub rad2: f64,
     pub eps2: f64,
     /// δ h c₀, m²/s.
     pub delta_hc: f64,
@@ -783,25 +756,17 @@ pub(crate) fn continuity<
     nl: &NeighbourList,
     drho: &mut [Deriv<D>],
 ) {
-    let rad2 = k.radius2();
     drho.par_iter_mut()
         .with_min_len(64)
         .enumerate()
         .for_each(|(a, d)| {
             let me = &cbs[a];
-            d.drho = continuity_gather::<K, D, DELTA, GRAV, PER, false>(
-                k,
-                c,
-                cbs,
-                me,
-                nl.of(a),
-                rad2,
-                0.0,
-            );
+            d.drho =
+                continuity_gather::<K, D, DELTA, GRAV, PER, false>(k, c, cbs, me, nl.of(a), 0.0);
         });
 }
 
-/// `s` plus a's side of dρ_a/dt from the pairs of `list` within the support (`rad2` = R², m²),
+/// `s` plus a's side of dρ_a/dt from the pairs of `list` within the support (`c.rad2` = R², m²),
 /// added one by one in list order: the gather loop's whole list, the half loop's far and wall
 /// neighbours (`WALL`: every b is a wall), kg/(m³·s).
 #[inline(always)]
@@ -819,16 +784,15 @@ fn continuity_gather<
     cbs: &[Cb<D>],
     me: &Cb<D>,
     list: &[u32],
-    rad2: f64,
     mut s: f64,
 ) -> f64 {
-    debug_assert!(
-        !WALL || list.iter().all(|&b| cbs[b as usize].fluid == 0.0),
-        "the wall specialisation was handed a fluid neighbour"
-    );
     for &bb in list {
         let nb = &cbs[bb as usize];
-        if let Some((dx, r2)) = within::<D, PER>(&c.img, rad2, &me.x, &nb.x) {
+        debug_assert!(
+            !WALL || nb.fluid == 0.0,
+            "the wall specialisation was handed a fluid neighbour"
+        );
+        if let Some((dx, r2)) = c.img.within::<PER>(c.rad2, &me.x, &nb.x) {
             s += continuity_pair::<K, D, DELTA, GRAV, false, WALL>(k, c, me, nb, dx, r2).0;
         }
     }
@@ -961,7 +925,6 @@ pub(crate) fn continuity_half<
     half: &HalfList,
     drho: &mut [Deriv<D>],
 ) {
-    let rad2 = k.radius2();
     drho.par_iter_mut()
         .with_min_len(1024)
         .for_each(|d| d.drho = 0.0);
@@ -971,7 +934,7 @@ pub(crate) fn continuity_half<
         for &bb in half.near(a) {
             let b = bb as usize;
             let nb = &cbs[b];
-            if let Some((dx, r2)) = within::<D, PER>(&c.img, rad2, &me.x, &nb.x) {
+            if let Some((dx, r2)) = c.img.within::<PER>(c.rad2, &me.x, &nb.x) {
                 let (sa, sb) =
                     continuity_pair::<K, D, DELTA, GRAV, true, false>(k, c, me, nb, dx, r2);
                 s += sa;
@@ -979,33 +942,11 @@ pub(crate) fn continuity_half<
             }
         }
         // Far fluid neighbours, then walls (`WALL`: no δ-SPH, left out at compile time).
-        let s =
-            continuity_gather::<K, D, DELTA, GRAV, PER, false>(k, c, cbs, me, half.far(a), rad2, s);
-        win[a - off].drho = continuity_gather::<K, D, DELTA, GRAV, PER, true>(
-            k,
-            c,
-            cbs,
-            me,
-            half.second(a),
-            rad2,
-            s,
-        );
+        let s = continuity_gather::<K, D, DELTA, GRAV, PER, false>(k, c, cbs, me, half.far(a), s);
+        win[a - off].drho =
+            continuity_gather::<K, D, DELTA, GRAV, PER, true>(k, c, cbs, me, half.second(a), s);
     };
     half.sweep(drho, &step);
-}
-
-/// x_a − x_b, by the minimum image only when some axis is periodic (`PER`): on a closed domain
-/// the pair loop does no image arithmetic at all.
-#[inline(always)]
-pub(crate) fn separation<const D: usize, const PER: bool>(
-    img: &MinImage<D>,
-    d: [f64; D],
-) -> [f64; D] {
-    if PER {
-        img.delta_d(d)
-    } else {
-        d
-    }
 }
 
 /// Calls `$f::<K, b1, b2, …>(args)` with each runtime bool turned into a const generic argument:
@@ -1025,11 +966,10 @@ macro_rules! const_bools {
 
 #[cfg(test)]
 mod tests {
-    use super::within;
     use crate::sph::kernel::{CubicSpline, Dim, Kernel, QuinticSpline, WendlandC2};
     use crate::sph::neighbours::MinImage;
 
-    /// What makes skipping exact: at every separation `within` drops, W = dW/dr = 0 at the r
+    /// What makes skipping exact: at every separation `MinImage::within` drops, W = dW/dr = 0 at the r
     /// the pair would have used (√(d²); the terms are multiples of W or dW/dr), for the three
     /// kernels in 2D and 3D and smoothing lengths that are not powers of two (so R² rounds),
     /// on separations from 0.95 R to 1.05 R plus the 16 floats around R; and a NaN separation
@@ -1053,7 +993,7 @@ mod tests {
                 }
                 let mut dropped = 0;
                 for d in ds {
-                    if within::<1, false>(&img, rad2, &[d], &[0.0]).is_none() {
+                    if img.within::<false>(rad2, &[d], &[0.0]).is_none() {
                         dropped += 1;
                         let r = (d * d).sqrt();
                         assert_eq!(k.w(r), 0.0, "W({r}), R = {rad}");
@@ -1064,7 +1004,7 @@ mod tests {
                 }
                 // About half the sweep lies beyond R: the check is not vacuous.
                 assert!(dropped > 900, "{dropped} dropped");
-                assert!(within::<1, false>(&img, rad2, &[f64::NAN], &[0.0]).is_some());
+                assert!(img.within::<false>(rad2, &[f64::NAN], &[0.0]).is_some());
             }
         }
     }

@@ -2,6 +2,7 @@
 //! integration, divergence detection and the convergence residuals.
 
 use super::sim::{at, FluidSim};
+use super::Compiled;
 use crate::sph::boundary::seed_reflect::Aabb;
 use crate::sph::checkpoint::SchemeState;
 use crate::sph::integrate::timestep::{self, DtLimit};
@@ -238,10 +239,21 @@ pub(crate) struct ResidualState<const D: usize> {
     values: [f64; 3],
 }
 
-impl<const D: usize> FluidSim<D> {
+impl<const D: usize> FluidSim<D>
+where
+    Self: Compiled<D>,
+{
     /// Sets how often (steps) the shared runner's residuals are sampled and the reference
     /// speed U (m/s) of the velocity residual.
     pub fn configure_residuals(&mut self, every: u64, u_ref: f64) {
+        self.compiled_configure_residuals(every, u_ref)
+    }
+}
+
+/// The bodies of the [`Scheme`] steps that reach the pair loops (compiled per dimension in
+/// [`super::compiled`]).
+impl<const D: usize> FluidSim<D> {
+    pub(super) fn configure_residuals_in(&mut self, every: u64, u_ref: f64) {
         let probes = Probes::new(self);
         let (ke, dev) = self.energy_and_density();
         self.residual_state = Some(Box::new(ResidualState {
@@ -257,21 +269,8 @@ impl<const D: usize> FluidSim<D> {
             values: [f64::INFINITY, ke, dev],
         }));
     }
-}
 
-/// The fluid scene driven by the shared runner ([`crate::sph::runner::run`]): residual 0 is the
-/// Eulerian velocity change (1/s), then kinetic energy and max |ρ/ρ₀ − 1| ([`RESIDUAL_NAMES`]).
-impl<const D: usize> Scheme for FluidSim<D> {
-    fn stable_dt(&mut self) -> (f64, &'static str) {
-        let (dt, lim) = self.stable_time_step();
-        (dt, lim.as_str())
-    }
-
-    fn clock(&self) -> (f64, u64) {
-        (self.time, self.steps)
-    }
-
-    fn advance(&mut self, dt: f64) -> Result<(), String> {
+    pub(super) fn advance_in(&mut self, dt: f64) -> Result<(), String> {
         self.params.integrator.step(self, dt);
         self.time += dt;
         self.steps += 1;
@@ -281,9 +280,9 @@ impl<const D: usize> Scheme for FluidSim<D> {
         }
     }
 
-    fn residuals(&mut self) -> &[f64] {
+    pub(super) fn residuals_in(&mut self) -> &[f64] {
         if self.residual_state.is_none() {
-            self.configure_residuals(10, 1.0);
+            self.configure_residuals_in(10, 1.0);
         }
         let Some(mut st) = self.residual_state.take() else {
             return &[];
@@ -307,6 +306,30 @@ impl<const D: usize> Scheme for FluidSim<D> {
             None => &[],
         }
     }
+}
+
+/// The fluid scene driven by the shared runner ([`crate::sph::runner::run`]): residual 0 is the
+/// Eulerian velocity change (1/s), then kinetic energy and max |ρ/ρ₀ − 1| ([`RESIDUAL_NAMES`]).
+impl<const D: usize> Scheme for FluidSim<D>
+where
+    Self: Compiled<D>,
+{
+    fn stable_dt(&mut self) -> (f64, &'static str) {
+        let (dt, lim) = self.stable_time_step();
+        (dt, lim.as_str())
+    }
+
+    fn clock(&self) -> (f64, u64) {
+        (self.time, self.steps)
+    }
+
+    fn advance(&mut self, dt: f64) -> Result<(), String> {
+        self.compiled_advance(dt)
+    }
+
+    fn residuals(&mut self) -> &[f64] {
+        self.compiled_residuals()
+    }
 
     fn snapshot(&self) -> Snapshot {
         FluidSim::snapshot(self, self.steps, self.time)
@@ -318,7 +341,7 @@ impl<const D: usize> Scheme for FluidSim<D> {
 
     fn restore_state(&mut self, state: SchemeState) -> Result<(), String> {
         match state {
-            SchemeState::Fluid(s) => FluidSim::restore_state(self, *s),
+            SchemeState::Fluid(s) => self.compiled_restore(*s),
             other => Err(format!(
                 "a fluid scene cannot continue a {} checkpoint",
                 other.kind()

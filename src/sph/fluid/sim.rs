@@ -6,7 +6,7 @@ use super::pairs::{
     continuity, continuity_half, momentum, momentum_fused, momentum_half, momentum_half_fused,
     summation, summation_half, Cb, ContinuityConsts, MomentumConsts, Nb, EPS2_OVER_H2,
 };
-use super::{FluidError, FluidParams, FluidProblem, Plan, PressureForm, WallMode};
+use super::{Compiled, FluidError, FluidParams, FluidProblem, Plan, PressureForm, WallMode};
 use crate::const_bools;
 use crate::sph::boundary::adami2012_wall::{self, WallInputs, WallState};
 use crate::sph::boundary::seed_reflect::{self, Aabb};
@@ -171,10 +171,27 @@ where
     );
 }
 
-impl<const D: usize> FluidSim<D> {
+impl<const D: usize> FluidSim<D>
+where
+    Self: Compiled<D>,
+{
     /// Validates the problem, orders particles fluid-first, fixes the plan and evaluates the
     /// initial derivatives.
     pub fn new(problem: FluidProblem<D>) -> Result<Self, FluidError> {
+        Self::compiled_new(problem)
+    }
+
+    /// Switches to the all-terms loop ([`Plan::all_terms`]) and re-evaluates: the baseline of
+    /// the planned path, for benchmarks and tests.
+    pub fn use_all_terms(&mut self) {
+        self.plan = self.plan.all_terms();
+        self.compiled_eval();
+    }
+}
+
+impl<const D: usize> FluidSim<D> {
+    /// [`FluidSim::new`]'s body (compiled per dimension in [`super::compiled`]).
+    pub(super) fn build(problem: FluidProblem<D>) -> Result<Self, FluidError> {
         problem.validate()?;
         let FluidProblem {
             pos,
@@ -282,13 +299,6 @@ impl<const D: usize> FluidSim<D> {
 
     pub fn plan(&self) -> &Plan {
         &self.plan
-    }
-
-    /// Switches to the all-terms loop ([`Plan::all_terms`]) and re-evaluates: the baseline of
-    /// the planned path, for benchmarks and tests.
-    pub fn use_all_terms(&mut self) {
-        self.plan = self.plan.all_terms();
-        self.eval();
     }
 
     /// Whether the pair loops run over half lists ([`FluidParams::half_pairs`] and particles in
@@ -589,14 +599,13 @@ impl<const D: usize> FluidSim<D> {
         });
         let consts = MomentumConsts {
             img: per.min_image(),
-            rad2: k.radius2(),
             eps2: EPS2_OVER_H2 * prm.h * prm.h,
             nu: prm.nu,
             pb: prm.transport_velocity.unwrap_or(0.0),
             alpha_c0_h: prm.artificial_viscosity * prm.c0 * prm.h,
             w_dx: k.w(prm.dx),
             g_body: if plan.gravity { prm.gravity } else { [0.0; D] },
-            density: self.continuity_consts(),
+            density: self.continuity_consts(k),
             delta: plan.delta_sph,
             delta_gravity: plan.delta_sph && plan.gravity,
         };
@@ -637,10 +646,11 @@ impl<const D: usize> FluidSim<D> {
     }
 
     /// The continuity loop's constants for this scene.
-    fn continuity_consts(&self) -> ContinuityConsts<D> {
+    fn continuity_consts<K: Kernel>(&self, k: &K) -> ContinuityConsts<D> {
         let prm = &self.params;
         ContinuityConsts {
             img: self.per.min_image(),
+            rad2: k.radius2(),
             eps2: EPS2_OVER_H2 * prm.h * prm.h,
             delta_hc: prm.delta_sph * prm.h * prm.c0,
             gravity: prm.gravity,
@@ -704,7 +714,7 @@ impl<const D: usize> FluidSim<D> {
                 fluid: if fluid { 1.0 } else { 0.0 },
             };
         });
-        let consts = self.continuity_consts();
+        let consts = self.continuity_consts(k);
         let (cbs, deriv, half) = (&self.cbs, &mut self.deriv, &self.half);
         let (delta, grav) = (
             self.plan.delta_sph,

@@ -33,6 +33,10 @@ const SERIES_TERMS: usize = 8;
 /// |u| up to which [`Hydrostatic`] sums the series instead of calling `powf`.
 const SERIES_LIMIT: f64 = 1e-2;
 
+/// The smallest (ρ₀ + ρ^H)/ρ₀ the closed form is evaluated at (1 + u floored): keeps the
+/// hydrostatic density positive however far a pair reaches up a column, dimensionless.
+const MIN_RATIO: f64 = 1e-6;
+
 /// [`hydrostatic_difference`] with everything that depends only on the scene (ρ₀/B, 1/γ, the
 /// series coefficients) computed once, for the pair loop: no division per pair.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -73,13 +77,13 @@ impl Hydrostatic {
     pub fn difference(&self, g_dot_xba: f64) -> f64 {
         let u = self.rho0_over_b * g_dot_xba;
         if self.linear {
-            return self.rho0 * u.max(1e-6 - 1.0);
+            return self.linear_difference(u);
         }
         if self.series && u.abs() <= SERIES_LIMIT {
             let (even, odd) = self.series(u);
             return self.rho0 * (even + odd);
         }
-        let s = (u + 1.0).max(1e-6);
+        let s = (u + 1.0).max(MIN_RATIO);
         self.rho0 * (s.powf(self.inv_gamma) - 1.0)
     }
 
@@ -94,14 +98,20 @@ impl Hydrostatic {
         let u = self.rho0_over_b * g_dot_xba;
         if self.linear {
             // ρ₀ g·x_ab / B = −u exactly (negation is exact), as `difference(−g·x_ba)` has it.
-            let floor = 1e-6 - 1.0;
-            return (self.rho0 * u.max(floor), self.rho0 * (-u).max(floor));
+            return (self.linear_difference(u), self.linear_difference(-u));
         }
         if !self.series || u.abs() > SERIES_LIMIT {
             return self.difference_pair_closed(g_dot_xba);
         }
         let (even, odd) = self.series(u);
         (self.rho0 * (even + odd), self.rho0 * (even - odd))
+    }
+
+    /// ρ^H of the linear equation of state (γ = 1), kg/m³: ρ₀·u with u = ρ₀ g·x_ba / B, floored
+    /// as the closed form is.
+    #[inline(always)]
+    fn linear_difference(&self, u: f64) -> f64 {
+        self.rho0 * u.max(MIN_RATIO - 1.0)
     }
 
     /// [`Self::difference_pair`] outside the series' range: [`Self::difference`] twice.

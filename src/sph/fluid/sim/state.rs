@@ -19,6 +19,7 @@
 use super::super::run::{ResidualSaved, ResidualState};
 use super::{Deriv, FluidSim};
 use crate::sph::boundary::adami2012_wall::WallState;
+use crate::sph::fluid::Compiled;
 use crate::sph::integrate::verlet;
 use crate::with_kernel;
 use serde::{Deserialize, Serialize};
@@ -197,6 +198,17 @@ fn axes_of<const D: usize>(v: Vec<Vec<f64>>) -> Result<[Vec<f64>; D], String> {
         .map_err(|v: Vec<Vec<f64>>| format!("{} axes where {D} were expected", v.len()))
 }
 
+impl<const D: usize> FluidSim<D>
+where
+    Self: Compiled<D>,
+{
+    /// Puts back a state saved by [`FluidSim::save_state`] from a scene built from the same case;
+    /// the scene is unchanged when the state does not fit it (`Err` says why).
+    pub fn restore_state(&mut self, s: FluidState) -> Result<(), String> {
+        self.compiled_restore(s)
+    }
+}
+
 impl<const D: usize> FluidSim<D> {
     /// A copy of the complete state (see [`FluidState`]): the one cost a checkpoint puts on the
     /// solver's thread.
@@ -243,9 +255,8 @@ impl<const D: usize> FluidSim<D> {
         }
     }
 
-    /// Puts back a state saved by [`FluidSim::save_state`] from a scene built from the same case;
-    /// the scene is unchanged when the state does not fit it (`Err` says why).
-    pub fn restore_state(&mut self, s: FluidState) -> Result<(), String> {
+    /// [`FluidSim::restore_state`]'s body (compiled per dimension in `compiled.rs`).
+    pub(in crate::sph::fluid) fn restore_in(&mut self, s: FluidState) -> Result<(), String> {
         s.check_lengths(D, self.x[0].len(), self.nf)?;
         let residuals = s.residuals.map(ResidualState::restore).transpose()?;
         let (x, v, tv) = (axes_of(s.x)?, axes_of(s.v)?, axes_of(s.tv)?);
