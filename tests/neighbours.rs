@@ -1,7 +1,9 @@
 //! The cell-grid neighbour search returns exactly the pairs of the O(N²) search, in 2D and 3D.
 
 use proptest::prelude::*;
-use tait::sph::neighbours::{brute_force, brute_force_in, CellGrid, NeighbourList, Periodicity};
+use tait::sph::neighbours::{
+    brute_force, brute_force_in, CellGrid, MinImage, NeighbourList, Periodicity,
+};
 
 /// A reproducible uniform [0, 1) sequence (64-bit LCG, Knuth's constants).
 fn uniform(mut s: u64) -> impl FnMut() -> f64 {
@@ -132,6 +134,22 @@ fn lists_are_deterministic_across_thread_counts() {
     assert!(a.pairs() > n, "the test set must have neighbours");
 }
 
+/// The proptests' 3D box, m, and its axes with the chosen ones periodic.
+const BOX: [f64; 3] = [1.0, 2.0, 1.5];
+
+fn box_axes(periodic: [bool; 3]) -> [Option<(f64, f64)>; 3] {
+    std::array::from_fn(|k| periodic[k].then_some((0.0, BOX[k])))
+}
+
+/// Points as x, y and z columns.
+fn columns(pts: &[(f64, f64, f64)]) -> [Vec<f64>; 3] {
+    [
+        pts.iter().map(|p| p.0).collect(),
+        pts.iter().map(|p| p.1).collect(),
+        pts.iter().map(|p| p.2).collect(),
+    ]
+}
+
 /// The 3D cell grid's lists (split into a first group and walls when `split` < N).
 fn search_3d(p: [&[f64]; 3], r: f64, per: [Option<(f64, f64)>; 3], split: usize) -> NeighbourList {
     let mut grid = CellGrid::<3>::new();
@@ -175,12 +193,9 @@ proptest! {
         periodic in prop::array::uniform3(any::<bool>()),
         split_frac in 0.0f64..=1.0,
     ) {
-        let len = [1.0, 2.0, 1.5];
-        let per: [Option<(f64, f64)>; 3] = std::array::from_fn(|k| periodic[k].then_some((0.0, len[k])));
+        let per = box_axes(periodic);
         let split = ((pts.len() as f64) * split_frac) as usize;
-        let mut x: Vec<f64> = pts.iter().map(|p| p.0).collect();
-        let mut y: Vec<f64> = pts.iter().map(|p| p.1).collect();
-        let mut z: Vec<f64> = pts.iter().map(|p| p.2).collect();
+        let [mut x, mut y, mut z] = columns(&pts);
         prop_assert_eq!(
             search_3d([&x, &y, &z], r, per, split),
             expected_3d([&x, &y, &z], r, per, split)
@@ -261,4 +276,45 @@ fn lists_are_deterministic_across_thread_counts_in_3d() {
     assert_eq!(a, b);
     // About (4/3)π·0.06³·n ≈ 18 neighbours each: the set is not trivially sparse.
     assert!(a.pairs() > 10 * n, "{}", a.pairs());
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The query for points that are not binned (the residual's fixed probes): every
+    /// first-group particle closer than r to the point, ascending, as a brute-force scan finds
+    /// them, for points inside and up to 0.5 m outside the box 1 × 2 × 1.5 m, with any periodic
+    /// axes (a periodic point stays in its period, as the probes do).
+    #[test]
+    fn near_point_equals_brute_force_in_3d(
+        pts in prop::collection::vec((0.0f64..1.0, 0.0f64..2.0, 0.0f64..1.5), 0..300),
+        queries in prop::collection::vec((-0.5f64..1.5, -0.5f64..2.5, -0.5f64..2.0), 1..40),
+        r in 0.05f64..0.6,
+        periodic in prop::array::uniform3(any::<bool>()),
+        split_frac in 0.0f64..=1.0,
+    ) {
+        let per = box_axes(periodic);
+        let split = ((pts.len() as f64) * split_frac) as usize;
+        let [x, y, z] = columns(&pts);
+        let mut grid = CellGrid::<3>::new();
+        grid.bin_in([&x, &y, &z], r, per, split);
+        let img = MinImage::of(&per);
+        let mut got = Vec::new();
+        for q in &queries {
+            let q: [f64; 3] = std::array::from_fn(|k| {
+                let c = [q.0, q.1, q.2][k];
+                if periodic[k] { c.rem_euclid(BOX[k]) } else { c }
+            });
+            got.clear();
+            grid.near_point([&x, &y, &z], q, r * r, &img, &mut got);
+            let want: Vec<u32> = (0..split)
+                .filter(|&b| {
+                    let d = img.delta_d([q[0] - x[b], q[1] - y[b], q[2] - z[b]]);
+                    d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r * r
+                })
+                .map(|b| b as u32)
+                .collect();
+            prop_assert_eq!(&got, &want, "query {:?}", q);
+        }
+    }
 }

@@ -230,6 +230,10 @@ impl NeighbourList {
 pub struct CellGrid<const D: usize = 2> {
     origin: [f64; D],
     cell: f64,
+    /// Side of the cells along each axis (≥ the binning radius), m.
+    side: [f64; D],
+    /// Whether each axis is periodic (the 3^D block wraps there).
+    wrap: [bool; D],
     dims: [usize; D],
     /// `cell_start[c]..cell_start[c + 1]` indexes `sorted` for cell c.
     cell_start: Vec<u32>,
@@ -255,6 +259,8 @@ impl<const D: usize> Default for CellGrid<D> {
         Self {
             origin: [0.0; D],
             cell: 0.0,
+            side: [0.0; D],
+            wrap: [false; D],
             dims: [0; D],
             cell_start: Vec::new(),
             sorted: Vec::new(),
@@ -369,6 +375,49 @@ impl<const D: usize> CellGrid<D> {
         self.ordered
     }
 
+    /// Appends to `out` the first-group particles of the last binning (positions `pos`, the
+    /// ones binned) that lie closer than √`r2` to `point`, a point that need not be binned
+    /// itself (the residual's fixed probes), by the minimum image `img` of the binning's
+    /// periodic axes; in ascending index order, as [`CellGrid::build_split_in`]'s lists are.
+    /// `r2` must not exceed the binning radius squared: the 3^D block around the point's cell
+    /// reaches one cell side, which is at least that radius. A point outside the binned box
+    /// takes the nearest cell along each axis, which keeps every particle within the radius in
+    /// the block. Nothing is appended before the first binning.
+    pub fn near_point(
+        &self,
+        pos: [&[f64]; D],
+        point: [f64; D],
+        r2: f64,
+        img: &MinImage<D>,
+        out: &mut Vec<u32>,
+    ) {
+        if self.cell_start.is_empty() {
+            return;
+        }
+        // The cell as binning computes it (a coordinate below the origin saturates to 0).
+        let mut c = 0usize;
+        for axis in (0..D).rev() {
+            let k = (((point[axis] - self.origin[axis]) / self.side[axis]) as usize)
+                .min(self.dims[axis] - 1);
+            c = c * self.dims[axis] + k;
+        }
+        let start = out.len();
+        for &cell in Block::<D>::around(c, self.dims, self.wrap).cells() {
+            let s = self.cell_start[cell] as usize;
+            for &b in &self.sorted[s..s + self.cell_first[cell] as usize] {
+                let bu = b as usize;
+                let d = img.delta_d(std::array::from_fn(|k| point[k] - pos[k][bu]));
+                if crate::sph::kernel::norm2(&d) < r2 {
+                    out.push(b);
+                }
+            }
+        }
+        let found = &mut out[start..];
+        if !found.is_sorted() {
+            found.sort_unstable();
+        }
+    }
+
     /// [`CellGrid::bin`] in D dimensions: positions `pos[axis][i]`, periodic axes `per`.
     pub fn bin_in(&mut self, pos: [&[f64]; D], radius: f64, per: Axes<D>, split: usize) {
         let n = pos[0].len();
@@ -421,6 +470,8 @@ impl<const D: usize> CellGrid<D> {
             };
         }
         self.cell = side.iter().copied().fold(f64::INFINITY, f64::min);
+        self.side = side;
+        self.wrap = per.map(|p| p.is_some());
         let ncell: usize = dims.iter().product();
         self.cell_of.resize(n, 0);
         let cell_of = &mut self.cell_of;

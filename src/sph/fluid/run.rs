@@ -7,7 +7,7 @@ use crate::sph::boundary::seed_reflect::Aabb;
 use crate::sph::checkpoint::SchemeState;
 use crate::sph::integrate::timestep::{self, DtLimit};
 use crate::sph::kernel::{norm2, Dim, Kernel};
-use crate::sph::neighbours::{CellGrid, NeighbourList};
+use crate::sph::neighbours::CellGrid;
 use crate::sph::runner::Scheme;
 use crate::sph::snapshot::Snapshot;
 use crate::with_kernel;
@@ -22,21 +22,24 @@ pub const RESIDUAL_NAMES: [&str; 3] = ["velocity_change", "kinetic_energy", "den
 pub(crate) struct Probes<const D: usize> {
     /// Probe positions by axis, m.
     x: [Vec<f64>; D],
-    /// Sampled velocity at the last record, by axis, m/s.
-    u: [Vec<f64>; D],
+    /// Sampled velocity at the last record, per probe, m/s.
+    u: Vec<[f64; D]>,
     /// The newest sample (swapped with `u` after each comparison).
-    su: [Vec<f64>; D],
+    su: Vec<[f64; D]>,
+    /// The fluid binned at the sample's positions (cells of side the kernel's radius).
     grid: CellGrid<D>,
-    nl: NeighbourList,
-    /// Fluid positions, then the probes', by axis (the grid's input), m.
-    b: [Vec<f64>; D],
+    /// Per chunk of probes, the fluid particles within the radius of the probe at hand.
+    near: Vec<Vec<u32>>,
 }
+
+/// Probes per parallel chunk when sampling.
+const PROBE_CHUNK: usize = 256;
 
 impl<const D: usize> Probes<D> {
     fn new(sim: &FluidSim<D>) -> Self {
         let nf = sim.nf;
         let mut p = Self::at(sim.x.each_ref().map(|a| a[..nf].to_vec()));
-        p.u = std::array::from_fn(|_| vec![0.0; nf]);
+        p.u = vec![[0.0; D]; nf];
         p.sample(sim);
         std::mem::swap(&mut p.u, &mut p.su);
         p
@@ -47,11 +50,10 @@ impl<const D: usize> Probes<D> {
         let n = x[0].len();
         Self {
             x,
-            u: std::array::from_fn(|_| Vec::new()),
-            su: std::array::from_fn(|_| Vec::with_capacity(n)),
+            u: Vec::new(),
+            su: Vec::with_capacity(n),
             grid: CellGrid::new(),
-            nl: NeighbourList::default(),
-            b: std::array::from_fn(|_| Vec::with_capacity(2 * n)),
+            near: Vec::new(),
         }
     }
 
@@ -62,59 +64,63 @@ impl<const D: usize> Probes<D> {
         with_kernel!(kind, h, Dim::of::<D>(), |k| self.sample_with(&k, sim))
     }
 
+    /// The fluid alone is binned (O(N), no neighbour list) and each probe gathers its fluid
+    /// neighbours from the grid, in ascending index order, so each sum adds the same terms in
+    /// the same order as a neighbour list of fluid and probes would.
     fn sample_with<K: Kernel>(&mut self, k: &K, sim: &FluidSim<D>) {
         let nf = sim.nf;
-        for (b, (fluid, probes)) in self.b.iter_mut().zip(sim.x.iter().zip(self.x.iter())) {
-            b.clear();
-            b.extend_from_slice(&fluid[..nf]);
-            b.extend_from_slice(probes);
-        }
-        let n = self.b[0].len();
-        self.grid.build_split_in(
-            self.b.each_ref().map(|a| a.as_slice()),
-            k.radius(),
-            sim.per.axes,
-            n,
-            &mut self.nl,
-        );
+        let fluid: [&[f64]; D] = sim.x.each_ref().map(|a| &a[..nf]);
+        let radius = k.radius();
+        self.grid.bin_in(fluid, radius, sim.per.axes, nf);
+        let r2 = radius * radius;
         let np = self.x[0].len();
-        for su in self.su.iter_mut() {
-            su.clear();
-            su.resize(np, 0.0);
-        }
-        let img = sim.per.min_image();
-        for i in 0..np {
-            let q = nf + i;
-            let (mut su, mut sw) = ([0.0; D], 0.0);
-            for &b in self.nl.of(q) {
-                let b = b as usize;
-                if b >= nf {
-                    continue;
+        self.su.clear();
+        self.su.resize(np, [0.0; D]);
+        self.near.resize_with(np.div_ceil(PROBE_CHUNK), Vec::new);
+        let (grid, probes, img, v) = (&self.grid, &self.x, sim.per.min_image(), &sim.v);
+        self.su
+            .par_chunks_mut(PROBE_CHUNK)
+            .zip(self.near.par_iter_mut())
+            .enumerate()
+            .for_each(|(ci, (out, near))| {
+                let (cap, mut most) = (near.capacity(), 0);
+                for (j, s) in out.iter_mut().enumerate() {
+                    let q: [f64; D] = std::array::from_fn(|a| probes[a][ci * PROBE_CHUNK + j]);
+                    near.clear();
+                    grid.near_point(fluid, q, r2, &img, near);
+                    most = most.max(near.len());
+                    let (mut su, mut sw) = ([0.0; D], 0.0);
+                    for &b in near.iter() {
+                        let b = b as usize;
+                        let d = img.delta_d(std::array::from_fn(|a| q[a] - fluid[a][b]));
+                        let w = k.w(norm2(&d).sqrt());
+                        for (s, v) in su.iter_mut().zip(v.iter()) {
+                            *s += w * v[b];
+                        }
+                        sw += w;
+                    }
+                    if sw > 0.0 {
+                        *s = su.map(|s| s / sw);
+                    }
                 }
-                let d = img.delta_d(std::array::from_fn(|k| self.b[k][q] - sim.x[k][b]));
-                let w = k.w(norm2(&d).sqrt());
-                for (s, v) in su.iter_mut().zip(sim.v.iter()) {
-                    *s += w * v[b];
+                // A buffer that grew gets headroom, as the neighbour lists do: a later sample
+                // whose densest probe has up to 50 % more neighbours allocates nothing
+                // (`tests/no_alloc.rs`).
+                if near.capacity() > cap {
+                    near.reserve((most + most / 2).saturating_sub(near.len()));
                 }
-                sw += w;
-            }
-            if sw > 0.0 {
-                for (out, s) in self.su.iter_mut().zip(su) {
-                    out[i] = s / sw;
-                }
-            }
-        }
+            });
     }
 
     /// RMS change of the sampled field since the last call, m/s; remembers the new field.
     fn change(&mut self, sim: &FluidSim<D>) -> f64 {
         self.sample(sim);
         let mut s2 = 0.0;
-        let np = self.su[0].len();
-        for i in 0..np {
-            let mut t = (self.su[0][i] - self.u[0][i]).powi(2);
+        let np = self.su.len();
+        for (su, u) in self.su.iter().zip(&self.u) {
+            let mut t = (su[0] - u[0]).powi(2);
             for k in 1..D {
-                t += (self.su[k][i] - self.u[k][i]).powi(2);
+                t += (su[k] - u[k]).powi(2);
             }
             s2 += t;
         }
@@ -351,8 +357,8 @@ where
 }
 
 /// The residual sampler's state in a checkpoint ([`super::FluidState`]): the fixed probe points,
-/// the field sampled at the last record, and when that was. The probes' neighbour structures are
-/// rebuilt at every sample, so they are not part of it.
+/// the field sampled at the last record, and when that was. The probes' grid is rebuilt at
+/// every sample, so it is not part of it.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub(crate) struct ResidualSaved {
     /// Probe positions by axis, m.
@@ -371,7 +377,7 @@ impl<const D: usize> ResidualState<D> {
         let p = &self.probes;
         ResidualSaved {
             probes: p.x.to_vec(),
-            field: p.u.to_vec(),
+            field: (0..D).map(|k| p.u.iter().map(|u| u[k]).collect()).collect(),
             every: self.every,
             u_ref: self.u_ref,
             t_last: self.t_last,
@@ -395,7 +401,7 @@ impl<const D: usize> ResidualState<D> {
         }
         let [velocity_change, kinetic_energy, density_deviation] = s.last;
         let mut probes = Probes::at(x);
-        probes.u = u;
+        probes.u = (0..n).map(|i| std::array::from_fn(|k| u[k][i])).collect();
         Ok(Self {
             probes,
             every: s.every.max(1),
@@ -408,5 +414,109 @@ impl<const D: usize> ResidualState<D> {
             },
             values: s.last,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sph::fluid::{FluidParams, FluidProblem};
+    use crate::sph::neighbours::Periodic;
+    use crate::sph::snapshot::ParticleKind;
+
+    /// A deterministic uniform variate in [−½, ½) (64-bit LCG, Knuth's MMIX constants).
+    fn jitter(s: &mut u64) -> f64 {
+        *s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (*s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    }
+
+    /// The Shepard sum at `q` over every fluid particle in index order: the O(N·P) reference.
+    fn brute<const D: usize, K: Kernel>(sim: &FluidSim<D>, k: &K, q: [f64; D]) -> [f64; D] {
+        let (img, r2) = (sim.per.min_image(), k.radius() * k.radius());
+        let (mut su, mut sw) = ([0.0; D], 0.0);
+        for b in 0..sim.nf {
+            let d = img.delta_d(std::array::from_fn(|a| q[a] - sim.x[a][b]));
+            if norm2(&d) < r2 {
+                let w = k.w(norm2(&d).sqrt());
+                for (s, v) in su.iter_mut().zip(sim.v.iter()) {
+                    *s += w * v[b];
+                }
+                sw += w;
+            }
+        }
+        if sw > 0.0 {
+            su.map(|s| s / sw)
+        } else {
+            [0.0; D]
+        }
+    }
+
+    /// n^D fluid particles on the unit box (periodic or not) at random velocities; the probes
+    /// are laid at these positions, then the fluid moves (jittered by up to ±0.4 Δx, and in
+    /// the closed box contracted by 10 % about its centre, so the edge probes lie outside the
+    /// binned box) and is sampled.
+    fn check<const D: usize>(n: usize, periodic: bool)
+    where
+        FluidSim<D>: Compiled<D>,
+    {
+        let dx = 1.0 / n as f64;
+        let m = n.pow(D as u32);
+        let pos: [Vec<f64>; D] = std::array::from_fn(|a| {
+            (0..m)
+                .map(|i| ((i / n.pow(a as u32)) % n) as f64 * dx + 0.5 * dx)
+                .collect()
+        });
+        let params = FluidParams::<D> {
+            dx,
+            h: 1.3 * dx,
+            ..FluidParams::default()
+        };
+        let mut problem = FluidProblem::lattice_in(pos, vec![ParticleKind::Fluid; m], params);
+        if periodic {
+            problem.periodicity = Periodic {
+                axes: [Some((0.0, 1.0)); D],
+            };
+        }
+        let mut sim = FluidSim::new(problem).expect("a valid scene");
+        let mut probes = Probes::new(&sim);
+        let mut s = 7u64;
+        for a in 0..sim.nf {
+            let mut p: [f64; D] = std::array::from_fn(|k| sim.x[k][a] + 0.8 * dx * jitter(&mut s));
+            p = if periodic {
+                sim.per.wrap(p)
+            } else {
+                p.map(|x| 0.5 + 0.9 * (x - 0.5))
+            };
+            for k in 0..D {
+                sim.x[k][a] = p[k];
+                sim.v[k][a] = jitter(&mut s);
+            }
+        }
+        probes.sample(&sim);
+        let (kind, h) = (sim.params.kernel, sim.params.h);
+        let mut empty = 0;
+        for (i, got) in probes.su.iter().enumerate() {
+            let q = std::array::from_fn(|a| probes.x[a][i]);
+            let want = with_kernel!(kind, h, Dim::of::<D>(), |k| brute(&sim, &k, q));
+            // The same terms in the same order: equal bit for bit.
+            assert_eq!(
+                got.map(f64::to_bits),
+                want.map(f64::to_bits),
+                "probe {i} at {q:?}"
+            );
+            empty += usize::from(want == [0.0; D]);
+        }
+        // Random velocities make an exact zero sum impossible where a probe has neighbours.
+        assert_eq!(empty, 0, "every probe has fluid within the kernel's radius");
+    }
+
+    #[test]
+    fn probes_sample_the_shepard_sum_of_every_fluid_particle_in_2d_and_3d() {
+        check::<2>(24, false);
+        check::<2>(24, true);
+        check::<3>(9, false);
+        check::<3>(9, true);
     }
 }
