@@ -380,9 +380,11 @@ impl<const D: usize> CellGrid<D> {
     /// itself (the residual's fixed probes), by the minimum image `img` of the binning's
     /// periodic axes; in ascending index order, as [`CellGrid::build_split_in`]'s lists are.
     /// `r2` must not exceed the binning radius squared: the 3^D block around the point's cell
-    /// reaches one cell side, which is at least that radius. A point outside the binned box
-    /// takes the nearest cell along each axis, which keeps every particle within the radius in
-    /// the block. Nothing is appended before the first binning.
+    /// reaches one cell side, which is at least that radius. On a closed axis a point outside
+    /// the binned box takes the nearest cell, which keeps every particle within the radius in
+    /// the block; on a periodic axis the point must lie in the period (as wrapped positions
+    /// do), else it is clamped to an end cell rather than wrapped and may miss neighbours.
+    /// Nothing is appended before the first binning.
     pub fn near_point(
         &self,
         pos: [&[f64]; D],
