@@ -192,6 +192,7 @@ proptest! {
         r in 0.05f64..0.6,
         periodic in prop::array::uniform3(any::<bool>()),
         split_frac in 0.0f64..=1.0,
+        from_frac in 0.0f64..=1.0,
     ) {
         let per = box_axes(periodic);
         let split = ((pts.len() as f64) * split_frac) as usize;
@@ -211,6 +212,16 @@ proptest! {
         let mut got = NeighbourList::default();
         grid.build_split_in([&x, &y, &z], r, per, split, &mut got);
         prop_assert!(grid.is_ordered());
+        // The lists from some particle on alone (a fluid scene whose half lists hold the
+        // fluid's neighbours keeps only the walls'): the same lists there, none before.
+        let from = ((pts.len() as f64) * from_frac) as usize;
+        let mut part = NeighbourList::default();
+        grid.lists_from([&x, &y, &z], from, &mut part);
+        prop_assert_eq!(part.len(), x.len());
+        for a in 0..x.len() {
+            let want: &[u32] = if a < from { &[] } else { got.of(a) };
+            prop_assert_eq!(part.of(a), want, "particle {}", a);
+        }
         prop_assert_eq!(got, expected_3d([&x, &y, &z], r, per, split));
     }
 }

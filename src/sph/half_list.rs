@@ -24,22 +24,38 @@
 //! receives its contributions in one fixed order (stripe order within a colour, colour 0 then
 //! 1, ascending particle within a stripe), whatever the number of threads.
 
-use super::neighbours::NeighbourList;
+use super::neighbours::{add_headroom, CellGrid, NeighbourList};
 use rayon::prelude::*;
 
-/// Half lists of the first group `0..split` of a [`NeighbourList`], with their stripes.
+/// Half lists of the first group `0..split` of a scene's neighbour lists, with their stripes.
+///
+/// Stored as the build's chunks of [`CHUNK`] particles, not concatenated: the lists exist once
+/// in memory (they are most of a 3D scene's bytes), and a particle's lists are one division by
+/// a power of two away.
 #[derive(Debug, Default, Clone)]
 pub struct HalfList {
-    /// Particle a's near, far and wall neighbours are `idx[seg[a][0]..seg[a][1]]`,
-    /// `idx[seg[a][1]..seg[a][2]]`, `idx[seg[a][2]..seg[a][3]]`.
-    seg: Vec<[u32; 4]>,
-    idx: Vec<u32>,
+    /// Particles covered: `split` after a build that held, 0 after one that refused.
+    len: usize,
     /// Stripe s holds particles `bounds[s]..bounds[s + 1]`; the last entry is `split`.
     bounds: Vec<usize>,
     /// Stripe of each first-group particle (scratch of the build).
     stripe: Vec<u32>,
-    /// Per-chunk build buffers, reused across rebuilds.
-    chunks: Vec<(Vec<[u32; 3]>, Vec<u32>)>,
+    /// Particles `c·CHUNK..(c + 1)·CHUNK` are chunk c; the buffers are reused across rebuilds.
+    chunks: Vec<Chunk>,
+}
+
+/// One chunk of a [`HalfList`]: particle a (the chunk's `i`-th) has near, far and wall
+/// neighbours `idx[seg[i][0]..seg[i][1]]`, `idx[seg[i][1]..seg[i][2]]`,
+/// `idx[seg[i][2]..seg[i][3]]`.
+#[derive(Debug, Default, Clone)]
+struct Chunk {
+    seg: Vec<[u32; 4]>,
+    idx: Vec<u32>,
+    /// One particle's whole list, and the grid's sorting scratch (build only).
+    list: Vec<u32>,
+    scratch: Vec<u32>,
+    /// Whether `idx` has had its headroom (as the neighbour lists have theirs).
+    sized: bool,
 }
 
 /// Particles per stripe aimed at (a stripe always holds whole cell rows, so it may hold more):
@@ -68,8 +84,36 @@ impl HalfList {
         split: usize,
         row: impl Fn(usize) -> usize,
     ) -> bool {
-        self.seg.clear();
-        self.idx.clear();
+        self.build_with(split, row, |a, list, _| list.extend_from_slice(nl.of(a)))
+    }
+
+    /// Rebuilds for the first `split` particles of the grid's last binning (positions `pos`,
+    /// the ones binned) without the full lists: each particle's list is gathered
+    /// ([`CellGrid::neighbours_of`]) and split into near, far and wall neighbours at once, so
+    /// the full lists of the first group are never stored. The same lists as
+    /// [`HalfList::build`] from [`CellGrid::lists_from`]'s, and the same refusal.
+    pub fn build_from_grid<const D: usize>(
+        &mut self,
+        grid: &CellGrid<D>,
+        pos: [&[f64]; D],
+        split: usize,
+    ) -> bool {
+        self.build_with(
+            split,
+            |a| grid.slab_of(a),
+            |a, list, scratch| grid.neighbours_of(pos, a, list, scratch),
+        )
+    }
+
+    /// The build: stripes from `row`, then each particle's ascending list, which `fill(a,
+    /// list, scratch)` appends to the empty `list`, split into near, far and wall neighbours.
+    fn build_with(
+        &mut self,
+        split: usize,
+        row: impl Fn(usize) -> usize,
+        fill: impl Fn(usize, &mut Vec<u32>, &mut Vec<u32>) + Sync,
+    ) -> bool {
+        self.len = 0;
         self.bounds.clear();
         self.stripe.clear();
         // Stripes: close one at a row change once it holds STRIPE_TARGET particles.
@@ -93,53 +137,63 @@ impl HalfList {
         let mut chunks = std::mem::take(&mut self.chunks);
         chunks.resize_with(split.div_ceil(CHUNK), Default::default);
         let stripe = &self.stripe;
-        chunks
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(ci, (segs, idx))| {
-                segs.clear();
-                idx.clear();
-                for a in ci * CHUNK..((ci + 1) * CHUNK).min(split) {
-                    let sa = stripe[a];
-                    let list = nl.of(a);
-                    // Near: b > a within the next stripe (a prefix of the ascending fluid part
-                    // above a). Far: fluid b two or more stripes away, either side.
-                    let near = list.iter().filter(|&&b| {
-                        (b as usize) > a && (b as usize) < split && stripe[b as usize] <= sa + 1
-                    });
-                    let n0 = idx.len();
-                    idx.extend(near);
-                    let n1 = idx.len();
-                    idx.extend(list.iter().filter(|&&b| {
-                        let b = b as usize;
-                        b < split && stripe[b].abs_diff(sa) >= 2
-                    }));
-                    let n2 = idx.len();
-                    idx.extend(list.iter().filter(|&&b| b as usize >= split));
-                    let n3 = idx.len();
-                    segs.push([(n1 - n0) as u32, (n2 - n1) as u32, (n3 - n2) as u32]);
-                }
-            });
-        let mut at = 0u32;
-        for (segs, idx) in &chunks {
-            for s in segs {
-                let a = [at, at + s[0], at + s[0] + s[1], at + s[0] + s[1] + s[2]];
-                self.seg.push(a);
-                at = a[3];
+        chunks.par_iter_mut().enumerate().for_each(|(ci, chunk)| {
+            let Chunk {
+                seg,
+                idx,
+                list,
+                scratch,
+                sized,
+            } = chunk;
+            seg.clear();
+            idx.clear();
+            for a in ci * CHUNK..((ci + 1) * CHUNK).min(split) {
+                list.clear();
+                fill(a, list, scratch);
+                let sa = stripe[a];
+                // Near: b > a within the next stripe (a prefix of the ascending fluid part
+                // above a). Far: fluid b two or more stripes away, either side.
+                let near = list.iter().filter(|&&b| {
+                    (b as usize) > a && (b as usize) < split && stripe[b as usize] <= sa + 1
+                });
+                let n0 = idx.len() as u32;
+                idx.extend(near);
+                let n1 = idx.len() as u32;
+                idx.extend(list.iter().filter(|&&b| {
+                    let b = b as usize;
+                    b < split && stripe[b].abs_diff(sa) >= 2
+                }));
+                let n2 = idx.len() as u32;
+                idx.extend(list.iter().filter(|&&b| b as usize >= split));
+                seg.push([n0, n1, n2, idx.len() as u32]);
             }
-            self.idx.extend_from_slice(idx);
-        }
+            if !*sized {
+                add_headroom(idx);
+                add_headroom(list);
+                add_headroom(scratch);
+                *sized = true;
+            }
+        });
         self.chunks = chunks;
+        self.len = split;
         true
     }
 
     /// Number of first-group particles the list covers (0 when the last build failed).
     pub fn len(&self) -> usize {
-        self.seg.len()
+        self.len
     }
 
     pub fn is_empty(&self) -> bool {
-        self.seg.is_empty()
+        self.len == 0
+    }
+
+    /// Particle a's chunk and its bounds there (see [`Chunk`]).
+    #[inline]
+    fn at(&self, a: usize) -> (&Chunk, [u32; 4]) {
+        debug_assert!(a < self.len, "particle {a} is not in the half lists");
+        let c = &self.chunks[a / CHUNK];
+        (c, c.seg[a % CHUNK])
     }
 
     /// Stripes of the last build.
@@ -150,27 +204,30 @@ impl HalfList {
     /// Near neighbours of a (b > a, updated by a's pass).
     #[inline]
     pub fn near(&self, a: usize) -> &[u32] {
-        let s = self.seg[a];
-        &self.idx[s[0] as usize..s[1] as usize]
+        let (c, s) = self.at(a);
+        &c.idx[s[0] as usize..s[1] as usize]
     }
 
     /// Far first-group neighbours of a (gathered from both sides).
     #[inline]
     pub fn far(&self, a: usize) -> &[u32] {
-        let s = self.seg[a];
-        &self.idx[s[1] as usize..s[2] as usize]
+        let (c, s) = self.at(a);
+        &c.idx[s[1] as usize..s[2] as usize]
     }
 
     /// Second-group (wall) neighbours of a.
     #[inline]
     pub fn second(&self, a: usize) -> &[u32] {
-        let s = self.seg[a];
-        &self.idx[s[2] as usize..s[3] as usize]
+        let (c, s) = self.at(a);
+        &c.idx[s[2] as usize..s[3] as usize]
     }
 
     /// Pairs evaluated by one sweep (near once, far twice, second-group once).
     pub fn pair_evaluations(&self) -> usize {
-        self.idx.len()
+        if self.len == 0 {
+            return 0;
+        }
+        self.chunks.iter().map(|c| c.idx.len()).sum()
     }
 
     /// Calls `f(a, window, offset)` for every first-group particle a, where `window` is the
@@ -245,15 +302,20 @@ mod tests {
     use super::*;
     use crate::sph::neighbours::{CellGrid, Periodicity};
 
-    fn lattice(n: usize, jitter: f64) -> (Vec<f64>, Vec<f64>) {
-        let (mut x, mut y) = (Vec::new(), Vec::new());
-        let mut s = 12345u64;
-        let mut rnd = || {
+    /// Uniform numbers in [−½, ½) from a 64-bit linear congruential generator (Knuth's MMIX
+    /// constants) seeded with `s`: reproducible jitter without a dependency.
+    fn lcg(mut s: u64) -> impl FnMut() -> f64 {
+        move || {
             s = s
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        }
+    }
+
+    fn lattice(n: usize, jitter: f64) -> (Vec<f64>, Vec<f64>) {
+        let (mut x, mut y) = (Vec::new(), Vec::new());
+        let mut rnd = lcg(12345);
         for j in 0..n {
             for i in 0..n {
                 x.push((i as f64 + 0.5 + jitter * rnd()) / n as f64);
@@ -261,6 +323,51 @@ mod tests {
             }
         }
         (x, y)
+    }
+
+    /// The unit square closed, and periodic in both axes.
+    const CLOSED_AND_PERIODIC: [Periodicity; 2] = [
+        Periodicity::NONE,
+        Periodicity {
+            x: Some((0.0, 1.0)),
+            y: Some((0.0, 1.0)),
+        },
+    ];
+
+    /// A jittered 14³ lattice in the unit cube (jitter ±¼ spacing).
+    fn cube() -> [Vec<f64>; 3] {
+        let n = 14;
+        let mut rnd = lcg(4242);
+        let mut p = [Vec::new(), Vec::new(), Vec::new()];
+        for k in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    for (axis, c) in [i, j, k].into_iter().enumerate() {
+                        p[axis].push((c as f64 + 0.5 + 0.5 * rnd()) / n as f64);
+                    }
+                }
+            }
+        }
+        p
+    }
+
+    /// Both groups renumbered in cell order of the grid's last binning, as the fluid solver
+    /// does: the renumbered positions.
+    fn renumbered<const D: usize>(
+        grid: &CellGrid<D>,
+        p: [&[f64]; D],
+        split: usize,
+    ) -> Vec<Vec<f64>> {
+        let order = grid.cell_order();
+        let perm: Vec<usize> = order
+            .iter()
+            .map(|&i| i as usize)
+            .filter(|&i| i < split)
+            .chain(order.iter().map(|&i| i as usize).filter(|&i| i >= split))
+            .collect();
+        p.iter()
+            .map(|v| perm.iter().map(|&i| v[i]).collect())
+            .collect()
     }
 
     /// Renumbers both groups in cell order, as the fluid solver does, and builds the full lists.
@@ -272,17 +379,9 @@ mod tests {
     ) -> (CellGrid, NeighbourList) {
         let mut grid = CellGrid::new();
         grid.bin(&x, &y, r, per, split);
-        let order = grid.cell_order().to_vec();
-        let perm: Vec<usize> = order
-            .iter()
-            .map(|&i| i as usize)
-            .filter(|&i| i < split)
-            .chain(order.iter().map(|&i| i as usize).filter(|&i| i >= split))
-            .collect();
-        let x: Vec<f64> = perm.iter().map(|&i| x[i]).collect();
-        let y: Vec<f64> = perm.iter().map(|&i| y[i]).collect();
+        let q = renumbered(&grid, [&x, &y], split);
         let mut nl = NeighbourList::default();
-        grid.build_split(&x, &y, r, per, split, &mut nl);
+        grid.build_split(&q[0], &q[1], r, per, split, &mut nl);
         assert!(grid.is_ordered());
         (grid, nl)
     }
@@ -346,13 +445,7 @@ mod tests {
     /// and duplicates none — on a closed box and on a doubly periodic one.
     #[test]
     fn every_pair_is_visited_once_or_from_both_sides() {
-        for per in [
-            Periodicity::NONE,
-            Periodicity {
-                x: Some((0.0, 1.0)),
-                y: Some((0.0, 1.0)),
-            },
-        ] {
+        for per in CLOSED_AND_PERIODIC {
             let split = 1560; // the top row plays the walls
             let (grid, nl) = in_cell_order(lattice(40, 0.6), 0.08, &per, split);
             let mut h = HalfList::new();
@@ -396,40 +489,13 @@ mod tests {
     /// counts each particle's neighbours exactly, the same on 1 and 2 threads.
     #[test]
     fn stripes_of_cell_planes_cover_every_pair_in_3d() {
-        let n = 14;
-        let mut s = 4242u64;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let mut p = [Vec::new(), Vec::new(), Vec::new()];
-        for k in 0..n {
-            for j in 0..n {
-                for i in 0..n {
-                    for (axis, c) in [i, j, k].into_iter().enumerate() {
-                        p[axis].push((c as f64 + 0.5 + 0.5 * rnd()) / n as f64);
-                    }
-                }
-            }
-        }
+        let (n, p) = (14, cube());
         let r = 0.15;
         let per = [None, None, Some((0.0, 1.0))];
         let split = n * n * (n - 1);
         let mut grid = CellGrid::<3>::new();
         grid.bin_in([&p[0], &p[1], &p[2]], r, per, split);
-        let order = grid.cell_order().to_vec();
-        let perm: Vec<usize> = order
-            .iter()
-            .map(|&i| i as usize)
-            .filter(|&i| i < split)
-            .chain(order.iter().map(|&i| i as usize).filter(|&i| i >= split))
-            .collect();
-        let q: Vec<Vec<f64>> = p
-            .iter()
-            .map(|v| perm.iter().map(|&i| v[i]).collect())
-            .collect();
+        let q = renumbered(&grid, [&p[0], &p[1], &p[2]], split);
         let mut nl = NeighbourList::default();
         grid.build_split_in([&q[0], &q[1], &q[2]], r, per, split, &mut nl);
         assert!(grid.is_ordered());
@@ -446,6 +512,67 @@ mod tests {
             assert_eq!(one[a], nl.of(a).len() as u64, "particle {a}");
         }
         assert_eq!(one, sweep_counts(&h, split, 2));
+    }
+
+    /// The lists of every particle in two half lists are the same.
+    fn assert_same_lists(h: &HalfList, g: &HalfList) {
+        assert_eq!(h.len(), g.len());
+        assert_eq!(h.bounds, g.bounds, "stripes");
+        assert_eq!(h.pair_evaluations(), g.pair_evaluations());
+        for a in 0..h.len() {
+            assert_eq!(h.near(a), g.near(a), "near of {a}");
+            assert_eq!(h.far(a), g.far(a), "far of {a}");
+            assert_eq!(h.second(a), g.second(a), "walls of {a}");
+        }
+    }
+
+    /// Gathering each particle's list from the grid and splitting it at once (no full lists
+    /// stored) gives the lists the build from the full lists gives, in 2D (closed, doubly
+    /// periodic) and 3D (periodic in z, so with far pairs), with a wall group, also when
+    /// rebuilt into the same buffers; and it refuses particles out of cell order as that build
+    /// does. A wrong split (a lost wall, a near pair counted far, another particle's list)
+    /// shows as an unequal list.
+    #[test]
+    fn the_build_from_the_grid_equals_the_build_from_full_lists() {
+        for per in CLOSED_AND_PERIODIC {
+            let (split, r) = (1560, 0.08);
+            let (x, y) = lattice(40, 0.6);
+            let mut grid = CellGrid::new();
+            grid.bin(&x, &y, r, &per, split);
+            let q = renumbered(&grid, [&x, &y], split);
+            let (x, y) = (&q[0], &q[1]);
+            let mut nl = NeighbourList::default();
+            grid.build_split(x, y, r, &per, split, &mut nl);
+            let (mut h, mut g) = (HalfList::new(), HalfList::new());
+            assert!(h.build(&nl, split, |a| grid.row_of(a)));
+            assert!(g.build_from_grid(&grid, [x, y], split));
+            assert!(h.stripes() >= 3 && h.pair_evaluations() > 10 * split);
+            assert_same_lists(&h, &g);
+            assert!(g.build_from_grid(&grid, [x, y], split));
+            assert_same_lists(&h, &g);
+        }
+        let (r, per, split, p) = (0.15, [None, None, Some((0.0, 1.0))], 14 * 14 * 13, cube());
+        let mut grid = CellGrid::<3>::new();
+        grid.bin_in([&p[0], &p[1], &p[2]], r, per, split);
+        let q = renumbered(&grid, [&p[0], &p[1], &p[2]], split);
+        let pos = [&q[0][..], &q[1][..], &q[2][..]];
+        let mut nl = NeighbourList::default();
+        grid.build_split_in(pos, r, per, split, &mut nl);
+        let (mut h, mut g) = (HalfList::new(), HalfList::new());
+        assert!(h.build(&nl, split, |a| grid.slab_of(a)));
+        assert!(g.build_from_grid(&grid, pos, split));
+        assert!((0..split).any(|a| !g.far(a).is_empty()), "far pairs");
+        assert_same_lists(&h, &g);
+        // Out of cell order: refused, and empty.
+        let (x, y) = lattice(10, 0.0);
+        let (xr, yr): (Vec<f64>, Vec<f64>) = (
+            x.iter().rev().copied().collect(),
+            y.iter().rev().copied().collect(),
+        );
+        let mut grid = CellGrid::new();
+        grid.bin(&xr, &yr, 0.25, &Periodicity::NONE, xr.len());
+        assert!(!g.build_from_grid(&grid, [&xr, &yr], xr.len()));
+        assert!(g.is_empty() && g.pair_evaluations() == 0);
     }
 
     /// Particles out of cell order: the build refuses rather than produce lists whose writes

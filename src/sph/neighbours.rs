@@ -234,6 +234,10 @@ pub struct CellGrid<const D: usize = 2> {
     side: [f64; D],
     /// Whether each axis is periodic (the 3^D block wraps there).
     wrap: [bool; D],
+    /// Period of each axis (0 on a closed one: the minimum image is then the identity), m.
+    period: [f64; D],
+    /// The binning radius squared: the lists' reach, m².
+    reach2: f64,
     dims: [usize; D],
     /// `cell_start[c]..cell_start[c + 1]` indexes `sorted` for cell c.
     cell_start: Vec<u32>,
@@ -261,6 +265,8 @@ impl<const D: usize> Default for CellGrid<D> {
             cell: 0.0,
             side: [0.0; D],
             wrap: [false; D],
+            period: [0.0; D],
+            reach2: 0.0,
             dims: [0; D],
             cell_start: Vec::new(),
             sorted: Vec::new(),
@@ -291,7 +297,7 @@ struct ChunkBuf {
 const HEADROOM: f64 = 0.5;
 
 /// Reserves [`HEADROOM`] beyond the current length.
-fn add_headroom(v: &mut Vec<u32>) {
+pub(crate) fn add_headroom(v: &mut Vec<u32>) {
     v.reserve((v.len() as f64 * HEADROOM) as usize);
 }
 
@@ -474,6 +480,8 @@ impl<const D: usize> CellGrid<D> {
         self.cell = side.iter().copied().fold(f64::INFINITY, f64::min);
         self.side = side;
         self.wrap = per.map(|p| p.is_some());
+        self.period = per.map(|p| p.map_or(0.0, |(_, l)| l));
+        self.reach2 = radius * radius;
         let ncell: usize = dims.iter().product();
         self.cell_of.resize(n, 0);
         let cell_of = &mut self.cell_of;
@@ -531,15 +539,81 @@ impl<const D: usize> CellGrid<D> {
             "every coordinate array must have the same length"
         );
         self.bin_in(pos, radius, per, split);
-        let split = self.split;
-        let r2 = radius * radius;
-        let dims = self.dims;
-        let wrap = per.map(|p| p.is_some());
-        let ordered = self.ordered;
-        // Minimum image per axis, resolved once (period 0: the identity), as in [`MinImage`].
-        let l = per.map(|p| p.map_or(0.0, |(_, l)| l));
-        let half = l.map(|l| 0.5 * l);
+        self.lists_from(pos, 0, out);
+    }
 
+    /// Appends to `out` the neighbours of particle `a` at the last binning (positions `pos`,
+    /// the ones binned): the particles closer than the binning radius, by the minimum image,
+    /// self excluded, in ascending index order; a first-group particle's list holds both
+    /// groups, a second-group particle's the first group only. `scratch` is where candidates
+    /// are sorted when the particles are not in cell order. What [`CellGrid::lists_from`]
+    /// stores as a's list, one particle at a time (the half lists gather through it).
+    #[inline]
+    pub fn neighbours_of(
+        &self,
+        pos: [&[f64]; D],
+        a: usize,
+        out: &mut Vec<u32>,
+        scratch: &mut Vec<u32>,
+    ) {
+        let (l, r2) = (self.period, self.reach2);
+        let half = l.map(|l| 0.5 * l);
+        // Candidates go straight into `out` when they come out ascending, else via scratch.
+        let list: &mut Vec<u32> = if self.ordered {
+            out
+        } else {
+            scratch.clear();
+            scratch
+        };
+        let c = self.cell_of[a] as usize;
+        let block = Block::<D>::around(c, self.dims, self.wrap);
+        let xa: [f64; D] = std::array::from_fn(|k| pos[k][a]);
+        // Branch-free append: every candidate is written, the length advances only for a
+        // neighbour (about 1 candidate in 3 is one: a test would mispredict).
+        let visit = |range: &[u32], list: &mut Vec<u32>| {
+            let base = list.len();
+            list.resize(base + range.len(), 0);
+            let mut len = base;
+            for &b in range {
+                let bu = b as usize;
+                let d = select_image(xa[0] - pos[0][bu], l[0], half[0]);
+                let mut d2 = d * d;
+                for k in 1..D {
+                    let d = select_image(xa[k] - pos[k][bu], l[k], half[k]);
+                    d2 += d * d;
+                }
+                list[len] = b;
+                len += ((d2 < r2) & (bu != a)) as usize;
+            }
+            list.truncate(len);
+        };
+        // First group, then (for first-group particles) the second group, each over the
+        // block's cells in ascending cell order.
+        for &cell in block.cells() {
+            let s = self.cell_start[cell] as usize;
+            visit(&self.sorted[s..s + self.cell_first[cell] as usize], list);
+        }
+        if a < self.split {
+            for &cell in block.cells() {
+                let s = self.cell_start[cell] as usize + self.cell_first[cell] as usize;
+                let e = self.cell_start[cell + 1] as usize;
+                visit(&self.sorted[s..e], list);
+            }
+        }
+        if !self.ordered {
+            scratch.sort_unstable();
+            out.extend_from_slice(scratch);
+        }
+    }
+
+    /// Builds into `out` the neighbour lists ([`CellGrid::neighbours_of`]) of the particles
+    /// from `from` on at the last binning (positions `pos`, the ones binned); the lists of the
+    /// particles before `from` are left empty (a fluid scene whose half lists hold the fluid's
+    /// neighbours needs only the walls' lists). In parallel over fixed chunks, concatenated in
+    /// particle order: the same lists on any number of threads.
+    pub fn lists_from(&mut self, pos: [&[f64]; D], from: usize, out: &mut NeighbourList) {
+        let n = pos[0].len();
+        assert_eq!(n, self.cell_of.len(), "positions must be the ones binned");
         let mut chunks = std::mem::take(&mut self.chunks);
         chunks.resize_with(n.div_ceil(CHUNK), ChunkBuf::default);
         let grid = &*self;
@@ -556,55 +630,12 @@ impl<const D: usize> CellGrid<D> {
             idx.clear();
             for a in start..end {
                 let before = idx.len();
-                // Candidates go straight into idx when they come out ascending, else via scratch.
-                let list: &mut Vec<u32> = if ordered { idx } else { scratch };
-                if !ordered {
-                    list.clear();
+                if a >= from {
+                    grid.neighbours_of(pos, a, idx, scratch);
                 }
-                let c = grid.cell_of[a] as usize;
-                let block = Block::<D>::around(c, dims, wrap);
-                let xa: [f64; D] = std::array::from_fn(|k| pos[k][a]);
-                // Branch-free append: every candidate is written, the length advances only
-                // for a neighbour (about 1 candidate in 3 is one: a test would mispredict).
-                let visit = |range: &[u32], list: &mut Vec<u32>| {
-                    let base = list.len();
-                    list.resize(base + range.len(), 0);
-                    let mut len = base;
-                    for &b in range {
-                        let bu = b as usize;
-                        let d = select_image(xa[0] - pos[0][bu], l[0], half[0]);
-                        let mut d2 = d * d;
-                        for k in 1..D {
-                            let d = select_image(xa[k] - pos[k][bu], l[k], half[k]);
-                            d2 += d * d;
-                        }
-                        list[len] = b;
-                        len += ((d2 < r2) & (bu != a)) as usize;
-                    }
-                    list.truncate(len);
-                };
-                // First group, then (for first-group particles) the second group, each over
-                // the block's cells in ascending cell order.
-                for &cell in block.cells() {
-                    let s = grid.cell_start[cell] as usize;
-                    visit(&grid.sorted[s..s + grid.cell_first[cell] as usize], list);
-                }
-                if a < split {
-                    for &cell in block.cells() {
-                        let s = grid.cell_start[cell] as usize + grid.cell_first[cell] as usize;
-                        let e = grid.cell_start[cell + 1] as usize;
-                        visit(&grid.sorted[s..e], list);
-                    }
-                }
-                if ordered {
-                    counts.push((idx.len() - before) as u32);
-                } else {
-                    scratch.sort_unstable();
-                    counts.push(scratch.len() as u32);
-                    idx.extend_from_slice(scratch);
-                }
+                counts.push((idx.len() - before) as u32);
             }
-            if !*sized {
+            if !*sized && end > from {
                 add_headroom(idx);
                 add_headroom(scratch);
                 *sized = true;

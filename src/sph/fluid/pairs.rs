@@ -9,7 +9,10 @@
 //!
 //! What a pair needs of neighbour b is packed in one record ([`Nb`], [`Cb`]) filled once per
 //! evaluation, so a pair costs one bounds check and one or two cache lines (particles are
-//! renumbered in cell order, so the records of a neighbourhood are close in memory).
+//! renumbered in cell order, so the records of a neighbourhood are close in memory). What only
+//! some plans read (the artificial stress, the walls' no-slip velocity) is kept out of the record
+//! in [`Extra`]: a 3D record is 13 numbers rather than 25, and the pair loops stream about half
+//! the bytes.
 //!
 //! Divisions are the costliest arithmetic in the loop; each pair shares two: one for 1/r and
 //! 1/(r² + ε²) together, one for 1/(ρ_a + ρ_b) (the density-weighted pressure of Hu & Adams, the
@@ -36,15 +39,14 @@ use rayon::prelude::*;
 /// Taylor–Green 100² 0.97 → 0.35 %, 50² 0.82 → 0.74 % (`tait validate`, `tait run`).
 pub(crate) const EPS2_OVER_H2: f64 = 1e-4;
 
-/// A neighbour as the momentum loop sees it (D = 2 or 3 dimensions).
+/// A neighbour as the momentum loop sees it (D = 2 or 3 dimensions): what every plan reads.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Nb<const D: usize = 2> {
     /// Position, m.
     pub x: [f64; D],
-    /// Kinematic velocity (fluid: v; wall: its prescribed velocity), m/s.
+    /// Kinematic velocity (fluid: v; wall: its prescribed velocity), m/s. The viscous term of a
+    /// fluid neighbour sees it too; a wall's is in [`Extra::wall_vn`].
     pub v: [f64; D],
-    /// Velocity the viscous term sees (fluid: v; wall: the no-slip 2v_w − ṽ of Adami 2012), m/s.
-    pub vn: [f64; D],
     /// Density, kg/m³; pressure, Pa; volume, m^D; mass, kg (per unit depth in 2D).
     pub rho: f64,
     pub p: f64,
@@ -54,10 +56,20 @@ pub(crate) struct Nb<const D: usize = 2> {
     pub inv_mass: f64,
     /// p/ρ², Pa·m⁶/kg² (symmetric pressure form).
     pub p_rho2: f64,
-    /// Transport-velocity artificial stress A = ρ v ⊗ (ṽ − v), Pa (zero for walls).
-    pub stress: [[f64; D]; D],
-    /// 1 for fluid, 0 for walls: the artificial-stress term is fluid–fluid only.
-    pub fluid: f64,
+}
+
+/// What the momentum loop reads of particles beyond their [`Nb`] records, for the plans that
+/// have the term: kept apart so that the record every pair loads stays small.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Extra<'a, const D: usize = 2> {
+    /// Transport-velocity artificial stress A = ρ v ⊗ (ṽ − v) of each fluid particle, Pa
+    /// (Adami et al. 2013, Eq. 4; fluid–fluid pairs only); read only with `TVF`.
+    pub stress: &'a [Stress<D>],
+    /// The velocity the viscous term sees of each wall, by wall number (Adami et al. 2012's
+    /// no-slip 2v_w − ṽ; seed walls their own velocity), m/s; read only with `VISC`.
+    pub wall_vn: &'a [[f64; D]],
+    /// Fluid particles: wall b's velocity is `wall_vn[b − n_fluid]`.
+    pub n_fluid: usize,
 }
 
 impl<const D: usize> Default for Nb<D> {
@@ -65,15 +77,12 @@ impl<const D: usize> Default for Nb<D> {
         Self {
             x: [0.0; D],
             v: [0.0; D],
-            vn: [0.0; D],
             rho: 0.0,
             p: 0.0,
             vol: 0.0,
             mass: 0.0,
             inv_mass: 0.0,
             p_rho2: 0.0,
-            stress: [[0.0; D]; D],
-            fluid: 0.0,
         }
     }
 }
@@ -182,10 +191,11 @@ pub(crate) fn momentum<
     k: &K,
     c: &MomentumConsts<D>,
     nbs: &[Nb<D>],
+    ex: &Extra<D>,
     nl: &NeighbourList,
     deriv: &mut [Deriv<D>],
 ) {
-    momentum_with::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, false>(k, c, nbs, nl, deriv);
+    momentum_with::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, false>(k, c, nbs, ex, nl, deriv);
 }
 
 /// [`momentum`] with the continuity equation fused in, as [`momentum_half_fused`] (the gather
@@ -202,10 +212,11 @@ pub(crate) fn momentum_fused<
     k: &K,
     c: &MomentumConsts<D>,
     nbs: &[Nb<D>],
+    ex: &Extra<D>,
     nl: &NeighbourList,
     deriv: &mut [Deriv<D>],
 ) {
-    momentum_with::<K, D, VISC, AV, false, SHIFT, SYM, PER, true>(k, c, nbs, nl, deriv);
+    momentum_with::<K, D, VISC, AV, false, SHIFT, SYM, PER, true>(k, c, nbs, ex, nl, deriv);
 }
 
 fn momentum_with<
@@ -222,27 +233,29 @@ fn momentum_with<
     k: &K,
     c: &MomentumConsts<D>,
     nbs: &[Nb<D>],
+    ex: &Extra<D>,
     nl: &NeighbourList,
     deriv: &mut [Deriv<D>],
 ) {
     let (mform, sform) = (!SYM || VISC || TVF, SYM || AV);
+    let nf = ex.n_fluid;
     deriv
         .par_iter_mut()
         .with_min_len(64)
         .enumerate()
         .for_each(|(a, d)| {
-            let me = &nbs[a];
             let mut acc = MomentumAcc::<D>::default();
             let mut dr = [0.0; 2];
+            // The list is ascending and walls are numbered after the fluid: its fluid part,
+            // then its walls, in the list's order.
+            let list = nl.of(a);
+            let (fluid, walls) = list.split_at(list.partition_point(|&b| (b as usize) < nf));
+            let forms = (mform, sform);
             gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(
-                k,
-                c,
-                nbs,
-                me,
-                nl.of(a),
-                (mform, sform),
-                &mut acc,
-                &mut dr,
+                k, c, nbs, ex, a, fluid, forms, &mut acc, &mut dr,
+            );
+            gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(
+                k, c, nbs, ex, a, walls, forms, &mut acc, &mut dr,
             );
             let [drho, drho_d] = dr;
             d.a = std::array::from_fn(|i| acc.a[i] + c.g_body[i]);
@@ -256,10 +269,10 @@ fn momentum_with<
         });
 }
 
-/// Adds to particle a's accumulators (`acc`; `dr` = dρ/dt and its δ-SPH part) the pairs of
-/// `list` within the support, a's side only: the gather loop's whole list, the half loop's far
-/// and wall neighbours (`WALL`: every b is a wall). `forms` = (mform, sform) of
-/// [`MomentumAcc::add_as`].
+/// Adds to fluid particle a's accumulators (`acc`; `dr` = dρ/dt and its δ-SPH part) the pairs
+/// of `list` within the support, a's side only: the gather loop's fluid and wall parts, the
+/// half loop's far and wall neighbours (`WALL`: every b is a wall, else every b is fluid).
+/// `forms` = (mform, sform) of [`MomentumAcc::add_as`].
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn gather<
@@ -277,23 +290,42 @@ fn gather<
     k: &K,
     c: &MomentumConsts<D>,
     nbs: &[Nb<D>],
-    me: &Nb<D>,
+    ex: &Extra<D>,
+    a: usize,
     list: &[u32],
     (mform, sform): (bool, bool),
     acc: &mut MomentumAcc<D>,
     dr: &mut [f64; 2],
 ) {
+    let me = &nbs[a];
+    let zero = [[0.0; D]; D];
+    let sa = if TVF { &ex.stress[a] } else { &zero };
     for &bb in list {
-        let nb = &nbs[bb as usize];
+        let b = bb as usize;
+        let nb = &nbs[b];
         debug_assert!(
-            !WALL || nb.fluid == 0.0,
-            "the wall specialisation was handed a fluid neighbour"
+            (b >= ex.n_fluid) == WALL,
+            "the wall specialisation was handed a fluid neighbour, or the fluid one a wall"
         );
         let Some((dx, r2)) = c.img.within::<PER>(c.density.rad2, &me.x, &nb.x) else {
             continue;
         };
+        // A wall's viscous velocity and a fluid neighbour's stress, only where the plan reads
+        // them (a wall's stress is never read: the term is fluid–fluid).
+        let vn = if WALL && VISC {
+            &ex.wall_vn[b - ex.n_fluid]
+        } else {
+            &nb.v
+        };
+        let sb = if TVF && !WALL { &ex.stress[b] } else { &zero };
         let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, CONT, false, WALL>(
-            k, c, me, nb, dx, r2,
+            k,
+            c,
+            me,
+            nb,
+            PairExtra { vn, sa, sb },
+            dx,
+            r2,
         );
         acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
         if CONT {
@@ -311,6 +343,7 @@ fn gather<
 /// with xb/m; ∇C_a += V_b·xg, ∇C_b −= V_a·xg. Each part comes from the `physics/` coefficient
 /// with its particle factor set to 1 (m_a = 1 for the 1/m_a forms, m_b = 1 for the m_b forms,
 /// V_b = 1 for shifting), so the formulas stay those the unit tests check.
+/// [`momentum_pair`] reads what it needs of [`Extra`] in a [`PairExtra`].
 #[derive(Debug, Clone, Copy)]
 struct MomentumPair<const D: usize> {
     xm: [f64; D],
@@ -325,6 +358,19 @@ struct MomentumPair<const D: usize> {
     /// Verlet scheme lags them one level.
     dm: [f64; D],
     ds: [f64; D],
+}
+
+/// An artificial stress tensor, Pa.
+type Stress<const D: usize> = [[f64; D]; D];
+
+/// What [`momentum_pair`] reads of [`Extra`] for one pair (a, b).
+#[derive(Debug, Clone, Copy)]
+struct PairExtra<'a, const D: usize> {
+    /// The velocity the viscous term sees of b (fluid: its v; wall: [`Extra::wall_vn`]), m/s.
+    vn: &'a [f64; D],
+    /// The artificial stresses of a and b, Pa (zeros unless `TVF`).
+    sa: &'a Stress<D>,
+    sb: &'a Stress<D>,
 }
 
 #[inline(always)]
@@ -344,6 +390,7 @@ fn momentum_pair<
     c: &MomentumConsts<D>,
     me: &Nb<D>,
     nb: &Nb<D>,
+    PairExtra { vn, sa, sb }: PairExtra<D>,
     d: [f64; D],
     r2: f64,
 ) -> MomentumPair<D> {
@@ -378,7 +425,7 @@ fn momentum_pair<
     }
     if VISC {
         let cv = visc::coefficient(1.0, vv, c.nu, me.rho, nb.rho, inv_rs, fw * r2, inv_r2e);
-        let f: [f64; D] = std::array::from_fn(|i| cv * (me.v[i] - nb.vn[i]));
+        let f: [f64; D] = std::array::from_fn(|i| cv * (me.v[i] - vn[i]));
         for i in 0..D {
             out.xm[i] += f[i];
         }
@@ -390,9 +437,9 @@ fn momentum_pair<
         let cb = tvf::background(1.0, vv, c.pb);
         out.xb = g.map(|gi| cb * gi);
         if !WALL {
-            let f = tvf::stress_force(1.0, vv, &me.stress, &nb.stress, g);
+            let f = tvf::stress_force(1.0, vv, sa, sb, g);
             for i in 0..D {
-                out.xm[i] += nb.fluid * f[i];
+                out.xm[i] += f[i];
             }
         }
     }
@@ -416,7 +463,7 @@ fn momentum_pair<
         let u: [f64; D] = if WALL {
             me.v
         } else {
-            std::array::from_fn(|i| me.v[i] - nb.fluid * nb.v[i])
+            std::array::from_fn(|i| me.v[i] - nb.v[i])
         };
         let vg = dot(&u, &g);
         let (a, b) = (
@@ -430,7 +477,7 @@ fn momentum_pair<
                 mass: nb.mass,
                 rho: nb.rho,
                 vol: nb.vol,
-                fluid: nb.fluid,
+                fluid: if WALL { 0.0 } else { 1.0 },
             },
         );
         let dc = &c.density;
@@ -556,10 +603,11 @@ pub(crate) fn momentum_half<
     k: &K,
     c: &MomentumConsts<D>,
     nbs: &[Nb<D>],
+    ex: &Extra<D>,
     half: &HalfList,
     deriv: &mut [Deriv<D>],
 ) {
-    momentum_half_with::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, false>(k, c, nbs, half, deriv);
+    momentum_half_with::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, false>(k, c, nbs, ex, half, deriv);
 }
 
 /// [`momentum_half`] with the continuity equation (and δ-SPH) fused in: one traversal sets
@@ -579,10 +627,11 @@ pub(crate) fn momentum_half_fused<
     k: &K,
     c: &MomentumConsts<D>,
     nbs: &[Nb<D>],
+    ex: &Extra<D>,
     half: &HalfList,
     deriv: &mut [Deriv<D>],
 ) {
-    momentum_half_with::<K, D, VISC, AV, false, SHIFT, SYM, PER, true>(k, c, nbs, half, deriv);
+    momentum_half_with::<K, D, VISC, AV, false, SHIFT, SYM, PER, true>(k, c, nbs, ex, half, deriv);
 }
 
 fn momentum_half_with<
@@ -599,6 +648,7 @@ fn momentum_half_with<
     k: &K,
     c: &MomentumConsts<D>,
     nbs: &[Nb<D>],
+    ex: &Extra<D>,
     half: &HalfList,
     deriv: &mut [Deriv<D>],
 ) {
@@ -616,8 +666,10 @@ fn momentum_half_with<
             d.drho_d = 0.0;
         }
     });
+    let zero = [[0.0; D]; D];
     let step = |a: usize, win: &mut [Deriv<D>], off: usize| {
         let me = &nbs[a];
+        let sa = if TVF { &ex.stress[a] } else { &zero };
         let da = &win[a - off];
         let mut acc = MomentumAcc {
             a: da.a,
@@ -632,8 +684,15 @@ fn momentum_half_with<
             let Some((dx, r2)) = c.img.within::<PER>(c.density.rad2, &me.x, &nb.x) else {
                 continue;
             };
+            let sb = if TVF { &ex.stress[b] } else { &zero };
             let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, CONT, true, false>(
-                k, c, me, nb, dx, r2,
+                k,
+                c,
+                me,
+                nb,
+                PairExtra { vn: &nb.v, sa, sb },
+                dx,
+                r2,
             );
             acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
             let db = &mut win[b - off];
@@ -656,16 +715,16 @@ fn momentum_half_with<
             (db.a, db.ab, db.gc) = (other.a, other.ab, other.gc);
         }
         // Far fluid neighbours, then walls (`WALL`: the fluid-only terms, artificial stress
-        // and δ-SPH, are left out at compile time instead of multiplied by `fluid` = 0).
+        // and δ-SPH, are left out at compile time).
         let mut dr = [drho, drho_d];
         let forms = (mform, sform);
         let far = half.far(a);
         gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(
-            k, c, nbs, me, far, forms, &mut acc, &mut dr,
+            k, c, nbs, ex, a, far, forms, &mut acc, &mut dr,
         );
         let walls = half.second(a);
         gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(
-            k, c, nbs, me, walls, forms, &mut acc, &mut dr,
+            k, c, nbs, ex, a, walls, forms, &mut acc, &mut dr,
         );
         let [drho, drho_d] = dr;
         let da = &mut win[a - off];

@@ -4,16 +4,15 @@
 
 use super::pairs::{
     continuity, continuity_half, momentum, momentum_fused, momentum_half, momentum_half_fused,
-    summation, summation_half, Cb, ContinuityConsts, MomentumConsts, Nb, EPS2_OVER_H2,
+    summation, summation_half, Cb, ContinuityConsts, Extra, MomentumConsts, Nb, EPS2_OVER_H2,
 };
 use super::{Compiled, FluidError, FluidParams, FluidProblem, Plan, PressureForm, WallMode};
 use crate::const_bools;
 use crate::sph::boundary::adami2012_wall::{self, WallInputs, WallState};
 use crate::sph::boundary::seed_reflect::{self, Aabb};
-use crate::sph::half_list::HalfList;
 use crate::sph::integrate::{verlet, System};
 use crate::sph::kernel::{dot, norm2, Dim, Kernel};
-use crate::sph::neighbours::{Axes, CellGrid, NeighbourList, Periodic};
+use crate::sph::neighbours::{Axes, Periodic};
 use crate::sph::physics::{
     adami2013_transport_velocity as tvf, delta_sph::Hydrostatic, lind2012_shifting as shifting,
     tait_eos::TaitEos,
@@ -22,7 +21,10 @@ use crate::sph::snapshot::{Field, ParticleKind, Snapshot};
 use crate::with_kernel;
 use rayon::prelude::*;
 
+mod lists;
 mod state;
+
+use lists::Lists;
 pub use state::FluidState;
 
 /// Smallest share of an elementwise pass a rayon task takes (below it, splitting costs more
@@ -96,22 +98,23 @@ pub struct FluidSim<const D: usize = 2> {
     rho0: Vec<f64>,
     /// dρ/dt of seed-mode boundary particles, by wall number.
     wall_drho: Vec<f64>,
-    grid: CellGrid<D>,
-    pub(crate) nl: NeighbourList,
-    /// Half lists of the fluid particles for the pair-once loops, valid when `half_ok`.
-    half: HalfList,
-    half_ok: bool,
+    /// The cell grid, the half lists and the full lists the half lists do not cover.
+    lists: Lists<D>,
     /// Fluid positions at the last neighbour rebuild (the Verlet skin's reference), m.
     xb: [Vec<f64>; D],
-    /// Whether `nl` is valid for the current particle numbering.
+    /// Whether `lists` are valid for the current particle numbering.
     built: bool,
     /// Neighbour rebuilds so far.
     pub(crate) rebuilds: u64,
     /// Scratch for renumbering: the permutation and the cycle marks.
     perm: Vec<u32>,
     done: Vec<bool>,
-    /// Per-evaluation neighbour records of the pair loops (fluid then walls).
+    /// Per-evaluation neighbour records of the pair loops (fluid then walls), and what only
+    /// some plans read ([`Extra`]): the fluid's artificial stress (transport velocity), the
+    /// walls' viscous velocity (viscosity); empty when the plan has not the term.
     nbs: Vec<Nb<D>>,
+    stress: Vec<[[f64; D]; D]>,
+    wall_vn: Vec<[f64; D]>,
     cbs: Vec<Cb<D>>,
     /// Positions packed per particle for the summation-density loop, m.
     pos: Vec<[f64; D]>,
@@ -257,10 +260,7 @@ impl<const D: usize> FluidSim<D> {
             v0: fluid_zeros(),
             rho0: vec![0.0; n],
             wall_drho: vec![0.0; n - nf],
-            grid: CellGrid::new(),
-            nl: NeighbourList::default(),
-            half: HalfList::new(),
-            half_ok: false,
+            lists: Lists::default(),
             xb: fluid_zeros(),
             volume0: 0.0,
             built: false,
@@ -268,6 +268,8 @@ impl<const D: usize> FluidSim<D> {
             perm: Vec::with_capacity(n),
             done: Vec::with_capacity(n),
             nbs: vec![Nb::default(); n],
+            stress: Vec::new(),
+            wall_vn: Vec::new(),
             pos: Vec::with_capacity(n),
             cbs: vec![Cb::default(); n],
             reflections: 0,
@@ -304,7 +306,7 @@ impl<const D: usize> FluidSim<D> {
     /// Whether the pair loops run over half lists ([`FluidParams::half_pairs`] and particles in
     /// cell order at the last rebuild).
     pub fn uses_half_lists(&self) -> bool {
-        self.half_ok
+        self.lists.half_ok
     }
 
     /// Neighbour-list rebuilds so far (with a Verlet skin, fewer than evaluations).
@@ -427,23 +429,16 @@ impl<const D: usize> FluidSim<D> {
         let nf = self.nf;
         let axes = self.axes();
         if self.params.reorder {
-            self.grid
+            self.lists
+                .grid
                 .bin_in(self.x.each_ref().map(|a| a.as_slice()), reach, axes, nf);
-            if !self.grid.is_ordered() {
+            if !self.lists.grid.is_ordered() {
                 self.renumber();
             }
         }
-        self.grid.build_split_in(
-            self.x.each_ref().map(|a| a.as_slice()),
-            reach,
-            axes,
-            nf,
-            &mut self.nl,
-        );
-        self.half_ok = self.params.half_pairs && {
-            let grid = &self.grid;
-            self.half.build(&self.nl, nf, |a| grid.slab_of(a))
-        };
+        let pos = self.x.each_ref().map(|a| a.as_slice());
+        self.lists
+            .build(pos, reach, axes, nf, self.params.half_pairs);
         for k in 0..D {
             self.xb[k].copy_from_slice(&self.x[k][..nf]);
         }
@@ -455,7 +450,7 @@ impl<const D: usize> FluidSim<D> {
     /// binning; every per-particle array follows, `id` keeps the caller's numbering.
     fn renumber(&mut self) {
         let nf = self.nf;
-        let order = self.grid.cell_order();
+        let order = self.lists.grid.cell_order();
         self.perm.clear();
         self.perm
             .extend(order.iter().filter(|&&i| (i as usize) < nf));
@@ -497,7 +492,7 @@ impl<const D: usize> FluidSim<D> {
             self.rebuild(self.reach(k));
         }
         let per = self.per;
-        let nl = &self.nl;
+        let nl = &self.lists.nl;
         let x = &self.x;
 
         // Density and volume.
@@ -508,8 +503,8 @@ impl<const D: usize> FluidSim<D> {
             self.pos.extend((0..n).map(|i| at(x, i)));
             let (pos, img) = (&self.pos, per.min_image());
             let (vol_f, rho_f) = (&mut self.vol[..nf], &mut self.rho[..nf]);
-            if self.half_ok {
-                let half = &self.half;
+            if self.lists.half_ok {
+                let half = &self.lists.half;
                 const_bools!(summation_half, [K, D], (k, &img, pos, mass, half, vol_f, rho_f); per.is_periodic());
             } else {
                 const_bools!(summation, [K, D], (k, &img, pos, mass, nl, vol_f, rho_f); per.is_periodic());
@@ -575,28 +570,28 @@ impl<const D: usize> FluidSim<D> {
         let (v, tv) = (&self.v, &self.tv);
         let (mass, rho, p, vol, walls) = (&self.mass, &self.rho, &self.p, &self.vol, &self.walls);
         let wall_v = &self.wall_v;
-        let tvf_on = plan.transport_velocity;
         self.nbs.par_iter_mut().enumerate().for_each(|(i, r)| {
-            let fluid = i < nf;
-            let vi = if fluid { at(v, i) } else { wall_v[i - nf] };
             *r = Nb {
                 x: at(x, i),
-                v: vi,
-                vn: if fluid { vi } else { walls[i - nf].v_noslip },
+                v: if i < nf { at(v, i) } else { wall_v[i - nf] },
                 rho: rho[i],
                 p: p[i],
                 vol: vol[i],
                 mass: mass[i],
                 inv_mass: 1.0 / mass[i],
                 p_rho2: p[i] / (rho[i] * rho[i]),
-                stress: if fluid && tvf_on {
-                    tvf::stress(rho[i], vi, at(tv, i))
-                } else {
-                    [[0.0; D]; D]
-                },
-                fluid: if fluid { 1.0 } else { 0.0 },
             };
         });
+        if plan.transport_velocity {
+            self.stress.resize(nf, [[0.0; D]; D]);
+            self.stress.par_iter_mut().enumerate().for_each(|(i, s)| {
+                *s = tvf::stress(rho[i], at(v, i), at(tv, i));
+            });
+        }
+        if plan.viscosity {
+            self.wall_vn.clear();
+            self.wall_vn.extend(walls.iter().map(|w| w.v_noslip));
+        }
         let consts = MomentumConsts {
             img: per.min_image(),
             eps2: EPS2_OVER_H2 * prm.h * prm.h,
@@ -614,7 +609,12 @@ impl<const D: usize> FluidSim<D> {
         // or gather); seed walls then take theirs from the continuity loop.
         let rates_here = plan.verlet_density;
         let seed_walls_rate = rates_here && !plan.adami_walls && nf < n;
-        let (nbs, deriv, half) = (&self.nbs, &mut self.deriv, &self.half);
+        let (nbs, deriv, half) = (&self.nbs, &mut self.deriv, &self.lists.half);
+        let extra = Extra {
+            stress: &self.stress,
+            wall_vn: &self.wall_vn,
+            n_fluid: nf,
+        };
         // The loop (half lists or gather) with the plan's terms as const generics; the fused
         // loops (Verlet) have no transport-velocity flag.
         macro_rules! planned {
@@ -622,7 +622,7 @@ impl<const D: usize> FluidSim<D> {
                 const_bools!(
                     $f,
                     [K, D],
-                    (k, &consts, nbs, $lists, deriv);
+                    (k, &consts, nbs, &extra, $lists, deriv);
                     plan.viscosity,
                     plan.artificial_viscosity,
                     $($flag,)*
@@ -633,7 +633,7 @@ impl<const D: usize> FluidSim<D> {
             };
         }
         let tvf = plan.transport_velocity;
-        match (rates_here, self.half_ok) {
+        match (rates_here, self.lists.half_ok) {
             (true, true) => planned!(momentum_half_fused, half),
             (true, false) => planned!(momentum_fused, nl),
             (false, true) => planned!(momentum_half, half, tvf),
@@ -699,7 +699,7 @@ impl<const D: usize> FluidSim<D> {
         let n = self.x[0].len();
         let nf = self.nf;
         let per = self.per;
-        let nl = &self.nl;
+        let nl = &self.lists.nl;
         // Fluid particles move with their advection velocity ṽ (= v without transport velocity).
         let (x, tv) = (&self.x, &self.tv);
         let (mass, rho, vol) = (&self.mass, &self.rho, &self.vol);
@@ -715,12 +715,12 @@ impl<const D: usize> FluidSim<D> {
             };
         });
         let consts = self.continuity_consts(k);
-        let (cbs, deriv, half) = (&self.cbs, &mut self.deriv, &self.half);
+        let (cbs, deriv, half) = (&self.cbs, &mut self.deriv, &self.lists.half);
         let (delta, grav) = (
             self.plan.delta_sph,
             self.plan.gravity && self.plan.delta_sph,
         );
-        if self.half_ok {
+        if self.lists.half_ok {
             const_bools!(continuity_half, [K, D], (k, &consts, cbs, half, deriv); delta, grav, per.is_periodic());
         } else {
             const_bools!(continuity, [K, D], (k, &consts, cbs, nl, deriv); delta, grav, per.is_periodic());

@@ -314,17 +314,14 @@ impl<const D: usize> FluidSim<D> {
         for k in 0..D {
             b[k][..nf].copy_from_slice(&self.xb[k]);
         }
-        self.grid.build_split_in(
+        let (axes, half_pairs) = (self.axes(), self.params.half_pairs);
+        self.lists.build(
             b.each_ref().map(|a| a.as_slice()),
             reach,
-            self.axes(),
+            axes,
             nf,
-            &mut self.nl,
+            half_pairs,
         );
-        self.half_ok = self.params.half_pairs && {
-            let grid = &self.grid;
-            self.half.build(&self.nl, nf, |a| grid.slab_of(a))
-        };
         self.built = true;
     }
 }
