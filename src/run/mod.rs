@@ -262,13 +262,15 @@ impl Scheme {
     /// |---------------|----------------------|-----------|-----------|-----------------------|
     /// | heat, direct  | `heat_plate` 200/400 | 42 436 / 164 836 | 40 548 / 135 628 KiB | 795 B, 7.8 MB |
     /// | heat, march   | same, `"march"`      | 42 436 / 164 836 | 40 836 / 135 844 KiB | 795 B, 8.1 MB |
-    /// | fluid (WCSPH) | `lid_driven_cavity` 100/200 | 11 236 / 42 436 | 31 392 / 90 052 KiB | 1 925 B, 10.5 MB |
-    /// | fluid, 3D     | `beltrami` 24/40     | 13 824 / 64 000 | 102 008 / 437 520 KiB | 6 847 B, 9.8 MB |
-    /// | fluid, 3D     | `hydrostatic_tank_3d` 24/40 | 24 300 / 90 988 | 106 136 / 435 728 KiB | 5 061 B |
+    /// | fluid (WCSPH) | `lid_driven_cavity` 100/200 | 11 236 / 42 436 | 32 152 / 67 432 KiB | 1 158 B, 19.9 MB |
+    /// | fluid, 3D     | `beltrami` 24/40     | 13 824 / 64 000 | 40 748 / 125 384 KiB | 1 727 B, 17.9 MB |
+    /// | fluid, 3D     | `hydrostatic_tank_3d` 24/40 | 24 300 / 90 988 | 50 744 / 160 016 KiB | 1 678 B, 11.2 MB |
     ///
-    /// (3D, measured 2026-12-20: the pair records of ~140 neighbours a particle dominate.)
-    /// The figures below round these up (a longer run adds nothing per particle: the arrays are
-    /// allocated before the first step, `tests/no_alloc.rs`).
+    /// (Fluid rows measured 2026-12-22, after the neighbour lists were stored once: the half
+    /// lists of ~70 neighbours a fluid particle dominate.) The figures below round these up. A
+    /// whole run can peak above its first steps (what grows is not yet traced): the 3D dam
+    /// break, 309 371 particles, peaked at 430 MB after 2 steps and 515 MB (503 344 KiB,
+    /// 1 666 B a particle) over its 234, under the 3D figure's 608 MB.
     fn memory(self) -> (u64, u64) {
         match self {
             Scheme::HeatDirect => MEM_HEAT_DIRECT,
@@ -324,8 +326,8 @@ impl Scheme {
 /// (bytes per particle, fixed bytes) of peak resident memory; see [`Scheme::memory`].
 const MEM_HEAT_DIRECT: (u64, u64) = (800, 8_000_000);
 const MEM_HEAT_MARCH: (u64, u64) = (800, 8_500_000);
-const MEM_FLUID: (u64, u64) = (1950, 11_000_000);
-const MEM_FLUID_3D: (u64, u64) = (7000, 11_000_000);
+const MEM_FLUID: (u64, u64) = (1250, 21_000_000);
+const MEM_FLUID_3D: (u64, u64) = (1900, 20_000_000);
 
 /// Estimated peak resident memory of a run of `particles` (fluid + boundary), bytes.
 pub(crate) fn memory_bytes(scheme: Scheme, particles: u64) -> u64 {
