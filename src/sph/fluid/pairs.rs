@@ -11,8 +11,7 @@
 //! evaluation, so a pair costs one bounds check and one or two cache lines (particles are
 //! renumbered in cell order, so the records of a neighbourhood are close in memory). What only
 //! some plans read (the artificial stress, the walls' no-slip velocity) is kept out of the record
-//! in [`Extra`]: a 3D record is 13 numbers rather than 25, and the pair loops stream about half
-//! the bytes.
+//! in [`Extra`]: a 3D record is 12 numbers (96 bytes) rather than 25 (200).
 //!
 //! Divisions are the costliest arithmetic in the loop; each pair shares two: one for 1/r and
 //! 1/(r² + ε²) together, one for 1/(ρ_a + ρ_b) (the density-weighted pressure of Hu & Adams, the
@@ -63,7 +62,7 @@ pub(crate) struct Nb<const D: usize = 2> {
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Extra<'a, const D: usize = 2> {
     /// Transport-velocity artificial stress A = ρ v ⊗ (ṽ − v) of each fluid particle, Pa
-    /// (Adami et al. 2013, Eq. 4; fluid–fluid pairs only); read only with `TVF`.
+    /// (Adami et al. 2013, [`tvf::stress`]; fluid–fluid pairs only); read only with `TVF`.
     pub stress: &'a [Stress<D>],
     /// The velocity the viscous term sees of each wall, by wall number (Adami et al. 2012's
     /// no-slip 2v_w − ṽ; seed walls their own velocity), m/s; read only with `VISC`.

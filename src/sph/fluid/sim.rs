@@ -111,7 +111,7 @@ pub struct FluidSim<const D: usize = 2> {
     done: Vec<bool>,
     /// Per-evaluation neighbour records of the pair loops (fluid then walls), and what only
     /// some plans read ([`Extra`]): the fluid's artificial stress (transport velocity), the
-    /// walls' viscous velocity (viscosity); empty when the plan has not the term.
+    /// walls' viscous velocity (viscosity); empty unless the plan has the term.
     nbs: Vec<Nb<D>>,
     stress: Vec<[[f64; D]; D]>,
     wall_vn: Vec<[f64; D]>,
