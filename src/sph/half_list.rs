@@ -30,8 +30,7 @@ use rayon::prelude::*;
 /// Half lists of the first group `0..split` of a scene's neighbour lists, with their stripes.
 ///
 /// Stored as the build's chunks of [`CHUNK`] particles, not concatenated: the lists exist once
-/// in memory (they are most of a 3D scene's bytes), and a particle's lists are one division by
-/// a power of two away.
+/// in memory, and a particle's lists are one division by a power of two away.
 #[derive(Debug, Default, Clone)]
 pub struct HalfList {
     /// Particles covered: `split` after a build that held, 0 after one that refused.

@@ -8,9 +8,8 @@ use crate::sph::neighbours::{Axes, CellGrid, NeighbourList};
 ///
 /// When the half lists hold (`half_ok`), `nl` holds the walls' lists (their fluid neighbours,
 /// which the wall extrapolation and the seed walls' continuity read) and the fluid's own lists
-/// are empty: the half lists hold the fluid's neighbours, and the fluid's full lists, the
-/// largest structure of a 3D scene, are never stored. Otherwise `nl` holds every list and the
-/// gather loops read it.
+/// are empty: the half lists hold the fluid's neighbours, and the fluid's full lists are never
+/// stored. Otherwise `nl` holds every list and the gather loops read it.
 #[derive(Debug, Default)]
 pub(crate) struct Lists<const D: usize> {
     pub grid: CellGrid<D>,
