@@ -27,6 +27,7 @@ use super::{IoError, Result};
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use sha2::{Digest, Sha256};
+use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 /// The file's first 8 bytes.
@@ -41,17 +42,49 @@ pub const HEADER_LEN: usize = 56;
 /// A finished run's end state.
 pub const FINAL_NAME: &str = "final.tait";
 
-/// The bytes of a checkpoint file holding `value`.
-pub fn encode<T: Serialize>(value: &T) -> std::result::Result<Vec<u8>, String> {
-    let payload = postcard::to_allocvec(value).map_err(|e| e.to_string())?;
-    let mut out = Vec::with_capacity(HEADER_LEN + payload.len());
-    out.extend_from_slice(MAGIC);
-    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-    out.extend_from_slice(&0u32.to_le_bytes());
-    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-    out.extend_from_slice(&Sha256::digest(&payload));
-    out.extend_from_slice(&payload);
-    Ok(out)
+/// Writes the checkpoint file holding `value` into `w`, from its start, without building the
+/// payload in memory (a fluid state is ~250 bytes per particle: 78 MB for the 3D dam break):
+/// the header with the payload's length and digest zeroed, the payload streamed through
+/// SHA-256 and a byte count, then the two written into the header in place. Returns the
+/// file's length in bytes.
+pub fn encode_into<T: Serialize, W: Write + Seek>(value: &T, w: &mut W) -> std::io::Result<u64> {
+    let mut header = [0u8; HEADER_LEN];
+    header[..8].copy_from_slice(MAGIC);
+    header[8..12].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
+    w.write_all(&header)?;
+    let mut payload = Hashing {
+        inner: &mut *w,
+        hash: Sha256::new(),
+        len: 0,
+    };
+    postcard::to_io(value, &mut payload).map_err(std::io::Error::other)?;
+    let Hashing { hash, len, .. } = payload;
+    w.seek(SeekFrom::Start(16))?;
+    w.write_all(&len.to_le_bytes())?;
+    w.write_all(&hash.finalize())?;
+    let end = HEADER_LEN as u64 + len;
+    w.seek(SeekFrom::Start(end))?;
+    Ok(end)
+}
+
+/// A writer that hashes and counts what passes through it.
+struct Hashing<'a, W> {
+    inner: &'a mut W,
+    hash: Sha256,
+    len: u64,
+}
+
+impl<W: Write> Write for Hashing<'_, W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.hash.update(&buf[..n]);
+        self.len += n as u64;
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
 }
 
 /// Reads a checkpoint file's bytes back; `path` names it in errors.
@@ -124,13 +157,30 @@ pub fn list(dir: &Path) -> Result<Vec<(u64, PathBuf)>> {
     Ok(out)
 }
 
-/// Writes `bytes` (from [`encode`]) as the checkpoint at `step` and deletes all but the newest
-/// `keep` periodic checkpoints. Returns the new file's path.
-pub fn write(dir: &Path, step: u64, bytes: &[u8], keep: usize) -> Result<PathBuf> {
+/// Writes the checkpoint holding `value` at `step`, streamed into the file ([`encode_into`],
+/// atomically), and deletes all but the newest `keep` periodic checkpoints. Returns the new
+/// file's path and length in bytes.
+pub fn write<T: Serialize>(
+    dir: &Path,
+    step: u64,
+    value: &T,
+    keep: usize,
+) -> Result<(PathBuf, u64)> {
     let path = dir.join(file_name(step));
-    super::atomic::write_atomic(&path, bytes)?;
+    let len = write_at(&path, value)?;
     prune(dir, keep)?;
-    Ok(path)
+    Ok((path, len))
+}
+
+/// Writes the checkpoint holding `value` to `path` atomically, streamed ([`encode_into`]);
+/// returns its length in bytes.
+pub fn write_at<T: Serialize>(path: &Path, value: &T) -> Result<u64> {
+    let mut len = 0;
+    super::atomic::write_atomic_with(path, |w| {
+        len = encode_into(value, w)?;
+        Ok(())
+    })?;
+    Ok(len)
 }
 
 /// Deletes all but the newest `keep` periodic checkpoints in `dir`.
@@ -200,6 +250,13 @@ mod tests {
         xs: Vec<f64>,
     }
 
+    /// The bytes of a checkpoint file holding `value` ([`encode_into`] in memory).
+    fn encode<T: Serialize>(value: &T) -> std::io::Result<Vec<u8>> {
+        let mut out = std::io::Cursor::new(Vec::new());
+        encode_into(value, &mut out)?;
+        Ok(out.into_inner())
+    }
+
     fn thing(step: u64) -> Thing {
         Thing {
             step,
@@ -252,10 +309,36 @@ mod tests {
     }
 
     #[test]
+    fn the_streamed_file_is_the_format_written_out_by_hand() {
+        // The header's fields and the payload as the format table above lays them out, built
+        // from postcard's in-memory encoding: the file streamed into a real file (header
+        // patched in place after the payload) must be these bytes exactly.
+        let big = Thing {
+            step: 42,
+            xs: (0..100_000).map(|i| f64::from(i).sin()).collect(),
+        };
+        let payload = postcard::to_allocvec(&big).unwrap();
+        let mut want = Vec::new();
+        want.extend_from_slice(MAGIC);
+        want.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        want.extend_from_slice(&[0; 4]);
+        want.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        want.extend_from_slice(&Sha256::digest(&payload));
+        want.extend_from_slice(&payload);
+        let dir = tempfile::tempdir().unwrap();
+        let (path, len) = write(dir.path(), 42, &big, 2).unwrap();
+        let got = std::fs::read(&path).unwrap();
+        assert_eq!(len, got.len() as u64);
+        assert!(got == want, "{} bytes against {}", got.len(), want.len());
+        assert_eq!(encode(&big).unwrap(), want);
+        assert!(same(&decode::<Thing>(&path, &got).unwrap(), &big));
+    }
+
+    #[test]
     fn keeps_the_newest_two_and_falls_back_past_a_damaged_one() {
         let dir = tempfile::tempdir().unwrap();
         for step in [10u64, 200, 3000] {
-            write(dir.path(), step, &encode(&thing(step)).unwrap(), 2).unwrap();
+            write(dir.path(), step, &thing(step), 2).unwrap();
         }
         let steps: Vec<u64> = list(dir.path()).unwrap().iter().map(|s| s.0).collect();
         assert_eq!(steps, [200, 3000]);

@@ -531,8 +531,7 @@ pub fn checkpoint(
         reads.push(t0.elapsed().as_secs_f64());
         at_time = rec.checkpoint.runner.time;
         let t0 = Instant::now();
-        let enc = crate::io::checkpoint::encode(&rec).map_err(|e| e.to_string())?;
-        crate::io::checkpoint::write(&scratch, k, &enc, 2).map_err(|e| e.to_string())?;
+        crate::io::checkpoint::write(&scratch, k, &rec, 2).map_err(|e| e.to_string())?;
         writes.push(t0.elapsed().as_secs_f64());
     }
     for _ in 0..3 {

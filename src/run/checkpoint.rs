@@ -269,7 +269,7 @@ impl Writer {
     }
 }
 
-/// Encodes and writes one checkpoint; returns its size.
+/// Writes one checkpoint; returns its size.
 fn write_job(dir: &Path, job: Job, keep_all: bool) -> Result<u64, String> {
     for f in &job.sync {
         f.sync_data()
@@ -286,20 +286,23 @@ fn write_job(dir: &Path, job: Job, keep_all: bool) -> Result<u64, String> {
         provenance: record.provenance,
         checkpoint: &*record.checkpoint,
     };
-    let bytes = ckpt::encode(&view).map_err(|e| format!("encoding the checkpoint: {e}"))?;
-    match moment {
+    // Streamed into the file: the state is not encoded in memory beside itself.
+    let len = match moment {
         Moment::End => {
-            crate::io::atomic::write_atomic(&dir.join(ckpt::FINAL_NAME), &bytes)
-                .map_err(|e| e.to_string())?;
+            let len =
+                ckpt::write_at(&dir.join(ckpt::FINAL_NAME), &view).map_err(|e| e.to_string())?;
             if !keep_all {
                 ckpt::prune(dir, 0).map_err(|e| e.to_string())?;
             }
+            len
         }
         Moment::Interval | Moment::Cancelled => {
-            ckpt::write(dir, step, &bytes, KEEP).map_err(|e| e.to_string())?;
+            ckpt::write(dir, step, &view, KEEP)
+                .map_err(|e| e.to_string())?
+                .1
         }
-    }
-    Ok(bytes.len() as u64)
+    };
+    Ok(len)
 }
 
 /// Bytes of the files in `dir` (0 if it cannot be read).

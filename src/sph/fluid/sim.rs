@@ -115,6 +115,9 @@ pub struct FluidSim<const D: usize = 2> {
     nbs: Vec<Nb<D>>,
     stress: Vec<[[f64; D]; D]>,
     wall_vn: Vec<[f64; D]>,
+    /// The continuity loop's records (fluid then walls), sized at its first use: a scene whose
+    /// density rate comes from the fused momentum loop (Verlet with Adami walls) or that sums
+    /// its density never fills them (80 B per particle in 3D).
     cbs: Vec<Cb<D>>,
     /// Positions packed per particle for the summation-density loop, m.
     pos: Vec<[f64; D]>,
@@ -271,7 +274,7 @@ impl<const D: usize> FluidSim<D> {
             stress: Vec::new(),
             wall_vn: Vec::new(),
             pos: Vec::with_capacity(n),
-            cbs: vec![Cb::default(); n],
+            cbs: Vec::new(),
             reflections: 0,
             guard_reflections: 0,
             time: 0.0,
@@ -703,6 +706,8 @@ impl<const D: usize> FluidSim<D> {
         // Fluid particles move with their advection velocity ṽ (= v without transport velocity).
         let (x, tv) = (&self.x, &self.tv);
         let (mass, rho, vol) = (&self.mass, &self.rho, &self.vol);
+        // Sized at the first call (a warm-up step), then only overwritten.
+        self.cbs.resize(n, Cb::default());
         self.cbs.par_iter_mut().enumerate().for_each(|(i, r)| {
             let fluid = i < nf;
             *r = Cb {
