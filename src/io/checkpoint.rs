@@ -42,49 +42,30 @@ pub const HEADER_LEN: usize = 56;
 /// A finished run's end state.
 pub const FINAL_NAME: &str = "final.tait";
 
-/// Writes the checkpoint file holding `value` into `w`, from its start, without building the
+/// Writes the checkpoint file holding `value` into `w` at its position, without building the
 /// payload in memory (a fluid state is ~250 bytes per particle: 78 MB for the 3D dam break):
 /// the header with the payload's length and digest zeroed, the payload streamed through
-/// SHA-256 and a byte count, then the two written into the header in place. Returns the
-/// file's length in bytes.
+/// SHA-256, then the length (where the payload ends) and digest written into the header in
+/// place. Returns the file's length in bytes.
 pub fn encode_into<T: Serialize, W: Write + Seek>(value: &T, w: &mut W) -> std::io::Result<u64> {
+    let start = w.stream_position()?;
     let mut header = [0u8; HEADER_LEN];
     header[..8].copy_from_slice(MAGIC);
     header[8..12].copy_from_slice(&FORMAT_VERSION.to_le_bytes());
     w.write_all(&header)?;
-    let mut payload = Hashing {
+    let mut hash = Sha256::new();
+    let payload = super::Tap {
         inner: &mut *w,
-        hash: Sha256::new(),
-        len: 0,
+        seen: |b: &[u8]| hash.update(b),
     };
-    postcard::to_io(value, &mut payload).map_err(std::io::Error::other)?;
-    let Hashing { hash, len, .. } = payload;
-    w.seek(SeekFrom::Start(16))?;
+    postcard::to_io(value, payload).map_err(std::io::Error::other)?;
+    let end = w.stream_position()?;
+    let len = end - start - HEADER_LEN as u64;
+    w.seek(SeekFrom::Start(start + 16))?;
     w.write_all(&len.to_le_bytes())?;
     w.write_all(&hash.finalize())?;
-    let end = HEADER_LEN as u64 + len;
     w.seek(SeekFrom::Start(end))?;
-    Ok(end)
-}
-
-/// A writer that hashes and counts what passes through it.
-struct Hashing<'a, W> {
-    inner: &'a mut W,
-    hash: Sha256,
-    len: u64,
-}
-
-impl<W: Write> Write for Hashing<'_, W> {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        let n = self.inner.write(buf)?;
-        self.hash.update(&buf[..n]);
-        self.len += n as u64;
-        Ok(n)
-    }
-
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.inner.flush()
-    }
+    Ok(end - start)
 }
 
 /// Reads a checkpoint file's bytes back; `path` names it in errors.
@@ -331,6 +312,11 @@ mod tests {
         assert_eq!(len, got.len() as u64);
         assert!(got == want, "{} bytes against {}", got.len(), want.len());
         assert_eq!(encode(&big).unwrap(), want);
+        // Written after other bytes, the file starts where the writer stood.
+        let mut at = std::io::Cursor::new(b"abc".to_vec());
+        at.seek(SeekFrom::End(0)).unwrap();
+        assert_eq!(encode_into(&big, &mut at).unwrap(), want.len() as u64);
+        assert!(at.into_inner()[3..] == want[..]);
         assert!(same(&decode::<Thing>(&path, &got).unwrap(), &big));
     }
 

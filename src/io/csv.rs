@@ -298,12 +298,12 @@ impl CsvAppender {
                 format!("row has {} values, expected {}", row.len(), self.cols),
             ));
         }
-        let mut counter = Counting {
+        let mut n = 0;
+        let mut counter = super::Tap {
             inner: &mut self.out,
-            n: 0,
+            seen: |b: &[u8]| n += b.len() as u64,
         };
         write_number_row(&mut counter, None, row).map_err(|e| write_error(&self.path, e))?;
-        let n = counter.n;
         self.bytes += n;
         if self.last_flush.elapsed() >= FLUSH_INTERVAL {
             self.flush()?;
@@ -325,23 +325,6 @@ impl CsvAppender {
     /// The file being written.
     pub fn path(&self) -> &Path {
         &self.path
-    }
-}
-
-/// Counts the bytes passed to a writer.
-struct Counting<'a, W: Write> {
-    inner: &'a mut W,
-    n: u64,
-}
-
-impl<W: Write> Write for Counting<'_, W> {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        let k = self.inner.write(buf)?;
-        self.n += k as u64;
-        Ok(k)
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.inner.flush()
     }
 }
 

@@ -93,6 +93,25 @@ impl IoError {
 /// Result of the file functions in [`crate::io`].
 pub type Result<T> = std::result::Result<T, IoError>;
 
+/// A writer that passes everything to `inner` and shows `seen` each chunk `inner` took: a
+/// byte count (the CSV rows' sizes), a digest (a checkpoint's payload).
+pub(crate) struct Tap<'a, W: std::io::Write, F: FnMut(&[u8])> {
+    pub inner: &'a mut W,
+    pub seen: F,
+}
+
+impl<W: std::io::Write, F: FnMut(&[u8])> std::io::Write for Tap<'_, W, F> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        (self.seen)(&buf[..n]);
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
 /// Checks that `snap` is consistent before a writer turns it into a file: every array as long
 /// as `x`, field names unique and none of the writer's `reserved` names.
 pub(crate) fn check_snapshot(

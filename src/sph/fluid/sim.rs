@@ -706,7 +706,7 @@ impl<const D: usize> FluidSim<D> {
         // Fluid particles move with their advection velocity ṽ (= v without transport velocity).
         let (x, tv) = (&self.x, &self.tv);
         let (mass, rho, vol) = (&self.mass, &self.rho, &self.vol);
-        // Sized at the first call (a warm-up step), then only overwritten.
+        // Sized at the first call, then only overwritten.
         self.cbs.resize(n, Cb::default());
         self.cbs.par_iter_mut().enumerate().for_each(|(i, r)| {
             let fluid = i < nf;
