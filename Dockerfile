@@ -13,6 +13,8 @@ FROM rust:1-slim-bookworm AS builder
 WORKDIR /src
 # Dependencies first, so editing the sources does not rebuild them.
 COPY Cargo.toml Cargo.lock ./
+# The code-generation flags (x86-64-v3), so the dependencies are built as the sources will be.
+COPY .cargo .cargo
 RUN mkdir -p src && echo 'fn main() {}' > src/main.rs && touch src/lib.rs \
     && cargo build --release --locked --bin tait || true
 COPY . .
