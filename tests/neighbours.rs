@@ -293,7 +293,7 @@ proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
     /// The query for points that are not binned (the residual's fixed probes): every
-    /// first-group particle closer than r to the point, ascending, as a brute-force scan finds
+    /// first-group particle closer than r to the point, once, as a brute-force scan finds
     /// them, for points inside and up to 0.5 m outside the box 1 × 2 × 1.5 m, with any periodic
     /// axes (a periodic point stays in its period, as the probes do).
     #[test]
@@ -310,14 +310,33 @@ proptest! {
         let mut grid = CellGrid::<3>::new();
         grid.bin_in([&x, &y, &z], r, per, split);
         let img = MinImage::of(&per);
-        let mut got = Vec::new();
+        let (mut sx, mut sy, mut sz) = (Vec::new(), Vec::new(), Vec::new());
+        grid.in_slot_order(&x, &mut sx);
+        grid.in_slot_order(&y, &mut sy);
+        grid.in_slot_order(&z, &mut sz);
+        let mut slots = Vec::new();
         for q in &queries {
             let q: [f64; 3] = std::array::from_fn(|k| {
                 let c = [q.0, q.1, q.2][k];
                 if periodic[k] { c.rem_euclid(BOX[k]) } else { c }
             });
-            got.clear();
-            grid.near_point([&x, &y, &z], q, r * r, &img, &mut got);
+            slots.clear();
+            grid.near_point::<true>([&sx, &sy, &sz], q, r * r, &img, &mut slots);
+            if !periodic.contains(&true) {
+                // On a closed box the image-free scan finds the same.
+                let mut closed = Vec::new();
+                grid.near_point::<false>([&sx, &sy, &sz], q, r * r, &img, &mut closed);
+                prop_assert_eq!(&closed, &slots);
+            }
+            prop_assert!(slots.is_sorted(), "slots ascend: {:?}", slots);
+            // A slot's positions are its particle's: the slot order is a permutation.
+            let mut got: Vec<u32> = Vec::new();
+            for &s in &slots {
+                let (s, b) = (s as usize, grid.particle_in_slot(s as usize));
+                prop_assert_eq!([sx[s], sy[s], sz[s]], [x[b], y[b], z[b]]);
+                got.push(b as u32);
+            }
+            got.sort_unstable();
             let want: Vec<u32> = (0..split)
                 .filter(|&b| {
                     let d = img.delta_d([q[0] - x[b], q[1] - y[b], q[2] - z[b]]);

@@ -381,19 +381,37 @@ impl<const D: usize> CellGrid<D> {
         self.ordered
     }
 
-    /// Appends to `out` the first-group particles of the last binning (positions `pos`, the
-    /// ones binned) that lie closer than √`r2` to `point`, a point that need not be binned
-    /// itself (the residual's fixed probes), by the minimum image `img` of the binning's
-    /// periodic axes; in ascending index order, as [`CellGrid::build_split_in`]'s lists are.
+    /// `src`, one value per binned particle, into `dst` in the last binning's slot order:
+    /// `dst[s] = src[i]` for the particle i the binning put in slot s (particles sorted by cell,
+    /// ascending index within a cell). [`CellGrid::near_point`] reads positions laid out so:
+    /// a cell's particles are then contiguous in memory rather than scattered by index.
+    pub fn in_slot_order(&self, src: &[f64], dst: &mut Vec<f64>) {
+        dst.clear();
+        dst.extend(self.sorted.iter().map(|&i| src[i as usize]));
+    }
+
+    /// The particle the last binning put in slot `slot` (particles sorted by cell, ascending
+    /// index within a cell).
+    #[inline]
+    pub fn particle_in_slot(&self, slot: usize) -> usize {
+        self.sorted[slot] as usize
+    }
+
+    /// Appends to `out` the slots of the first-group particles of the last binning that lie
+    /// closer than √`r2` to `point`, a point that need not be binned itself (the residual's
+    /// fixed probes), by the minimum image `img` of the binning's periodic axes (taken only
+    /// when `PER`: with every axis closed it is the identity). `slot_pos` are the binned
+    /// positions in slot order ([`CellGrid::in_slot_order`]); the slots are appended in
+    /// ascending order ([`CellGrid::particle_in_slot`] names their particles).
     /// `r2` must not exceed the binning radius squared: the 3^D block around the point's cell
     /// reaches one cell side, which is at least that radius. On a closed axis a point outside
     /// the binned box takes the nearest cell, which keeps every particle within the radius in
     /// the block; on a periodic axis the point must lie in the period (as wrapped positions
     /// do), else it is clamped to an end cell rather than wrapped and may miss neighbours.
     /// Nothing is appended before the first binning.
-    pub fn near_point(
+    pub fn near_point<const PER: bool>(
         &self,
-        pos: [&[f64]; D],
+        slot_pos: [&[f64]; D],
         point: [f64; D],
         r2: f64,
         img: &MinImage<D>,
@@ -409,21 +427,40 @@ impl<const D: usize> CellGrid<D> {
                 .min(self.dims[axis] - 1);
             c = c * self.dims[axis] + k;
         }
-        let start = out.len();
+        // The block's first-group slots as runs: cells adjacent along axis 0 whose first group
+        // fills them are contiguous in slot order and scanned as one. The block's cells ascend,
+        // so the runs do.
+        let (mut runs, mut n_runs, mut total) = ([(0usize, 0usize); 27], 0usize, 0);
         for &cell in Block::<D>::around(c, self.dims, self.wrap).cells() {
             let s = self.cell_start[cell] as usize;
-            for &b in &self.sorted[s..s + self.cell_first[cell] as usize] {
-                let bu = b as usize;
-                let d = img.delta_d(std::array::from_fn(|k| point[k] - pos[k][bu]));
-                if crate::sph::kernel::norm2(&d) < r2 {
-                    out.push(b);
+            let e = s + self.cell_first[cell] as usize;
+            match n_runs.checked_sub(1) {
+                Some(last) if runs[last].1 == s => runs[last].1 = e,
+                _ => {
+                    runs[n_runs] = (s, e);
+                    n_runs += 1;
                 }
             }
+            total += e - s;
         }
-        let found = &mut out[start..];
-        if !found.is_sorted() {
-            found.sort_unstable();
+        // Every candidate's slot is written and the count advanced only for the ones within
+        // the radius: no branch on the distance, so the scan over a run's contiguous positions
+        // vectorises.
+        let start = out.len();
+        out.resize(start + total, 0);
+        let mut len = start;
+        for &(s, e) in &runs[..n_runs] {
+            let xs: [&[f64]; D] = std::array::from_fn(|k| &slot_pos[k][s..e]);
+            let buf = &mut out[len..len + (e - s)];
+            let mut m = 0;
+            for i in 0..e - s {
+                let d = img.separation::<PER>(&point, &std::array::from_fn(|k| xs[k][i]));
+                buf[m] = (s + i) as u32;
+                m += usize::from(crate::sph::kernel::norm2(&d) < r2);
+            }
+            len += m;
         }
+        out.truncate(len);
     }
 
     /// [`CellGrid::bin`] in D dimensions: positions `pos[axis][i]`, periodic axes `per`.

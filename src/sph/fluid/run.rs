@@ -28,7 +28,11 @@ pub(crate) struct Probes<const D: usize> {
     su: Vec<[f64; D]>,
     /// The fluid binned at the sample's positions (cells of side the kernel's radius).
     grid: CellGrid<D>,
-    /// Per chunk of probes, the fluid particles within the radius of the probe at hand.
+    /// The fluid's positions (m) and velocities (m/s) by axis in the grid's slot order.
+    slot_x: [Vec<f64>; D],
+    slot_v: [Vec<f64>; D],
+    /// Per chunk of probes, the slots of the fluid particles within the radius of the probe
+    /// at hand.
     near: Vec<Vec<u32>>,
 }
 
@@ -40,8 +44,12 @@ impl<const D: usize> Probes<D> {
         let nf = sim.nf;
         let mut p = Self::at(sim.x.each_ref().map(|a| a[..nf].to_vec()));
         p.u = vec![[0.0; D]; nf];
-        p.sample(sim);
-        std::mem::swap(&mut p.u, &mut p.su);
+        // A fluid at rest (most scenes start so) samples to exact zeros: Σ w·0 = +0 and
+        // +0 / Σ w = +0, as `u` already holds, so the sample is skipped, not approximated.
+        if sim.v.iter().any(|v| v[..nf].iter().any(|&v| v != 0.0)) {
+            p.sample(sim);
+            std::mem::swap(&mut p.u, &mut p.su);
+        }
         p
     }
 
@@ -53,6 +61,8 @@ impl<const D: usize> Probes<D> {
             u: Vec::new(),
             su: Vec::with_capacity(n),
             grid: CellGrid::new(),
+            slot_x: std::array::from_fn(|_| Vec::new()),
+            slot_v: std::array::from_fn(|_| Vec::new()),
             near: Vec::new(),
         }
     }
@@ -64,38 +74,52 @@ impl<const D: usize> Probes<D> {
         with_kernel!(kind, h, Dim::of::<D>(), |k| self.sample_with(&k, sim))
     }
 
-    /// The fluid alone is binned (O(N), no neighbour list) and each probe gathers its fluid
-    /// neighbours from the grid, in ascending index order, so each sum adds the same terms in
-    /// the same order as a neighbour list of fluid and probes would.
+    /// The fluid alone is binned (O(N), no neighbour list), its positions and velocities laid
+    /// out in the grid's slot order, and each probe gathers its fluid neighbours from the grid.
+    /// Each sum runs in ascending slot order (by cell, then particle index): a fixed order
+    /// whatever the thread count, which needs no sort per probe.
     fn sample_with<K: Kernel>(&mut self, k: &K, sim: &FluidSim<D>) {
         let nf = sim.nf;
         let fluid: [&[f64]; D] = sim.x.each_ref().map(|a| &a[..nf]);
         let radius = k.radius();
         self.grid.bin_in(fluid, radius, sim.per.axes, nf);
+        for a in 0..D {
+            self.grid.in_slot_order(fluid[a], &mut self.slot_x[a]);
+            self.grid
+                .in_slot_order(&sim.v[a][..nf], &mut self.slot_v[a]);
+        }
         let r2 = radius * radius;
         let np = self.x[0].len();
         self.su.clear();
         self.su.resize(np, [0.0; D]);
         self.near.resize_with(np.div_ceil(PROBE_CHUNK), Vec::new);
-        let (grid, probes, img, v) = (&self.grid, &self.x, sim.per.min_image(), &sim.v);
+        let (grid, probes, img) = (&self.grid, &self.x, sim.per.min_image());
+        let periodic = sim.per.axes.iter().any(Option::is_some);
+        let (xs, vs): ([&[f64]; D], [&[f64]; D]) = (
+            self.slot_x.each_ref().map(|a| &a[..]),
+            self.slot_v.each_ref().map(|a| &a[..]),
+        );
         self.su
             .par_chunks_mut(PROBE_CHUNK)
             .zip(self.near.par_iter_mut())
             .enumerate()
             .for_each(|(ci, (out, near))| {
-                let (cap, mut most) = (near.capacity(), 0);
+                let cap = near.capacity();
                 for (j, s) in out.iter_mut().enumerate() {
                     let q: [f64; D] = std::array::from_fn(|a| probes[a][ci * PROBE_CHUNK + j]);
                     near.clear();
-                    grid.near_point(fluid, q, r2, &img, near);
-                    most = most.max(near.len());
+                    if periodic {
+                        grid.near_point::<true>(xs, q, r2, &img, near);
+                    } else {
+                        grid.near_point::<false>(xs, q, r2, &img, near);
+                    }
                     let (mut su, mut sw) = ([0.0; D], 0.0);
-                    for &b in near.iter() {
-                        let b = b as usize;
-                        let d = img.delta_d(std::array::from_fn(|a| q[a] - fluid[a][b]));
+                    for &slot in near.iter() {
+                        let slot = slot as usize;
+                        let d = img.delta_d(std::array::from_fn(|a| q[a] - xs[a][slot]));
                         let w = k.w(norm2(&d).sqrt());
-                        for (s, v) in su.iter_mut().zip(v.iter()) {
-                            *s += w * v[b];
+                        for (acc, v) in su.iter_mut().zip(vs.iter()) {
+                            *acc += w * v[slot];
                         }
                         sw += w;
                     }
@@ -104,10 +128,10 @@ impl<const D: usize> Probes<D> {
                     }
                 }
                 // A buffer that grew gets headroom, as the neighbour lists do: a later sample
-                // whose densest probe has up to 50 % more neighbours allocates nothing
+                // whose densest block holds up to 50 % more candidates allocates nothing
                 // (`tests/no_alloc.rs`).
                 if near.capacity() > cap {
-                    near.reserve((most + most / 2).saturating_sub(near.len()));
+                    near.reserve(near.capacity() + near.capacity() / 2 - near.len());
                 }
             });
     }
@@ -432,11 +456,18 @@ mod tests {
         (*s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
     }
 
-    /// The Shepard sum at `q` over every fluid particle in index order: the O(N·P) reference.
-    fn brute<const D: usize, K: Kernel>(sim: &FluidSim<D>, k: &K, q: [f64; D]) -> [f64; D] {
+    /// The Shepard sum at `q` over every fluid particle, in the slot order of the probes' last
+    /// binning (the order the sampler adds in): the O(N·P) reference.
+    fn brute<const D: usize, K: Kernel>(
+        sim: &FluidSim<D>,
+        grid: &CellGrid<D>,
+        k: &K,
+        q: [f64; D],
+    ) -> [f64; D] {
         let (img, r2) = (sim.per.min_image(), k.radius() * k.radius());
         let (mut su, mut sw) = ([0.0; D], 0.0);
-        for b in 0..sim.nf {
+        for slot in 0..sim.nf {
+            let b = grid.particle_in_slot(slot);
             let d = img.delta_d(std::array::from_fn(|a| q[a] - sim.x[a][b]));
             if norm2(&d) < r2 {
                 let w = k.w(norm2(&d).sqrt());
@@ -481,6 +512,18 @@ mod tests {
         }
         let mut sim = FluidSim::new(problem).expect("a valid scene");
         let mut probes = Probes::new(&sim);
+        // The scene starts at rest, so `new` skipped its sample and left +0 everywhere; sampling
+        // that field (some components −0, which compare equal to 0) gives the same bits.
+        assert!(sim.v.iter().all(|v| v.iter().all(|&v| v == 0.0)));
+        for a in (0..sim.nf).step_by(2) {
+            sim.v[a % D][a] = -0.0;
+        }
+        probes.sample(&sim);
+        assert_eq!(probes.u.len(), sim.nf);
+        for (u, su) in probes.u.iter().zip(&probes.su) {
+            assert_eq!(u.map(f64::to_bits), [0; D]);
+            assert_eq!(su.map(f64::to_bits), [0; D]);
+        }
         let mut s = 7u64;
         for a in 0..sim.nf {
             let mut p: [f64; D] = std::array::from_fn(|k| sim.x[k][a] + 0.8 * dx * jitter(&mut s));
@@ -499,7 +542,12 @@ mod tests {
         let mut empty = 0;
         for (i, got) in probes.su.iter().enumerate() {
             let q = std::array::from_fn(|a| probes.x[a][i]);
-            let want = with_kernel!(kind, h, Dim::of::<D>(), |k| brute(&sim, &k, q));
+            let want = with_kernel!(kind, h, Dim::of::<D>(), |k| brute(
+                &sim,
+                &probes.grid,
+                &k,
+                q
+            ));
             // The same terms in the same order: equal bit for bit.
             assert_eq!(
                 got.map(f64::to_bits),
