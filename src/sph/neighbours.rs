@@ -444,8 +444,8 @@ impl<const D: usize> CellGrid<D> {
             total += e - s;
         }
         // Every candidate's slot is written and the count advanced only for the ones within
-        // the radius: no branch on the distance, so the scan over a run's contiguous positions
-        // vectorises.
+        // the radius: no branch on the distance. (The scan compiles to scalar code, about 20
+        // instructions a candidate on x86-64-v3, reading each run's positions contiguously.)
         let start = out.len();
         out.resize(start + total, 0);
         let mut len = start;
