@@ -238,6 +238,19 @@ impl HalfList {
         T: Send,
         F: Fn(usize, &mut [T], usize) + Sync,
     {
+        self.sweep_with(data, &|| (), &|_: &mut (), a, win, off| f(a, win, off));
+    }
+
+    /// [`HalfList::sweep`] with scratch: `f(scratch, a, window, offset)`, where `scratch` is
+    /// made by `init` once per stripe (not per particle) and passed to each of its particles in
+    /// turn. What the scratch carries from one particle to the next must not change the result
+    /// (buffers, not sums): the order of the writes is the sweep's.
+    pub fn sweep_with<T, S, I, F>(&self, data: &mut [T], init: &I, f: &F)
+    where
+        T: Send,
+        I: Fn() -> S + Sync,
+        F: Fn(&mut S, usize, &mut [T], usize) + Sync,
+    {
         let ns = self.stripes();
         assert_eq!(
             data.len(),
@@ -252,15 +265,25 @@ impl HalfList {
             // Skip the particles before the colour's first stripe.
             let base = self.bounds[colour];
             let (_, rest) = data.split_at_mut(base);
-            self.colour(colour, ns, rest, base, parallel, f);
+            self.colour(colour, ns, rest, base, parallel, init, f);
         }
     }
 
     /// Runs stripes `first, first + 2, …` (< `ns`) over `data` (which starts at particle `base`).
-    fn colour<T, F>(&self, first: usize, ns: usize, data: &mut [T], base: usize, par: bool, f: &F)
-    where
+    #[allow(clippy::too_many_arguments)]
+    fn colour<T, S, I, F>(
+        &self,
+        first: usize,
+        ns: usize,
+        data: &mut [T],
+        base: usize,
+        par: bool,
+        init: &I,
+        f: &F,
+    ) where
         T: Send,
-        F: Fn(usize, &mut [T], usize) + Sync,
+        I: Fn() -> S + Sync,
+        F: Fn(&mut S, usize, &mut [T], usize) + Sync,
     {
         let count = (ns - first).div_ceil(2);
         if count == 0 {
@@ -273,8 +296,9 @@ impl HalfList {
             while s < ns {
                 let end = self.bounds[(s + 2).min(ns)];
                 let (win, rest) = data.split_at_mut(end - base);
+                let mut scratch = init();
                 for a in self.bounds[s]..self.bounds[s + 1] {
-                    f(a, win, base);
+                    f(&mut scratch, a, win, base);
                 }
                 let next = self.bounds[(s + 2).min(ns)];
                 // `rest` starts at `end`, which is the next stripe of this colour.
@@ -290,8 +314,8 @@ impl HalfList {
         let (left, right) = data.split_at_mut(self.bounds[mid] - base);
         let mid_base = self.bounds[mid];
         rayon::join(
-            || self.colour(first, mid, left, base, par, f),
-            || self.colour(mid, ns, right, mid_base, par, f),
+            || self.colour(first, mid, left, base, par, init, f),
+            || self.colour(mid, ns, right, mid_base, par, init, f),
         );
     }
 }

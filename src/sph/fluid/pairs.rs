@@ -242,7 +242,7 @@ fn momentum_with<
         .par_iter_mut()
         .with_min_len(64)
         .enumerate()
-        .for_each(|(a, d)| {
+        .for_each_init(PairBlock::new, |blk, (a, d)| {
             let mut acc = MomentumAcc::<D>::default();
             let mut dr = [0.0; 2];
             // The list is ascending and walls are numbered after the fluid: its fluid part,
@@ -251,10 +251,10 @@ fn momentum_with<
             let (fluid, walls) = list.split_at(list.partition_point(|&b| (b as usize) < nf));
             let forms = (mform, sform);
             gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(
-                k, c, nbs, ex, a, fluid, forms, &mut acc, &mut dr,
+                k, c, nbs, ex, a, fluid, forms, &mut acc, &mut dr, blk,
             );
             gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(
-                k, c, nbs, ex, a, walls, forms, &mut acc, &mut dr,
+                k, c, nbs, ex, a, walls, forms, &mut acc, &mut dr, blk,
             );
             let [drho, drho_d] = dr;
             d.a = std::array::from_fn(|i| acc.a[i] + c.g_body[i]);
@@ -295,42 +295,43 @@ fn gather<
     (mform, sform): (bool, bool),
     acc: &mut MomentumAcc<D>,
     dr: &mut [f64; 2],
+    blk: &mut PairBlock<D>,
 ) {
     let me = &nbs[a];
     let zero = [[0.0; D]; D];
     let sa = if TVF { &ex.stress[a] } else { &zero };
-    for &bb in list {
-        let b = bb as usize;
-        let nb = &nbs[b];
-        debug_assert!(
-            (b >= ex.n_fluid) == WALL,
-            "the wall specialisation was handed a fluid neighbour, or the fluid one a wall"
-        );
-        let Some((dx, r2)) = c.img.within::<PER>(c.density.rad2, &me.x, &nb.x) else {
-            continue;
-        };
-        // A wall's viscous velocity and a fluid neighbour's stress, only where the plan reads
-        // them (a wall's stress is never read: the term is fluid–fluid).
-        let vn = if WALL && VISC {
-            &ex.wall_vn[b - ex.n_fluid]
-        } else {
-            &nb.v
-        };
-        let sb = if TVF && !WALL { &ex.stress[b] } else { &zero };
-        let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, CONT, false, WALL>(
-            k,
-            c,
-            me,
-            nb,
-            PairExtra { vn, sa, sb },
-            dx,
-            r2,
-        );
-        acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
-        if CONT {
-            acc.add_diffusive(&q, 1.0, me.inv_mass, nb.mass);
-            dr[0] += q.xd[0];
-            dr[1] += q.xdd[0];
+    for chunk in list.chunks(BLOCK) {
+        blk.fill::<K, PER>(k, c, me, nbs, chunk, needs_rho_sum(VISC, AV, SYM));
+        for i in 0..blk.n {
+            let b = blk.b[i] as usize;
+            let nb = &nbs[b];
+            debug_assert!(
+                (b >= ex.n_fluid) == WALL,
+                "the wall specialisation was handed a fluid neighbour, or the fluid one a wall"
+            );
+            let geo = blk.geo(i);
+            // A wall's viscous velocity and a fluid neighbour's stress, only where the plan reads
+            // them (a wall's stress is never read: the term is fluid–fluid).
+            let vn = if WALL && VISC {
+                &ex.wall_vn[b - ex.n_fluid]
+            } else {
+                &nb.v
+            };
+            let sb = if TVF && !WALL { &ex.stress[b] } else { &zero };
+            let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, CONT, false, WALL>(
+                k,
+                c,
+                me,
+                nb,
+                PairExtra { vn, sa, sb },
+                &geo,
+            );
+            acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
+            if CONT {
+                acc.add_diffusive(&q, 1.0, me.inv_mass, nb.mass);
+                dr[0] += q.xd[0];
+                dr[1] += q.xdd[0];
+            }
         }
     }
 }
@@ -357,6 +358,150 @@ struct MomentumPair<const D: usize> {
     /// Verlet scheme lags them one level.
     dm: [f64; D],
     ds: [f64; D],
+}
+
+/// The geometry of one pair within the support, as every momentum term reads it.
+#[derive(Debug, Clone, Copy)]
+struct Geo<const D: usize> {
+    /// x_a − x_b (minimum image), m; r² = |x_ab|², m²; r, m.
+    d: [f64; D],
+    r2: f64,
+    r: f64,
+    /// (dW/dr)/r, 1/m^(D+2): ∇_a W_ab = fw·x_ab. Computed as dW/dr · (r² + ε²)/(r (r² + ε²)),
+    /// so that 1/r and 1/(r² + ε²) share one division.
+    fw: f64,
+    /// 1/(r² + ε²), 1/m².
+    inv_r2e: f64,
+    /// 1/(ρ_a + ρ_b), m³/kg; 0 in a plan no term of which reads it ([`needs_rho_sum`]).
+    inv_rs: f64,
+}
+
+/// Listed pairs a [`PairBlock`] takes at once.
+const BLOCK: usize = 64;
+
+/// Whether some term of the plan reads 1/(ρ_a + ρ_b): every plan but the symmetric pressure
+/// form alone (Hu & Adams' pressure, Morris viscosity and artificial viscosity all do).
+const fn needs_rho_sum(visc: bool, av: bool, sym: bool) -> bool {
+    !(sym && !visc && !av)
+}
+
+/// Up to [`BLOCK`] listed neighbours of one particle a, those within the support, with their
+/// [`Geo`]: the pair loops take their pairs from here rather than from the list.
+///
+/// Filling is two short loops. The first computes x_ab and r² of every listed b and keeps
+/// those with r² < R² by writing each one and advancing the count only within the support (no
+/// branch to mispredict: with the Verlet skin about a third of the listed pairs lie beyond R).
+/// The second computes r, the kernel gradient and the two divisions of every kept pair,
+/// independent lane by lane, so the compiler vectorises it (four pairs per AVX2 instruction
+/// instead of one chain of a square root, a kernel branch and a division per pair, each waiting
+/// on the last). Every number is computed by the same operations as one pair at a time and the
+/// pairs are taken in list order, so the sums are bit-identical to the loop that branched.
+struct PairBlock<const D: usize> {
+    /// Pairs kept.
+    n: usize,
+    b: [u32; BLOCK],
+    d: [[f64; D]; BLOCK],
+    /// By lanes of four: pair i is `[i / 4][i % 4]`.
+    r2: [Lanes; G],
+    r: [Lanes; G],
+    fw: [Lanes; G],
+    inv_r2e: [Lanes; G],
+    inv_rs: [Lanes; G],
+    /// ρ_b, kg/m³.
+    rho: [Lanes; G],
+}
+
+/// Four pairs' values of one quantity: what one AVX2 instruction holds.
+type Lanes = [f64; 4];
+
+/// Lane groups of a [`PairBlock`].
+const G: usize = BLOCK / 4;
+
+impl<const D: usize> PairBlock<D> {
+    fn new() -> Self {
+        let z = [[0.0; 4]; G];
+        Self {
+            n: 0,
+            b: [0; BLOCK],
+            d: [[0.0; D]; BLOCK],
+            r2: z,
+            r: z,
+            fw: z,
+            inv_r2e: z,
+            inv_rs: z,
+            rho: z,
+        }
+    }
+
+    /// Keeps the pairs (me, b) of `list` (at most [`BLOCK`] long) within the support
+    /// (r² < `c.density.rad2`; a NaN r² is kept, as [`MinImage::within`] keeps it, so the
+    /// run's checks name it) and computes their geometry; `rho_sum`: whether to compute
+    /// 1/(ρ_a + ρ_b).
+    #[inline(always)]
+    fn fill<K: Kernel, const PER: bool>(
+        &mut self,
+        k: &K,
+        c: &MomentumConsts<D>,
+        me: &Nb<D>,
+        nbs: &[Nb<D>],
+        list: &[u32],
+        rho_sum: bool,
+    ) {
+        debug_assert!(list.len() <= BLOCK);
+        let rad2 = c.density.rad2;
+        let mut n = 0;
+        for &bb in list.iter().take(BLOCK) {
+            let nb = &nbs[bb as usize];
+            let d = c.img.separation::<PER>(&me.x, &nb.x);
+            let r2 = crate::sph::kernel::norm2(&d);
+            let i = n % BLOCK;
+            let (g, l) = (i / 4, i % 4);
+            self.b[i] = bb;
+            self.d[i] = d;
+            self.r2[g][l] = r2;
+            self.rho[g][l] = nb.rho;
+            n += usize::from(!(r2 >= rad2));
+        }
+        self.n = n;
+        // Whole lanes of four: those past `n` hold stale, finite or zero values; what is
+        // computed from them is never read.
+        let (eps2, rho_a) = (c.eps2, me.rho);
+        for g in 0..n.div_ceil(4).min(G) {
+            let r2 = self.r2[g];
+            let r = r2.map(f64::sqrt);
+            let r2e = r2.map(|x| x + eps2);
+            let inv: Lanes = std::array::from_fn(|i| {
+                let v = 1.0 / (r[i] * r2e[i]);
+                if r[i] > 0.0 {
+                    v
+                } else {
+                    0.0
+                }
+            });
+            let dw = r.map(|ri| k.dw(ri));
+            self.fw[g] = std::array::from_fn(|i| dw[i] * (inv[i] * r2e[i]));
+            self.inv_r2e[g] = std::array::from_fn(|i| inv[i] * r[i]);
+            if rho_sum {
+                let rho_b = self.rho[g];
+                self.inv_rs[g] = rho_b.map(|rb| 1.0 / (rho_a + rb));
+            }
+            self.r[g] = r;
+        }
+    }
+
+    /// The geometry of kept pair `i`.
+    #[inline(always)]
+    fn geo(&self, i: usize) -> Geo<D> {
+        let (g, l) = (i / 4, i % 4);
+        Geo {
+            d: self.d[i],
+            r2: self.r2[g][l],
+            r: self.r[g][l],
+            fw: self.fw[g][l],
+            inv_r2e: self.inv_r2e[g][l],
+            inv_rs: self.inv_rs[g][l],
+        }
+    }
 }
 
 /// An artificial stress tensor, Pa.
@@ -390,21 +535,18 @@ fn momentum_pair<
     me: &Nb<D>,
     nb: &Nb<D>,
     PairExtra { vn, sa, sb }: PairExtra<D>,
-    d: [f64; D],
-    r2: f64,
+    geo: &Geo<D>,
 ) -> MomentumPair<D> {
-    let r = r2.sqrt();
-    let r2e = r2 + c.eps2;
-    let inv = if r > 0.0 { 1.0 / (r * r2e) } else { 0.0 };
-    let fw = k.dw(r) * (inv * r2e);
-    let inv_r2e = inv * r;
+    let Geo {
+        d,
+        r2,
+        r,
+        fw,
+        inv_r2e,
+        inv_rs,
+    } = *geo;
     let g = d.map(|di| fw * di);
     let vv = me.vol * me.vol + nb.vol * nb.vol;
-    let inv_rs = if SYM && !VISC && !AV {
-        0.0
-    } else {
-        1.0 / (me.rho + nb.rho)
-    };
     let mut out = MomentumPair {
         xm: [0.0; D],
         xs: [0.0; D],
@@ -666,7 +808,7 @@ fn momentum_half_with<
         }
     });
     let zero = [[0.0; D]; D];
-    let step = |a: usize, win: &mut [Deriv<D>], off: usize| {
+    let step = |blk: &mut PairBlock<D>, a: usize, win: &mut [Deriv<D>], off: usize| {
         let me = &nbs[a];
         let sa = if TVF { &ex.stress[a] } else { &zero };
         let da = &win[a - off];
@@ -677,41 +819,41 @@ fn momentum_half_with<
             ad: da.ad,
         };
         let (mut drho, mut drho_d) = (da.drho, da.drho_d);
-        for &bb in half.near(a) {
-            let b = bb as usize;
-            let nb = &nbs[b];
-            let Some((dx, r2)) = c.img.within::<PER>(c.density.rad2, &me.x, &nb.x) else {
-                continue;
-            };
-            let sb = if TVF { &ex.stress[b] } else { &zero };
-            let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, CONT, true, false>(
-                k,
-                c,
-                me,
-                nb,
-                PairExtra { vn: &nb.v, sa, sb },
-                dx,
-                r2,
-            );
-            acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
-            let db = &mut win[b - off];
-            let mut other = MomentumAcc {
-                a: db.a,
-                ab: db.ab,
-                gc: db.gc,
-                ad: db.ad,
-            };
-            other.add_as::<TVF, SHIFT>(mform, sform, &q, -1.0, nb.inv_mass, me.mass, me.vol);
-            if CONT {
-                acc.add_diffusive(&q, 1.0, me.inv_mass, nb.mass);
-                other.add_diffusive(&q, -1.0, nb.inv_mass, me.mass);
-                db.ad = other.ad;
-                drho += q.xd[0];
-                db.drho += q.xd[1];
-                drho_d += q.xdd[0];
-                db.drho_d += q.xdd[1];
+        for chunk in half.near(a).chunks(BLOCK) {
+            blk.fill::<K, PER>(k, c, me, nbs, chunk, needs_rho_sum(VISC, AV, SYM));
+            for i in 0..blk.n {
+                let b = blk.b[i] as usize;
+                let nb = &nbs[b];
+                let sb = if TVF { &ex.stress[b] } else { &zero };
+                let geo = blk.geo(i);
+                let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, CONT, true, false>(
+                    k,
+                    c,
+                    me,
+                    nb,
+                    PairExtra { vn: &nb.v, sa, sb },
+                    &geo,
+                );
+                acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
+                let db = &mut win[b - off];
+                let mut other = MomentumAcc {
+                    a: db.a,
+                    ab: db.ab,
+                    gc: db.gc,
+                    ad: db.ad,
+                };
+                other.add_as::<TVF, SHIFT>(mform, sform, &q, -1.0, nb.inv_mass, me.mass, me.vol);
+                if CONT {
+                    acc.add_diffusive(&q, 1.0, me.inv_mass, nb.mass);
+                    other.add_diffusive(&q, -1.0, nb.inv_mass, me.mass);
+                    db.ad = other.ad;
+                    drho += q.xd[0];
+                    db.drho += q.xd[1];
+                    drho_d += q.xdd[0];
+                    db.drho_d += q.xdd[1];
+                }
+                (db.a, db.ab, db.gc) = (other.a, other.ab, other.gc);
             }
-            (db.a, db.ab, db.gc) = (other.a, other.ab, other.gc);
         }
         // Far fluid neighbours, then walls (`WALL`: the fluid-only terms, artificial stress
         // and δ-SPH, are left out at compile time).
@@ -719,11 +861,11 @@ fn momentum_half_with<
         let forms = (mform, sform);
         let far = half.far(a);
         gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(
-            k, c, nbs, ex, a, far, forms, &mut acc, &mut dr,
+            k, c, nbs, ex, a, far, forms, &mut acc, &mut dr, blk,
         );
         let walls = half.second(a);
         gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(
-            k, c, nbs, ex, a, walls, forms, &mut acc, &mut dr,
+            k, c, nbs, ex, a, walls, forms, &mut acc, &mut dr, blk,
         );
         let [drho, drho_d] = dr;
         let da = &mut win[a - off];
@@ -734,7 +876,7 @@ fn momentum_half_with<
             da.drho_d = drho_d;
         }
     };
-    half.sweep(deriv, &step);
+    half.sweep_with(deriv, &PairBlock::new, &step);
 }
 
 /// [`summation`] over half lists: Σ_b W_ab with each fluid–fluid pair evaluated once; writes
@@ -1072,5 +1214,132 @@ mod tests {
         check::<CubicSpline>();
         check::<WendlandC2>();
         check::<QuinticSpline>();
+    }
+
+    /// The pair block equals the loop it replaced, bit for bit: for a list of 150 neighbours
+    /// (three blocks: 64, 64, 22, so the last one reuses stale lanes) scattered from 0 to 1.3
+    /// support radii around a particle — with a coincident neighbour (r = 0), one exactly at
+    /// r² = R² (dropped), and one at a NaN position (kept) — the kept pairs are those
+    /// [`MinImage::within`] keeps, in list order, with the separation, r, ∇W factor and the
+    /// two divisions computed one pair at a time as the branching loop did; on a periodic box
+    /// too (the minimum image), in 2D and 3D, for the three kernels.
+    fn block_equals_one_pair_at_a_time<K: Kernel, const D: usize, const PER: bool>() {
+        let per = PER;
+        use super::{
+            needs_rho_sum, ContinuityConsts, MomentumConsts, Nb, PairBlock, BLOCK, EPS2_OVER_H2,
+        };
+        use crate::sph::physics::delta_sph::Hydrostatic;
+        let dim = if D == 2 { Dim::Two } else { Dim::Three };
+        let h = 0.0085 * 1.7320508;
+        let k = K::new_in(h, dim);
+        let (rad, rad2) = (k.radius(), k.radius2());
+        let len = 4.0 * rad;
+        let img = MinImage::<D>::of(&[if per { Some((0.0, len)) } else { None }; D]);
+        let eps2 = EPS2_OVER_H2 * h * h;
+        let c = MomentumConsts::<D> {
+            img,
+            eps2,
+            nu: 0.0,
+            pb: 0.0,
+            alpha_c0_h: 0.0,
+            w_dx: 0.0,
+            g_body: [0.0; D],
+            density: ContinuityConsts {
+                img,
+                rad2,
+                eps2,
+                delta_hc: 0.0,
+                gravity: [0.0; D],
+                hydro: Hydrostatic::new(1000.0, 1.0e5, 7.0),
+            },
+            delta: false,
+            delta_gravity: false,
+        };
+        // Knuth's MMIX linear congruential generator: uniform in [0, 1).
+        let mut s = 0x2545_f491_4f6c_dd1d_u64;
+        let mut rnd = move || {
+            s = s
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // Particle 0 sits at the box's corner, so periodic neighbours wrap.
+        let x0 = [0.0; D];
+        let mut nbs = vec![Nb::<D> {
+            x: x0,
+            rho: 1000.0,
+            ..Nb::default()
+        }];
+        for j in 1..=150 {
+            let r = 1.3 * rad * rnd();
+            let mut dir: [f64; D] = std::array::from_fn(|_| rnd() - 0.5);
+            let n = dir.iter().map(|d| d * d).sum::<f64>().sqrt();
+            dir.iter_mut().for_each(|d| *d *= r / n);
+            let mut x: [f64; D] = std::array::from_fn(|i| x0[i] + dir[i]);
+            if per {
+                x = x.map(|xi| xi.rem_euclid(len));
+            }
+            match j {
+                7 => x = x0,
+                11 => {
+                    x = x0;
+                    x[0] += rad;
+                }
+                23 => x[D - 1] = f64::NAN,
+                _ => {}
+            }
+            nbs.push(Nb {
+                x,
+                rho: 990.0 + 20.0 * rnd(),
+                ..Nb::default()
+            });
+        }
+        let me = nbs[0];
+        let list: Vec<u32> = (1..=150).collect();
+        let mut blk = PairBlock::<D>::new();
+        let (mut kept, mut dropped) = (0, 0);
+        for chunk in list.chunks(BLOCK) {
+            blk.fill::<K, PER>(&k, &c, &me, &nbs, chunk, needs_rho_sum(false, true, true));
+            let mut i = 0;
+            for &b in chunk {
+                let nb = &nbs[b as usize];
+                let Some((d, r2)) = img.within::<PER>(rad2, &me.x, &nb.x) else {
+                    dropped += 1;
+                    continue;
+                };
+                let r = r2.sqrt();
+                let r2e = r2 + eps2;
+                let inv = if r > 0.0 { 1.0 / (r * r2e) } else { 0.0 };
+                let g = blk.geo(i);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(blk.b[i], b);
+                assert_eq!(bits(&g.d), bits(&d), "pair {b}");
+                let want = [
+                    r2,
+                    r,
+                    k.dw(r) * (inv * r2e),
+                    inv * r,
+                    1.0 / (me.rho + nb.rho),
+                ];
+                let got = [g.r2, g.r, g.fw, g.inv_r2e, g.inv_rs];
+                assert_eq!(bits(&got), bits(&want), "pair {b}: {got:?} vs {want:?}");
+                i += 1;
+            }
+            assert_eq!(blk.n, i);
+            kept += i;
+        }
+        // Both outcomes are exercised, the boundary included: particle 11 is at r² = R² exactly
+        // (x_ab = −R on one axis).
+        assert!(kept > 50 && dropped > 20, "{kept} kept, {dropped} dropped");
+        assert!(img.within::<PER>(rad2, &me.x, &nbs[11].x).is_none());
+    }
+
+    #[test]
+    fn pair_blocks_equal_one_pair_at_a_time() {
+        block_equals_one_pair_at_a_time::<CubicSpline, 2, false>();
+        block_equals_one_pair_at_a_time::<CubicSpline, 3, false>();
+        block_equals_one_pair_at_a_time::<CubicSpline, 3, true>();
+        block_equals_one_pair_at_a_time::<WendlandC2, 3, true>();
+        block_equals_one_pair_at_a_time::<QuinticSpline, 2, true>();
     }
 }

@@ -56,20 +56,73 @@ impl Kernel for CubicSpline {
         }
     }
 
+    /// Both pieces are computed and one is selected, rather than branched to: the pair loops
+    /// call this on four pairs at once ([`crate::sph::fluid`]'s pair blocks), where a branch
+    /// would keep the compiler from vectorising and, one pair at a time, mispredicts on the
+    /// pairs that straddle q = 1. Same operations on the selected piece, so the same bits.
     #[inline]
     fn dw(&self, r: f64) -> f64 {
-        if r >= self.radius {
-            return 0.0;
-        }
         let q = r * self.inv_h;
         let s = self.sigma * self.inv_h;
-        if q < 1.0 {
-            s * (-3.0 * q + 2.25 * q * q)
+        let inner = s * (-3.0 * q + 2.25 * q * q);
+        let t = 2.0 - q;
+        let outer = -s * 0.75 * t * t;
+        let piece = if q < 1.0 {
+            inner
         } else if q < 2.0 {
-            let t = 2.0 - q;
-            -s * 0.75 * t * t
+            outer
         } else {
             0.0
+        };
+        if r >= self.radius {
+            0.0
+        } else {
+            piece
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The select form of dW/dr equals the piecewise form with branches (Monaghan 1992, Eq. 2.6
+    /// differentiated) bit for bit, over 0 ≤ r ≤ 2.2h on a fine sweep plus the floats around
+    /// q = 1 and q = 2, in 2D and 3D; NaN in, 0 out, as before.
+    #[test]
+    fn select_form_equals_the_branches() {
+        for dim in [Dim::Two, Dim::Three] {
+            let k = CubicSpline::new_in(0.0085 * 1.7320508, dim);
+            let branches = |r: f64| {
+                if r >= k.radius {
+                    return 0.0;
+                }
+                let q = r * k.inv_h;
+                let s = k.sigma * k.inv_h;
+                if q < 1.0 {
+                    s * (-3.0 * q + 2.25 * q * q)
+                } else if q < 2.0 {
+                    let t = 2.0 - q;
+                    -s * 0.75 * t * t
+                } else {
+                    0.0
+                }
+            };
+            let mut rs: Vec<f64> = (0..=22_000).map(|i| k.h * f64::from(i) * 1e-4).collect();
+            for edge in [k.h, k.radius] {
+                let mut r = edge;
+                for _ in 0..8 {
+                    r = r.next_down();
+                }
+                for _ in 0..16 {
+                    rs.push(r);
+                    r = r.next_up();
+                }
+            }
+            for r in rs {
+                assert_eq!(k.dw(r).to_bits(), branches(r).to_bits(), "r = {r}");
+            }
+            assert_eq!(k.dw(f64::NAN), 0.0);
         }
     }
 }
