@@ -460,7 +460,10 @@ impl<const D: usize> PairBlock<D> {
             self.d[i] = d;
             self.r2[g][l] = r2;
             self.rho[g][l] = nb.rho;
-            n += usize::from(!(r2 >= rad2));
+            // Not `r2 < rad2`: a NaN r² is kept, as `MinImage::within` keeps it.
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            let keep = !(r2 >= rad2);
+            n += usize::from(keep);
         }
         self.n = n;
         // Whole lanes of four: those past `n` hold stale, finite or zero values; what is
