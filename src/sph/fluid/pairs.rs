@@ -15,7 +15,10 @@
 //!
 //! Divisions are the costliest arithmetic in the loop; each pair shares two: one for 1/r and
 //! 1/(r² + ε²) together, one for 1/(ρ_a + ρ_b) (the density-weighted pressure of Hu & Adams, the
-//! harmonic viscosity mean and the mean density of artificial viscosity).
+//! harmonic viscosity mean and the mean density of artificial viscosity). The momentum loops
+//! take a particle's list through a [`PairBlock`]: the pairs within the support kept without a
+//! branch, their square roots, kernel gradients and divisions computed four to an instruction,
+//! then the terms pair by pair in list order (docs/benchmarks.md, "Pair blocks").
 
 use super::sim::Deriv;
 use crate::sph::half_list::HalfList;
