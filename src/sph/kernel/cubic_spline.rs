@@ -56,6 +56,9 @@ impl Kernel for CubicSpline {
         }
     }
 
+    /// dW/dr = (σ/h)(−3q + 2.25q²) for q < 1, −(σ/h)·0.75(2 − q)² for 1 ≤ q < 2, 0 beyond
+    /// (Monaghan 1992, Eq. 2.6 differentiated), in 1/m³ (2D) or 1/m⁴ (3D).
+    ///
     /// Both pieces are computed and one is selected, rather than branched to: the pair loops
     /// call this on four pairs at once ([`crate::sph::fluid`]'s pair blocks), where a branch
     /// would keep the compiler from vectorising and, one pair at a time, mispredicts on the
