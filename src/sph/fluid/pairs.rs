@@ -15,10 +15,11 @@
 //!
 //! Divisions are the costliest arithmetic in the loop; each pair shares two: one for 1/r and
 //! 1/(r² + ε²) together, one for 1/(ρ_a + ρ_b) (the density-weighted pressure of Hu & Adams, the
-//! harmonic viscosity mean and the mean density of artificial viscosity). The momentum loops
-//! take a particle's list through a [`PairBlock`]: the pairs within the support kept without a
-//! branch, their square roots, kernel gradients and divisions computed four to an instruction,
-//! then the terms pair by pair in list order (docs/benchmarks.md, "Pair blocks").
+//! harmonic viscosity mean and the mean density of artificial viscosity). The momentum and
+//! continuity loops take a particle's list through a [`PairBlock`]: the pairs within the
+//! support kept without a branch, their square roots, kernel gradients and divisions computed
+//! four to an instruction, then the terms pair by pair in list order (docs/benchmarks.md,
+//! "Pair blocks"). The pair geometry is written there only.
 
 use super::sim::Deriv;
 use crate::sph::half_list::HalfList;
@@ -149,9 +150,6 @@ pub(crate) fn summation<K: Kernel, const D: usize, const PER: bool>(
 /// Scene constants of the momentum loop.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct MomentumConsts<const D: usize = 2> {
-    pub img: MinImage<D>,
-    /// ε² = [`EPS2_OVER_H2`]·h², m².
-    pub eps2: f64,
     /// Kinematic viscosity ν, m²/s.
     pub nu: f64,
     /// Transport-velocity background pressure p_b, Pa.
@@ -163,7 +161,8 @@ pub(crate) struct MomentumConsts<const D: usize = 2> {
     /// Body force, m/s².
     pub g_body: [f64; D],
     /// The continuity constants of the fused pass ([`momentum_half_fused`]): δ-SPH on
-    /// (`delta`), with the Fourtakas hydrostatic correction (`delta_gravity`).
+    /// (`delta`), with the Fourtakas hydrostatic correction (`delta_gravity`). Its minimum
+    /// image, support and ε² are the momentum loops' too ([`PairBlock::fill`]).
     pub density: ContinuityConsts<D>,
     pub delta: bool,
     pub delta_gravity: bool,
@@ -304,7 +303,7 @@ fn gather<
     let zero = [[0.0; D]; D];
     let sa = if TVF { &ex.stress[a] } else { &zero };
     for chunk in list.chunks(BLOCK) {
-        blk.fill::<K, PER>(k, c, me, nbs, chunk, needs_rho_sum(VISC, AV, SYM));
+        blk.fill::<K, _, PER>(k, &c.density, me, nbs, chunk, needs_rho_sum(VISC, AV, SYM));
         for i in 0..blk.n {
             let b = blk.b[i] as usize;
             let nb = &nbs[b];
@@ -363,7 +362,7 @@ struct MomentumPair<const D: usize> {
     ds: [f64; D],
 }
 
-/// The geometry of one pair within the support, as every momentum term reads it.
+/// The geometry of one pair within the support, as every momentum and continuity term reads it.
 #[derive(Debug, Clone, Copy)]
 struct Geo<const D: usize> {
     /// x_a − x_b (minimum image), m; r² = |x_ab|², m²; r, m.
@@ -436,33 +435,33 @@ impl<const D: usize> PairBlock<D> {
         }
     }
 
-    /// Keeps the pairs (me, b) of `list` (at most [`BLOCK`] long) within the support
-    /// (r² < `c.density.rad2`; a NaN r² is kept, as [`MinImage::within`] keeps it, so the
+    /// Keeps the pairs (me, b) of `list` (at most [`BLOCK`] long; b indexes `recs`) within the
+    /// support (r² < `c.rad2`; a NaN r² is kept, as [`MinImage::within`] keeps it, so the
     /// run's checks name it) and computes their geometry; `rho_sum`: whether to compute
     /// 1/(ρ_a + ρ_b).
     #[inline(always)]
-    fn fill<K: Kernel, const PER: bool>(
+    fn fill<K: Kernel, R: Located<D>, const PER: bool>(
         &mut self,
         k: &K,
-        c: &MomentumConsts<D>,
-        me: &Nb<D>,
-        nbs: &[Nb<D>],
+        c: &ContinuityConsts<D>,
+        me: &R,
+        recs: &[R],
         list: &[u32],
         rho_sum: bool,
     ) {
         debug_assert!(list.len() <= BLOCK);
-        let rad2 = c.density.rad2;
+        let rad2 = c.rad2;
         let mut n = 0;
         for &bb in list.iter().take(BLOCK) {
-            let nb = &nbs[bb as usize];
-            let d = c.img.separation::<PER>(&me.x, &nb.x);
+            let nb = &recs[bb as usize];
+            let d = c.img.separation::<PER>(me.pos(), nb.pos());
             let r2 = crate::sph::kernel::norm2(&d);
             let i = n % BLOCK;
             let (g, l) = (i / 4, i % 4);
             self.b[i] = bb;
             self.d[i] = d;
             self.r2[g][l] = r2;
-            self.rho[g][l] = nb.rho;
+            self.rho[g][l] = nb.density();
             // Not `r2 < rad2`: a NaN r² is kept, as `MinImage::within` keeps it.
             #[allow(clippy::neg_cmp_op_on_partial_ord)]
             let keep = !(r2 >= rad2);
@@ -471,7 +470,7 @@ impl<const D: usize> PairBlock<D> {
         self.n = n;
         // Whole lanes of four: those past `n` hold stale, finite or zero values; what is
         // computed from them is never read.
-        let (eps2, rho_a) = (c.eps2, me.rho);
+        let (eps2, rho_a) = (c.eps2, me.density());
         for g in 0..n.div_ceil(4).min(G) {
             let r2 = self.r2[g];
             let r = r2.map(f64::sqrt);
@@ -507,6 +506,34 @@ impl<const D: usize> PairBlock<D> {
             inv_r2e: self.inv_r2e[g][l],
             inv_rs: self.inv_rs[g][l],
         }
+    }
+}
+
+/// What a [`PairBlock`] reads of a particle's record: position, m; density, kg/m³.
+trait Located<const D: usize> {
+    fn pos(&self) -> &[f64; D];
+    fn density(&self) -> f64;
+}
+
+impl<const D: usize> Located<D> for Nb<D> {
+    #[inline(always)]
+    fn pos(&self) -> &[f64; D] {
+        &self.x
+    }
+    #[inline(always)]
+    fn density(&self) -> f64 {
+        self.rho
+    }
+}
+
+impl<const D: usize> Located<D> for Cb<D> {
+    #[inline(always)]
+    fn pos(&self) -> &[f64; D] {
+        &self.x
+    }
+    #[inline(always)]
+    fn density(&self) -> f64 {
+        self.rho
     }
 }
 
@@ -826,7 +853,7 @@ fn momentum_half_with<
         };
         let (mut drho, mut drho_d) = (da.drho, da.drho_d);
         for chunk in half.near(a).chunks(BLOCK) {
-            blk.fill::<K, PER>(k, c, me, nbs, chunk, needs_rho_sum(VISC, AV, SYM));
+            blk.fill::<K, _, PER>(k, &c.density, me, nbs, chunk, needs_rho_sum(VISC, AV, SYM));
             for i in 0..blk.n {
                 let b = blk.b[i] as usize;
                 let nb = &nbs[b];
@@ -965,10 +992,17 @@ pub(crate) fn continuity<
     drho.par_iter_mut()
         .with_min_len(64)
         .enumerate()
-        .for_each(|(a, d)| {
+        .for_each_init(PairBlock::new, |blk, (a, d)| {
             let me = &cbs[a];
-            d.drho =
-                continuity_gather::<K, D, DELTA, GRAV, PER, false>(k, c, cbs, me, nl.of(a), 0.0);
+            d.drho = continuity_gather::<K, D, DELTA, GRAV, PER, false>(
+                k,
+                c,
+                cbs,
+                me,
+                nl.of(a),
+                0.0,
+                blk,
+            );
         });
 }
 
@@ -991,15 +1025,17 @@ fn continuity_gather<
     me: &Cb<D>,
     list: &[u32],
     mut s: f64,
+    blk: &mut PairBlock<D>,
 ) -> f64 {
-    for &bb in list {
-        let nb = &cbs[bb as usize];
-        debug_assert!(
-            !WALL || nb.fluid == 0.0,
-            "the wall specialisation was handed a fluid neighbour"
-        );
-        if let Some((dx, r2)) = c.img.within::<PER>(c.rad2, &me.x, &nb.x) {
-            s += continuity_pair::<K, D, DELTA, GRAV, false, WALL>(k, c, me, nb, dx, r2).0;
+    for chunk in list.chunks(BLOCK) {
+        blk.fill::<K, _, PER>(k, c, me, cbs, chunk, false);
+        for i in 0..blk.n {
+            let nb = &cbs[blk.b[i] as usize];
+            debug_assert!(
+                !WALL || nb.fluid == 0.0,
+                "the wall specialisation was handed a fluid neighbour"
+            );
+            s += continuity_pair::<D, DELTA, GRAV, false, WALL>(c, me, nb, &blk.geo(i)).0;
         }
     }
     s
@@ -1010,27 +1046,20 @@ fn continuity_gather<
 /// not antisymmetric, so both are evaluated).
 #[inline(always)]
 fn continuity_pair<
-    K: Kernel,
     const D: usize,
     const DELTA: bool,
     const GRAV: bool,
     const BOTH: bool,
     const WALL: bool,
 >(
-    k: &K,
     c: &ContinuityConsts<D>,
     me: &Cb<D>,
     nb: &Cb<D>,
-    d: [f64; D],
-    r2: f64,
+    geo: &Geo<D>,
 ) -> (f64, f64) {
-    let r = r2.sqrt();
-    // One division for 1/r and 1/(r² + ε²) together (as in the momentum loop); r = 0
-    // (coincident particles) gives no gradient.
-    let r2e = r2 + c.eps2;
-    let inv = if r > 0.0 { 1.0 / (r * r2e) } else { 0.0 };
-    let fw = k.dw(r) * (inv * r2e);
-    let inv_r2e = inv * r;
+    let Geo {
+        d, r2, fw, inv_r2e, ..
+    } = *geo;
     let g = d.map(|di| fw * di);
     let vk: [f64; D] = std::array::from_fn(|i| me.u[i] - nb.u[i]);
     let vg = dot(&vk, &g);
@@ -1134,25 +1163,26 @@ pub(crate) fn continuity_half<
     drho.par_iter_mut()
         .with_min_len(1024)
         .for_each(|d| d.drho = 0.0);
-    let step = |a: usize, win: &mut [Deriv<D>], off: usize| {
+    let step = |blk: &mut PairBlock<D>, a: usize, win: &mut [Deriv<D>], off: usize| {
         let me = &cbs[a];
         let mut s = win[a - off].drho;
-        for &bb in half.near(a) {
-            let b = bb as usize;
-            let nb = &cbs[b];
-            if let Some((dx, r2)) = c.img.within::<PER>(c.rad2, &me.x, &nb.x) {
+        for chunk in half.near(a).chunks(BLOCK) {
+            blk.fill::<K, _, PER>(k, c, me, cbs, chunk, false);
+            for i in 0..blk.n {
+                let b = blk.b[i] as usize;
                 let (sa, sb) =
-                    continuity_pair::<K, D, DELTA, GRAV, true, false>(k, c, me, nb, dx, r2);
+                    continuity_pair::<D, DELTA, GRAV, true, false>(c, me, &cbs[b], &blk.geo(i));
                 s += sa;
                 win[b - off].drho += sb;
             }
         }
         // Far fluid neighbours, then walls (`WALL`: no δ-SPH, left out at compile time).
-        let s = continuity_gather::<K, D, DELTA, GRAV, PER, false>(k, c, cbs, me, half.far(a), s);
+        let (far, walls) = (half.far(a), half.second(a));
+        let s = continuity_gather::<K, D, DELTA, GRAV, PER, false>(k, c, cbs, me, far, s, blk);
         win[a - off].drho =
-            continuity_gather::<K, D, DELTA, GRAV, PER, true>(k, c, cbs, me, half.second(a), s);
+            continuity_gather::<K, D, DELTA, GRAV, PER, true>(k, c, cbs, me, walls, s, blk);
     };
-    half.sweep(drho, &step);
+    half.sweep_with(drho, &PairBlock::new, &step);
 }
 
 /// Calls `$f::<K, b1, b2, …>(args)` with each runtime bool turned into a const generic argument:
@@ -1231,9 +1261,7 @@ mod tests {
     /// too (the minimum image), in 2D and 3D, for the three kernels.
     fn block_equals_one_pair_at_a_time<K: Kernel, const D: usize, const PER: bool>() {
         let per = PER;
-        use super::{
-            needs_rho_sum, ContinuityConsts, MomentumConsts, Nb, PairBlock, BLOCK, EPS2_OVER_H2,
-        };
+        use super::{needs_rho_sum, ContinuityConsts, Nb, PairBlock, BLOCK, EPS2_OVER_H2};
         use crate::sph::physics::delta_sph::Hydrostatic;
         let dim = if D == 2 { Dim::Two } else { Dim::Three };
         let h = 0.0085 * 1.7320508;
@@ -1242,24 +1270,13 @@ mod tests {
         let len = 4.0 * rad;
         let img = MinImage::<D>::of(&[if per { Some((0.0, len)) } else { None }; D]);
         let eps2 = EPS2_OVER_H2 * h * h;
-        let c = MomentumConsts::<D> {
+        let c = ContinuityConsts::<D> {
             img,
+            rad2,
             eps2,
-            nu: 0.0,
-            pb: 0.0,
-            alpha_c0_h: 0.0,
-            w_dx: 0.0,
-            g_body: [0.0; D],
-            density: ContinuityConsts {
-                img,
-                rad2,
-                eps2,
-                delta_hc: 0.0,
-                gravity: [0.0; D],
-                hydro: Hydrostatic::new(1000.0, 1.0e5, 7.0),
-            },
-            delta: false,
-            delta_gravity: false,
+            delta_hc: 0.0,
+            gravity: [0.0; D],
+            hydro: Hydrostatic::new(1000.0, 1.0e5, 7.0),
         };
         // Knuth's MMIX linear congruential generator: uniform in [0, 1).
         let mut s = 0x2545_f491_4f6c_dd1d_u64;
@@ -1305,7 +1322,7 @@ mod tests {
         let mut blk = PairBlock::<D>::new();
         let (mut kept, mut dropped) = (0, 0);
         for chunk in list.chunks(BLOCK) {
-            blk.fill::<K, PER>(&k, &c, &me, &nbs, chunk, needs_rho_sum(false, true, true));
+            blk.fill::<K, _, PER>(&k, &c, &me, &nbs, chunk, needs_rho_sum(false, true, true));
             let mut i = 0;
             for &b in chunk {
                 let nb = &nbs[b as usize];

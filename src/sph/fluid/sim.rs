@@ -596,8 +596,6 @@ impl<const D: usize> FluidSim<D> {
             self.wall_vn.extend(walls.iter().map(|w| w.v_noslip));
         }
         let consts = MomentumConsts {
-            img: per.min_image(),
-            eps2: EPS2_OVER_H2 * prm.h * prm.h,
             nu: prm.nu,
             pb: prm.transport_velocity.unwrap_or(0.0),
             alpha_c0_h: prm.artificial_viscosity * prm.c0 * prm.h,
