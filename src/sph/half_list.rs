@@ -19,10 +19,19 @@
 //!   — evaluated from both sides, each side updating itself only;
 //! - *second-group* neighbours (walls, indices ≥ split) — a updates itself only.
 //!
-//! A sweep runs the even stripes in parallel, then the odd ones: stripe s writes only to
-//! stripes s and s + 1, so stripes of one colour touch disjoint particles. Every particle
-//! receives its contributions in one fixed order (stripe order within a colour, colour 0 then
-//! 1, ascending particle within a stripe), whatever the number of threads.
+//! Stripe s writes only to stripes s and s + 1, so stripes of one colour (parity) touch
+//! disjoint particles. Every particle receives its contributions in one fixed order (stripe
+//! order within a colour, colour 0 then 1, ascending particle within a stripe), whatever the
+//! number of threads. A sweep on one thread runs the even stripes, then the odd ones. On more,
+//! it runs them as a dataflow rather than as two colours with a barrier between: an odd
+//! stripe starts as soon as the even stripes on either side of it are done (its two possible
+//! conflicts), so the order of writes is that of the colours while no thread waits at a
+//! barrier for the slowest stripe of a colour. With the few thick stripes of a 3D box (a 46³
+//! box has 14 cell planes: 7 per colour, 4 + 3 on two threads), the barrier cost an eighth of
+//! the sweep on two threads.
+
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 use super::neighbours::{add_headroom, CellGrid, NeighbourList};
 use rayon::prelude::*;
@@ -31,7 +40,7 @@ use rayon::prelude::*;
 ///
 /// Stored as the build's chunks of [`CHUNK`] particles, not concatenated: the lists exist once
 /// in memory, and a particle's lists are one division by a power of two away.
-#[derive(Debug, Default, Clone)]
+#[derive(Debug, Default)]
 pub struct HalfList {
     /// Particles covered: `split` after a build that held, 0 after one that refused.
     len: usize,
@@ -41,6 +50,74 @@ pub struct HalfList {
     stripe: Vec<u32>,
     /// Particles `c·CHUNK..(c + 1)·CHUNK` are chunk c; the buffers are reused across rebuilds.
     chunks: Vec<Chunk>,
+    /// The parallel sweep's schedule, held by one sweep at a time.
+    sched: Mutex<Schedule>,
+}
+
+/// The order in which the threads of a parallel sweep take stripes, and which are done.
+#[derive(Debug, Default)]
+struct Schedule {
+    /// Stripes in the order they are taken: evens ascending, each odd stripe s placed
+    /// [`LAG`] evens after the first even it waits for (s + 1), so that by the time a thread
+    /// takes it, its evens have usually finished.
+    order: Vec<u32>,
+    /// Whether stripe s is done in the current sweep.
+    done: Vec<AtomicBool>,
+}
+
+/// Evens taken between an odd stripe's later even (s + 1) and the odd stripe itself.
+const LAG: usize = 1;
+
+impl Schedule {
+    /// The schedule of `ns` stripes (the buffers are reused: no allocation once warm).
+    fn plan(&mut self, ns: usize) {
+        self.order.clear();
+        let (mut e, mut o) = (0, 1);
+        while e < ns || o < ns {
+            if o < ns && (e > o + 1 + 2 * LAG || e >= ns) {
+                self.order.push(o as u32);
+                o += 2;
+            } else {
+                self.order.push(e as u32);
+                e += 2;
+            }
+        }
+        if self.done.len() < ns {
+            self.done.resize_with(ns, || AtomicBool::new(false));
+        }
+    }
+}
+
+impl Clone for HalfList {
+    fn clone(&self) -> Self {
+        let mut c = Self {
+            len: self.len,
+            bounds: self.bounds.clone(),
+            stripe: self.stripe.clone(),
+            chunks: self.chunks.clone(),
+            sched: Mutex::default(),
+        };
+        let ns = c.stripes();
+        if let Ok(s) = c.sched.get_mut() {
+            s.plan(ns);
+        }
+        c
+    }
+}
+
+/// `data`'s start, shared by the threads of a parallel sweep, each of which makes its
+/// windows from it ([`HalfList::dataflow`] says why they never overlap).
+struct Base<T>(*mut T);
+// SAFETY: the pointer is only turned into windows of disjoint particles at any one time
+// (`HalfList::dataflow`), each used by one thread; `T: Send` lets a window move to it.
+unsafe impl<T: Send> Sync for Base<T> {}
+
+impl<T> Base<T> {
+    /// Element `i` of `data` (a method, so that closures capture the `Sync` wrapper, not its
+    /// raw pointer).
+    fn at(&self, i: usize) -> *mut T {
+        self.0.wrapping_add(i)
+    }
 }
 
 /// One chunk of a [`HalfList`]: particle a (the chunk's `i`-th) has near, far and wall
@@ -132,6 +209,10 @@ impl HalfList {
             prev = r;
         }
         self.bounds.push(split);
+        let ns = self.stripes();
+        if let Ok(s) = self.sched.get_mut() {
+            s.plan(ns);
+        }
 
         let mut chunks = std::mem::take(&mut self.chunks);
         chunks.resize_with(split.div_ceil(CHUNK), Default::default);
@@ -257,27 +338,58 @@ impl HalfList {
             self.len(),
             "sweep data must cover the first group"
         );
-        let parallel = self.len() >= PAR_MIN && rayon::current_num_threads() > 1;
-        for colour in 0..2 {
-            if colour >= ns {
-                break;
+        let threads = rayon::current_num_threads();
+        if self.len() >= PAR_MIN && threads > 1 && ns > 1 {
+            // Held by one sweep at a time; a second sweep of the same lists at once (the
+            // solver never runs one) or one after a panic runs on its own thread.
+            if let Ok(mut sched) = self.sched.try_lock() {
+                return self.dataflow(&mut sched, threads.min(ns), data, init, f);
             }
-            // Skip the particles before the colour's first stripe.
-            let base = self.bounds[colour];
-            let (_, rest) = data.split_at_mut(base);
-            self.colour(colour, ns, rest, base, parallel, init, f);
+        }
+        for colour in 0..2.min(ns) {
+            let mut s = colour;
+            while s < ns {
+                self.stripe_in(s, data, init, f);
+                s += 2;
+            }
         }
     }
 
-    /// Runs stripes `first, first + 2, …` (< `ns`) over `data` (which starts at particle `base`).
-    #[allow(clippy::too_many_arguments)]
-    fn colour<T, S, I, F>(
+    /// Runs stripe s: `f` for each of its particles in ascending order, on the window of
+    /// `data` that holds stripes s and s + 1, with a scratch of its own.
+    fn stripe_in<T, S, I, F>(&self, s: usize, data: &mut [T], init: &I, f: &F)
+    where
+        I: Fn() -> S,
+        F: Fn(&mut S, usize, &mut [T], usize),
+    {
+        let (lo, hi) = (self.bounds[s], self.bounds[(s + 2).min(self.stripes())]);
+        let win = &mut data[lo..hi];
+        let mut scratch = init();
+        for a in self.bounds[s]..self.bounds[s + 1] {
+            f(&mut scratch, a, win, lo);
+        }
+    }
+
+    /// The parallel sweep on `workers` threads. Each takes the next stripe of `sched.order`
+    /// (an atomic counter), waits, if it is odd, until the even stripes s − 1 and s + 1 are
+    /// done, runs it, and marks it done.
+    ///
+    /// Why the windows of stripes that run at once never overlap: stripe s's window is
+    /// stripes {s, s + 1}, so two windows overlap only for stripes one apart, one even and
+    /// one odd. The odd one starts only after that even one is done, and a stripe runs once.
+    /// The wait also fixes the order of writes: a particle of stripe s receives stripe s's and
+    /// stripe s − 1's contributions, the even one's first, as the colour sweep gives them.
+    ///
+    /// Why no thread waits forever: stripes are taken in `order`, where an odd stripe comes
+    /// after both its evens; so the earliest unfinished stripe taken has its evens done, and its
+    /// thread (which runs nothing else meanwhile) finishes it. With one worker free, the order
+    /// is the serial one. The `Release` store of done and the `Acquire` loads of the waits
+    /// make an even stripe's writes visible to the odd one after it.
+    fn dataflow<T, S, I, F>(
         &self,
-        first: usize,
-        ns: usize,
+        sched: &mut Schedule,
+        workers: usize,
         data: &mut [T],
-        base: usize,
-        par: bool,
         init: &I,
         f: &F,
     ) where
@@ -285,38 +397,79 @@ impl HalfList {
         I: Fn() -> S + Sync,
         F: Fn(&mut S, usize, &mut [T], usize) + Sync,
     {
-        let count = (ns - first).div_ceil(2);
-        if count == 0 {
-            return;
+        let ns = self.stripes();
+        if sched.order.len() != ns {
+            sched.plan(ns);
         }
-        if count == 1 || !par {
-            let mut s = first;
-            let mut data = data;
-            let mut base = base;
-            while s < ns {
-                let end = self.bounds[(s + 2).min(ns)];
-                let (win, rest) = data.split_at_mut(end - base);
-                let mut scratch = init();
-                for a in self.bounds[s]..self.bounds[s + 1] {
-                    f(&mut scratch, a, win, base);
+        for d in &sched.done[..ns] {
+            d.store(false, Ordering::Relaxed);
+        }
+        let (order, done) = (&sched.order, &sched.done[..ns]);
+        let next = AtomicUsize::new(0);
+        let len = data.len();
+        let base = Base(data.as_mut_ptr());
+        // Set when a stripe's `f` panics: the threads waiting for it stop (the panic then
+        // reaches the caller through `rayon::join`) instead of waiting forever.
+        let failed = AtomicBool::new(false);
+        // Whether stripe s is done (false: a stripe panicked, stop).
+        let wait = |s: usize| {
+            let mut spins = 0u32;
+            while !done[s].load(Ordering::Acquire) {
+                if failed.load(Ordering::Acquire) {
+                    return false;
                 }
-                let next = self.bounds[(s + 2).min(ns)];
-                // `rest` starts at `end`, which is the next stripe of this colour.
-                data = rest;
-                base = next;
-                s += 2;
+                if spins < 1 << 12 {
+                    std::hint::spin_loop();
+                    spins += 1;
+                } else {
+                    std::thread::yield_now();
+                }
             }
-            return;
-        }
-        // Split between stripe `mid` (first of the right half) and the one before it: the
-        // left half's windows end at bounds[mid] at most.
-        let mid = first + 2 * (count / 2);
-        let (left, right) = data.split_at_mut(self.bounds[mid] - base);
-        let mid_base = self.bounds[mid];
-        rayon::join(
-            || self.colour(first, mid, left, base, par, init, f),
-            || self.colour(mid, ns, right, mid_base, par, init, f),
-        );
+            true
+        };
+        let work = || loop {
+            let t = next.fetch_add(1, Ordering::Relaxed);
+            let Some(&s) = order.get(t) else { break };
+            let s = s as usize;
+            if s % 2 == 1 && !(wait(s - 1) && (s + 1 >= ns || wait(s + 1))) {
+                break;
+            }
+            let (lo, hi) = (self.bounds[s], self.bounds[(s + 2).min(ns)]);
+            debug_assert!(lo <= hi && hi <= len);
+            // SAFETY: `lo..hi` lies within `data` (bounds ascend to `split` = `len`), and no
+            // other thread holds a window overlapping it until this stripe is marked done
+            // (see above); `data` is borrowed mutably for the whole sweep.
+            let win = unsafe { std::slice::from_raw_parts_mut(base.at(lo), hi - lo) };
+            let guard = PanicFlag(&failed);
+            let mut scratch = init();
+            for a in self.bounds[s]..self.bounds[s + 1] {
+                f(&mut scratch, a, win, lo);
+            }
+            std::mem::forget(guard);
+            done[s].store(true, Ordering::Release);
+        };
+        fan_out(workers, &work);
+    }
+}
+
+/// Raises its flag when dropped, which happens only if the stripe it guards panics (a stripe
+/// that returns forgets it).
+struct PanicFlag<'a>(&'a AtomicBool);
+
+impl Drop for PanicFlag<'_> {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Release);
+    }
+}
+
+/// Runs `work` on `n` rayon workers at once (nested joins: no allocation), returning when
+/// every one has returned.
+fn fan_out(n: usize, work: &(impl Fn() + Sync)) {
+    if n <= 1 {
+        work();
+    } else {
+        let half = n / 2;
+        rayon::join(|| fan_out(half, work), || fan_out(n - half, work));
     }
 }
 
@@ -487,10 +640,9 @@ mod tests {
         }
     }
 
-    /// The sweep gives each particle its neighbour count exactly, in parallel (one integer per
-    /// near pair to each side, far and wall pairs to a only), and the same on 1 and 2 threads.
-    #[test]
-    fn sweep_counts_neighbours_and_ignores_the_thread_count() {
+    /// The half lists of a jittered 60² lattice periodic in y (reach 0.05, every particle in
+    /// the first group), with its full lists and the first group's size.
+    fn flat_half_lists() -> (HalfList, NeighbourList, usize) {
         let per = Periodicity {
             x: None,
             y: Some((0.0, 1.0)),
@@ -499,6 +651,14 @@ mod tests {
         let (grid, nl) = in_cell_order(lattice(60, 0.3), 0.05, &per, split);
         let mut h = HalfList::new();
         assert!(h.build(&nl, split, |a| grid.row_of(a)));
+        (h, nl, split)
+    }
+
+    /// The sweep gives each particle its neighbour count exactly, in parallel (one integer per
+    /// near pair to each side, far and wall pairs to a only), and the same on 1 and 2 threads.
+    #[test]
+    fn sweep_counts_neighbours_and_ignores_the_thread_count() {
+        let (h, nl, split) = flat_half_lists();
         let one = sweep_counts(&h, split, 1);
         for a in 0..split {
             assert_eq!(one[a], nl.of(a).len() as u64, "particle {a}");
@@ -512,6 +672,23 @@ mod tests {
     /// counts each particle's neighbours exactly, the same on 1 and 2 threads.
     #[test]
     fn stripes_of_cell_planes_cover_every_pair_in_3d() {
+        let (h, nl, split) = cube_half_lists();
+        assert!(h.stripes() >= 2, "stripes {}", h.stripes());
+        assert_every_pair_once(&h, &nl, split);
+        assert!(
+            (0..split).any(|a| !h.far(a).is_empty()),
+            "periodic z gives far pairs"
+        );
+        let one = sweep_counts(&h, split, 1);
+        for a in 0..split {
+            assert_eq!(one[a], nl.of(a).len() as u64, "particle {a}");
+        }
+        assert_eq!(one, sweep_counts(&h, split, 2));
+    }
+
+    /// The half lists of [`cube`] (periodic in z, the top plane as walls, reach 0.15), with its
+    /// full lists and the first group's size.
+    fn cube_half_lists() -> (HalfList, NeighbourList, usize) {
         let (n, p) = (14, cube());
         let r = 0.15;
         let per = [None, None, Some((0.0, 1.0))];
@@ -524,17 +701,127 @@ mod tests {
         assert!(grid.is_ordered());
         let mut h = HalfList::new();
         assert!(h.build(&nl, split, |a| grid.slab_of(a)));
-        assert!(h.stripes() >= 2, "stripes {}", h.stripes());
-        assert_every_pair_once(&h, &nl, split);
-        assert!(
-            (0..split).any(|a| !h.far(a).is_empty()),
-            "periodic z gives far pairs"
-        );
-        let one = sweep_counts(&h, split, 1);
-        for a in 0..split {
-            assert_eq!(one[a], nl.of(a).len() as u64, "particle {a}");
+        (h, nl, split)
+    }
+
+    /// What each particle received, in the order received: a sweep on `threads` threads
+    /// writing to both particles of each near pair, and to a of each far and wall pair, a hash
+    /// that changes with the order of its inputs (x ↦ (x ⊕ y)·p, rotated: not commutative;
+    /// applied 64 times in even stripes).
+    fn sweep_order(h: &HalfList, split: usize, threads: usize) -> Vec<u64> {
+        let mix = |x: u64, y: u32| {
+            (x ^ u64::from(y))
+                .wrapping_mul(0x0100_0000_01b3)
+                .rotate_left(17)
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut c = vec![1u64; split];
+            h.sweep(&mut c, &|a, win: &mut [u64], off| {
+                // Even stripes work 64 times longer than odd ones: an odd stripe that did not
+                // wait for its evens would run beside them and take its writes out of order.
+                let reps = if h.stripe[a] % 2 == 0 { 64 } else { 1 };
+                let mixn = |mut x: u64, y: u32| {
+                    for _ in 0..reps {
+                        x = mix(x, y);
+                    }
+                    x
+                };
+                for &b in h.near(a) {
+                    win[a - off] = mixn(win[a - off], b);
+                    win[b as usize - off] = mixn(win[b as usize - off], a as u32);
+                }
+                for &b in h.far(a).iter().chain(h.second(a)) {
+                    win[a - off] = mixn(win[a - off], b);
+                }
+            });
+            c
+        })
+    }
+
+    /// The parallel sweep (the dataflow of stripes) gives every particle its writes in the
+    /// order of the serial colour sweep, on 2, 3 and 4 threads and in repeated sweeps: the
+    /// order-sensitive hash of each particle's writers equals the 1-thread one exactly. On a
+    /// 2D lattice periodic in y (far pairs) and on the 3D cube (cell planes), each of at least
+    /// four stripes.
+    /// A window shared by two stripes at once would also show here, as lost or reordered
+    /// writes, though not on every run.
+    #[test]
+    fn the_parallel_sweep_keeps_the_serial_order_of_writes() {
+        let (flat, _, split) = flat_half_lists();
+        let (cube, _, cube_split) = cube_half_lists();
+        for (h, split) in [(&flat, split), (&cube, cube_split)] {
+            assert!(
+                split >= PAR_MIN && h.stripes() >= 4,
+                "stripes {}",
+                h.stripes()
+            );
+            let one = sweep_order(h, split, 1);
+            for threads in [2, 3, 4] {
+                for _ in 0..5 {
+                    assert_eq!(sweep_order(h, split, threads), one, "{threads} threads");
+                }
+            }
         }
-        assert_eq!(one, sweep_counts(&h, split, 2));
+    }
+
+    /// A sweep whose work panics in an even stripe panics on 2 threads rather than hanging
+    /// the thread that waits for that stripe (the panic reaches the caller); and the lists
+    /// still sweep afterwards, on one thread (their schedule is poisoned), with the same
+    /// result.
+    #[test]
+    fn a_panicking_stripe_ends_the_sweep_with_its_panic() {
+        let (h, _, split) = flat_half_lists();
+        let victim = h.bounds[2] + 5; // in stripe 2, an even one
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            pool.install(|| {
+                let mut c = vec![0u64; split];
+                h.sweep(&mut c, &|a, win: &mut [u64], off| {
+                    assert_ne!(a, victim, "the test's panic");
+                    win[a - off] += 1;
+                });
+            })
+        }));
+        assert!(r.is_err(), "the sweep did not pass the panic on");
+        assert_eq!(sweep_order(&h, split, 2), sweep_order(&h, split, 1));
+    }
+
+    /// The schedule takes every stripe once, each odd one after both of its even neighbours.
+    #[test]
+    fn the_schedule_puts_each_odd_stripe_after_its_evens() {
+        let mut s = Schedule::default();
+        for ns in 0..40 {
+            s.plan(ns);
+            let mut seen = vec![false; ns];
+            for (t, &st) in s.order.iter().enumerate() {
+                let st = st as usize;
+                assert!(!seen[st], "{ns} stripes: stripe {st} twice");
+                seen[st] = true;
+                if st % 2 == 1 {
+                    let before = &s.order[..t];
+                    assert!(
+                        before.contains(&((st - 1) as u32)),
+                        "{ns}: {st} before {}",
+                        st - 1
+                    );
+                    if st + 1 < ns {
+                        assert!(
+                            before.contains(&((st + 1) as u32)),
+                            "{ns}: {st} before {}",
+                            st + 1
+                        );
+                    }
+                }
+            }
+            assert!(seen.iter().all(|&x| x), "{ns} stripes: one missing");
+        }
     }
 
     /// The lists of every particle in two half lists are the same.
