@@ -88,23 +88,6 @@ impl Schedule {
     }
 }
 
-impl Clone for HalfList {
-    fn clone(&self) -> Self {
-        let mut c = Self {
-            len: self.len,
-            bounds: self.bounds.clone(),
-            stripe: self.stripe.clone(),
-            chunks: self.chunks.clone(),
-            sched: Mutex::default(),
-        };
-        let ns = c.stripes();
-        if let Ok(s) = c.sched.get_mut() {
-            s.plan(ns);
-        }
-        c
-    }
-}
-
 /// `data`'s start, shared by the threads of a parallel sweep, each of which makes its
 /// windows from it ([`HalfList::dataflow`] says why they never overlap).
 struct Base<T>(*mut T);
@@ -123,7 +106,7 @@ impl<T> Base<T> {
 /// One chunk of a [`HalfList`]: particle a (the chunk's `i`-th) has near, far and wall
 /// neighbours `idx[seg[i][0]..seg[i][1]]`, `idx[seg[i][1]..seg[i][2]]`,
 /// `idx[seg[i][2]..seg[i][3]]`.
-#[derive(Debug, Default, Clone)]
+#[derive(Debug, Default)]
 struct Chunk {
     seg: Vec<[u32; 4]>,
     idx: Vec<u32>,
@@ -398,6 +381,8 @@ impl HalfList {
         F: Fn(&mut S, usize, &mut [T], usize) + Sync,
     {
         let ns = self.stripes();
+        // `build_with` has planned these stripes; planned again if not, because the windows'
+        // safety rests on `order` naming each stripe once (one comparison a sweep).
         if sched.order.len() != ns {
             sched.plan(ns);
         }
@@ -594,14 +579,19 @@ mod tests {
         assert_eq!(seen.len(), want);
     }
 
+    /// `f` run on a rayon pool of its own with `threads` threads.
+    fn on_threads<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("a test's thread pool")
+            .install(f)
+    }
+
     /// Neighbour counts by a parallel sweep on `threads` threads (one integer per near pair to
     /// each side, far and wall pairs to a only).
     fn sweep_counts(h: &HalfList, split: usize, threads: usize) -> Vec<u64> {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             let mut c = vec![0u64; split];
             h.sweep(&mut c, &|a, win: &mut [u64], off| {
                 let mut mine = win[a - off];
@@ -714,11 +704,7 @@ mod tests {
                 .wrapping_mul(0x0100_0000_01b3)
                 .rotate_left(17)
         };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             let mut c = vec![1u64; split];
             h.sweep(&mut c, &|a, win: &mut [u64], off| {
                 // Even stripes work 64 times longer than odd ones: an odd stripe that did not
@@ -776,12 +762,8 @@ mod tests {
     fn a_panicking_stripe_ends_the_sweep_with_its_panic() {
         let (h, _, split) = flat_half_lists();
         let victim = h.bounds[2] + 5; // in stripe 2, an even one
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap();
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            pool.install(|| {
+            on_threads(2, || {
                 let mut c = vec![0u64; split];
                 h.sweep(&mut c, &|a, win: &mut [u64], off| {
                     assert_ne!(a, victim, "the test's panic");

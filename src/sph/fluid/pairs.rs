@@ -515,27 +515,22 @@ trait Located<const D: usize> {
     fn density(&self) -> f64;
 }
 
-impl<const D: usize> Located<D> for Nb<D> {
-    #[inline(always)]
-    fn pos(&self) -> &[f64; D] {
-        &self.x
-    }
-    #[inline(always)]
-    fn density(&self) -> f64 {
-        self.rho
-    }
+/// [`Located`] for the neighbour records, which both hold `x` and `rho`.
+macro_rules! located {
+    ($($rec:ident),+) => {$(
+        impl<const D: usize> Located<D> for $rec<D> {
+            #[inline(always)]
+            fn pos(&self) -> &[f64; D] {
+                &self.x
+            }
+            #[inline(always)]
+            fn density(&self) -> f64 {
+                self.rho
+            }
+        }
+    )+};
 }
-
-impl<const D: usize> Located<D> for Cb<D> {
-    #[inline(always)]
-    fn pos(&self) -> &[f64; D] {
-        &self.x
-    }
-    #[inline(always)]
-    fn density(&self) -> f64 {
-        self.rho
-    }
-}
+located!(Nb, Cb);
 
 /// An artificial stress tensor, Pa.
 type Stress<const D: usize> = [[f64; D]; D];
