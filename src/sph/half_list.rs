@@ -124,7 +124,10 @@ const STRIPE_TARGET: usize = 256;
 /// Particles per parallel chunk of the build.
 const CHUNK: usize = 1024;
 /// Below this many particles a sweep runs on the calling thread (same order, same result).
-const PAR_MIN: usize = 2048;
+/// Measured on 2 threads (docs/benchmarks.md, "Sweeps in parallel from 768 particles"): the
+/// cavity with 900 and 1 225 fluid particles ran 0.81× and 0.64–0.79× the time with parallel
+/// sweeps, the 32² Taylor–Green box (1 024) 0.85×; with 625 no faster than serial.
+const PAR_MIN: usize = 768;
 
 impl HalfList {
     pub fn new() -> Self {
