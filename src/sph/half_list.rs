@@ -633,15 +633,15 @@ mod tests {
         }
     }
 
-    /// The half lists of a jittered 60² lattice periodic in y (reach 0.05, every particle in
-    /// the first group), with its full lists and the first group's size.
-    fn flat_half_lists() -> (HalfList, NeighbourList, usize) {
+    /// The half lists of a jittered n² lattice periodic in y (reach three spacings, every
+    /// particle in the first group), with its full lists and the first group's size.
+    fn flat_half_lists(n: usize) -> (HalfList, NeighbourList, usize) {
         let per = Periodicity {
             x: None,
             y: Some((0.0, 1.0)),
         };
-        let split = 3600;
-        let (grid, nl) = in_cell_order(lattice(60, 0.3), 0.05, &per, split);
+        let split = n * n;
+        let (grid, nl) = in_cell_order(lattice(n, 0.3), 3.0 / n as f64, &per, split);
         let mut h = HalfList::new();
         assert!(h.build(&nl, split, |a| grid.row_of(a)));
         (h, nl, split)
@@ -651,7 +651,7 @@ mod tests {
     /// near pair to each side, far and wall pairs to a only), and the same on 1 and 2 threads.
     #[test]
     fn sweep_counts_neighbours_and_ignores_the_thread_count() {
-        let (h, nl, split) = flat_half_lists();
+        let (h, nl, split) = flat_half_lists(60);
         let one = sweep_counts(&h, split, 1);
         for a in 0..split {
             assert_eq!(one[a], nl.of(a).len() as u64, "particle {a}");
@@ -735,14 +735,17 @@ mod tests {
     /// order of the serial colour sweep, on 2, 3 and 4 threads and in repeated sweeps: the
     /// order-sensitive hash of each particle's writers equals the 1-thread one exactly. On a
     /// 2D lattice periodic in y (far pairs) and on the 3D cube (cell planes), each of at least
-    /// four stripes.
+    /// four stripes; and on a 30² lattice, between [`PAR_MIN`] and the 2 048 particles from
+    /// which sweeps went parallel before (its stripes are a few rows each, the last one short).
     /// A window shared by two stripes at once would also show here, as lost or reordered
     /// writes, though not on every run.
     #[test]
     fn the_parallel_sweep_keeps_the_serial_order_of_writes() {
-        let (flat, _, split) = flat_half_lists();
+        let (flat, _, split) = flat_half_lists(60);
+        let (small, _, small_split) = flat_half_lists(30);
+        assert!(small_split < 2048);
         let (cube, _, cube_split) = cube_half_lists();
-        for (h, split) in [(&flat, split), (&cube, cube_split)] {
+        for (h, split) in [(&flat, split), (&small, small_split), (&cube, cube_split)] {
             assert!(
                 split >= PAR_MIN && h.stripes() >= 4,
                 "stripes {}",
@@ -763,7 +766,7 @@ mod tests {
     /// result.
     #[test]
     fn a_panicking_stripe_ends_the_sweep_with_its_panic() {
-        let (h, _, split) = flat_half_lists();
+        let (h, _, split) = flat_half_lists(60);
         let victim = h.bounds[2] + 5; // in stripe 2, an even one
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             on_threads(2, || {
