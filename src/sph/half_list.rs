@@ -298,8 +298,9 @@ impl HalfList {
 
     /// Calls `f(a, window, offset)` for every first-group particle a, where `window` is the
     /// slice of `data` (indexed by particle, `data[i]` at `window[i − offset]`) holding a's stripe
-    /// and the next one: everything a near pair of a may write. Even stripes run in parallel,
-    /// then odd ones; the order of writes to any element is fixed (see the module docs).
+    /// and the next one: everything a near pair of a may write. Stripes of one colour run in
+    /// parallel, an odd one once its even neighbours are done ([`HalfList::dataflow`]); the
+    /// order of writes to any element is fixed (see the module docs).
     pub fn sweep<T, F>(&self, data: &mut [T], f: &F)
     where
         T: Send,
@@ -335,21 +336,25 @@ impl HalfList {
         for colour in 0..2.min(ns) {
             let mut s = colour;
             while s < ns {
-                self.stripe_in(s, data, init, f);
+                let (lo, hi) = self.window(s);
+                self.run_stripe(s, &mut data[lo..hi], lo, init, f);
                 s += 2;
             }
         }
     }
 
-    /// Runs stripe s: `f` for each of its particles in ascending order, on the window of
-    /// `data` that holds stripes s and s + 1, with a scratch of its own.
-    fn stripe_in<T, S, I, F>(&self, s: usize, data: &mut [T], init: &I, f: &F)
+    /// Stripe s's window: particles `lo..hi`, stripes s and s + 1.
+    fn window(&self, s: usize) -> (usize, usize) {
+        (self.bounds[s], self.bounds[(s + 2).min(self.stripes())])
+    }
+
+    /// Runs stripe s: `f` for each of its particles in ascending order, on its window `win`
+    /// (particles from `lo`), with a scratch of its own.
+    fn run_stripe<T, S, I, F>(&self, s: usize, win: &mut [T], lo: usize, init: &I, f: &F)
     where
         I: Fn() -> S,
         F: Fn(&mut S, usize, &mut [T], usize),
     {
-        let (lo, hi) = (self.bounds[s], self.bounds[(s + 2).min(self.stripes())]);
-        let win = &mut data[lo..hi];
         let mut scratch = init();
         for a in self.bounds[s]..self.bounds[s + 1] {
             f(&mut scratch, a, win, lo);
@@ -422,17 +427,14 @@ impl HalfList {
             if s % 2 == 1 && !(wait(s - 1) && (s + 1 >= ns || wait(s + 1))) {
                 break;
             }
-            let (lo, hi) = (self.bounds[s], self.bounds[(s + 2).min(ns)]);
+            let (lo, hi) = self.window(s);
             debug_assert!(lo <= hi && hi <= len);
             // SAFETY: `lo..hi` lies within `data` (bounds ascend to `split` = `len`), and no
             // other thread holds a window overlapping it until this stripe is marked done
             // (see above); `data` is borrowed mutably for the whole sweep.
             let win = unsafe { std::slice::from_raw_parts_mut(base.at(lo), hi - lo) };
             let guard = PanicFlag(&failed);
-            let mut scratch = init();
-            for a in self.bounds[s]..self.bounds[s + 1] {
-                f(&mut scratch, a, win, lo);
-            }
+            self.run_stripe(s, win, lo, init, f);
             std::mem::forget(guard);
             done[s].store(true, Ordering::Release);
         };
