@@ -27,8 +27,9 @@
 //! stripe starts as soon as the even stripes on either side of it are done (its two possible
 //! conflicts), so the order of writes is that of the colours while no thread waits at a
 //! barrier for the slowest stripe of a colour. With the few thick stripes of a 3D box (a 46³
-//! box has 14 cell planes: 7 per colour, 4 + 3 on two threads), the barrier cost an eighth of
-//! the sweep on two threads.
+//! box has 14 cell planes: 7 per colour, 4 + 3 on two threads), the barrier can cost up to an
+//! eighth of the sweep on two threads; the gain measured so far is not above the host's noise
+//! (docs/benchmarks.md, "Half-list sweeps as a dataflow").
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
