@@ -766,22 +766,34 @@ mod tests {
     /// A sweep whose work panics in an even stripe panics on 2 threads rather than hanging
     /// the thread that waits for that stripe (the panic reaches the caller); and the lists
     /// still sweep afterwards, on one thread (their schedule is poisoned), with the same
-    /// result.
+    /// result. The sweep runs on a thread of its own, watched with a time limit, so that a hang
+    /// (the failure this test is for) fails the test instead of stalling the run.
     #[test]
     fn a_panicking_stripe_ends_the_sweep_with_its_panic() {
-        let (h, _, split) = flat_half_lists(60);
-        let victim = h.bounds[2] + 5; // in stripe 2, an even one
-        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            on_threads(2, || {
-                let mut c = vec![0u64; split];
-                h.sweep(&mut c, &|a, win: &mut [u64], off| {
-                    assert_ne!(a, victim, "the test's panic");
-                    win[a - off] += 1;
-                });
-            })
-        }));
-        assert!(r.is_err(), "the sweep did not pass the panic on");
-        assert_eq!(sweep_order(&h, split, 2), sweep_order(&h, split, 1));
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let (h, _, split) = flat_half_lists(60);
+            let victim = h.bounds[2] + 5; // in stripe 2, an even one
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                on_threads(2, || {
+                    let mut c = vec![0u64; split];
+                    h.sweep(&mut c, &|a, win: &mut [u64], off| {
+                        assert_ne!(a, victim, "the test's panic");
+                        win[a - off] += 1;
+                    });
+                })
+            }));
+            let same = sweep_order(&h, split, 2) == sweep_order(&h, split, 1);
+            // The receiver is gone only if the limit below has passed: nothing left to tell.
+            let _ = tx.send((r.is_err(), same));
+        });
+        // The sweeps take milliseconds (3 600 particles); two minutes bounds a hang, not a
+        // slow machine.
+        let (panicked, same) = rx
+            .recv_timeout(std::time::Duration::from_secs(120))
+            .expect("the sweep hung after its stripe panicked (or the thread died)");
+        assert!(panicked, "the sweep did not pass the panic on");
+        assert!(same, "the sweep after the panic does not keep the serial order");
     }
 
     /// The schedule takes every stripe once, each odd one after both of its even neighbours.
