@@ -121,7 +121,7 @@ fn renumbering_in_cell_order_changes_only_rounding() {
     assert!(sb.rebuilds() > 1);
 }
 
-/// Scenes large enough for several stripes and the parallel sweep (≥ 768 fluid particles),
+/// Scenes with several stripes each, so that sweeps run in parallel (48² fluid particles),
 /// covering every pair term: the TVF cavity (summation density, Hu & Adams pressure, Morris
 /// viscosity, transport velocity, moving Adami walls), a channel under gravity (continuity,
 /// δ-SPH with the Fourtakas correction, symmetric pressure, artificial viscosity, periodic x)

@@ -122,13 +122,32 @@ struct Chunk {
 /// small enough for a few stripes per thread and colour, large enough that a stripe's work
 /// outweighs the cost of a rayon task.
 const STRIPE_TARGET: usize = 256;
+/// Stripes aimed at in a scene too small for [`STRIPE_TARGET`] to give this many: its stripes
+/// are then thinner, down to one cell row, so that its sweeps still have stripes to share
+/// between threads. From 8 × 256 = 2 048 first-group particles up the stripes are those of
+/// [`STRIPE_TARGET`] alone, as before this was added, so larger scenes keep their order of
+/// sums and their results to the bit (an aim of 16 measured 0.96× the time on the 50² cavity,
+/// but changed its result: its Ghia u error moved from 0.51 % to 0.60 %, noise of the order of
+/// sums, not of the scheme).
+const STRIPES_AIM: usize = 8;
 /// Particles per parallel chunk of the build.
 const CHUNK: usize = 1024;
 /// Below this many particles a sweep runs on the calling thread (same order, same result).
-/// Measured on 2 threads (docs/benchmarks.md, "Sweeps in parallel from 768 particles"): the
-/// cavity with 900 and 1 225 fluid particles ran 0.81× and 0.64–0.79× the time with parallel
-/// sweeps, the 32² Taylor–Green box (1 024) 0.85×; with 625 no faster than serial.
-const PAR_MIN: usize = 768;
+/// With the thinner stripes of [`STRIPES_AIM`] (one cell row each at these sizes) the
+/// parallel sweep was faster on 2 threads at every size measured (docs/benchmarks.md, "Small
+/// scenes: thinner stripes, parallel sweeps"): the cavity to t = 3 s with 100, 225, 400 and
+/// 625 fluid particles in 0.85×, 0.71×, 0.67× and 0.69× the time of serial sweeps. With the stripes of [`STRIPE_TARGET`] alone (a few per
+/// scene) 625 particles had gained nothing, hence the 768 this was before.
+const PAR_MIN: usize = 64;
+
+/// Particles per stripe aimed at for a first group of `split` particles: [`STRIPE_TARGET`],
+/// or fewer in a small scene, for about [`STRIPES_AIM`] stripes (fewer where the cell rows
+/// are coarse: a stripe closes at the first row change past the target). A function of the
+/// scene alone, never of the thread count, so the order of writes (and the result) is the
+/// same on any number of threads.
+fn stripe_target(split: usize) -> usize {
+    (split / STRIPES_AIM).clamp(1, STRIPE_TARGET)
+}
 
 impl HalfList {
     pub fn new() -> Self {
@@ -179,7 +198,8 @@ impl HalfList {
         self.len = 0;
         self.bounds.clear();
         self.stripe.clear();
-        // Stripes: close one at a row change once it holds STRIPE_TARGET particles.
+        // Stripes: close one at a row change once it holds the target's particles.
+        let target = stripe_target(split);
         self.bounds.push(0);
         let mut prev = 0usize;
         for a in 0..split {
@@ -189,7 +209,7 @@ impl HalfList {
                 return false;
             }
             let start = *self.bounds.last().unwrap_or(&0);
-            if a > 0 && r != prev && a - start >= STRIPE_TARGET {
+            if a > 0 && r != prev && a - start >= target {
                 self.bounds.push(a);
             }
             self.stripe.push((self.bounds.len() - 1) as u32);
@@ -738,17 +758,22 @@ mod tests {
     /// order of the serial colour sweep, on 2, 3 and 4 threads and in repeated sweeps: the
     /// order-sensitive hash of each particle's writers equals the 1-thread one exactly. On a
     /// 2D lattice periodic in y (far pairs) and on the 3D cube (cell planes), each of at least
-    /// four stripes; and on a 30² lattice, between [`PAR_MIN`] and the 2 048 particles from
-    /// which sweeps went parallel before (its stripes are a few rows each, the last one short).
-    /// A window shared by two stripes at once would also show here, as lost or reordered
-    /// writes, though not on every run.
+    /// four stripes; and on lattices of 30² and 12² particles, whose stripes are thinner
+    /// ([`STRIPES_AIM`]; the 12² one has 144 particles in 4 rows, a stripe each: the smallest
+    /// kind of scene that sweeps in parallel). A window shared by two stripes at once would also show
+    /// here, as lost or reordered writes, though not on every run.
     #[test]
     fn the_parallel_sweep_keeps_the_serial_order_of_writes() {
         let (flat, _, split) = flat_half_lists(60);
         let (small, _, small_split) = flat_half_lists(30);
-        assert!(small_split < 2048);
+        let (tiny, _, tiny_split) = flat_half_lists(12);
         let (cube, _, cube_split) = cube_half_lists();
-        for (h, split) in [(&flat, split), (&small, small_split), (&cube, cube_split)] {
+        for (h, split) in [
+            (&flat, split),
+            (&small, small_split),
+            (&tiny, tiny_split),
+            (&cube, cube_split),
+        ] {
             assert!(
                 split >= PAR_MIN && h.stripes() >= 4,
                 "stripes {}",
@@ -761,6 +786,25 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Stripes follow the scene's size: a scene below 8 × [`STRIPE_TARGET`] particles gets
+    /// about 8 (the 12² lattice, reach 3 spacings: 4 rows of 36 against a target of 18, a
+    /// stripe per row; the 30² one, 10 rows of 90 against 112, two rows a stripe), a larger one
+    /// stripes of at least [`STRIPE_TARGET`] particles (the 60² lattice, 20 rows of 180:
+    /// two rows a stripe).
+    #[test]
+    fn small_scenes_get_a_stripe_per_cell_row() {
+        for (n, stripes) in [(30, 5), (12, 4)] {
+            let (h, _, _) = flat_half_lists(n);
+            assert_eq!(h.stripes(), stripes, "{n}² lattice");
+        }
+        let (h, _, split) = flat_half_lists(60);
+        assert!(split >= STRIPES_AIM * STRIPE_TARGET);
+        for s in 0..h.stripes() - 1 {
+            assert!(h.bounds[s + 1] - h.bounds[s] >= STRIPE_TARGET, "stripe {s}");
+        }
+        assert_eq!(h.stripes(), 10, "20 rows in pairs");
     }
 
     /// A sweep whose work panics in an even stripe panics on 2 threads rather than hanging
@@ -793,7 +837,10 @@ mod tests {
             .recv_timeout(std::time::Duration::from_secs(120))
             .expect("the sweep hung after its stripe panicked (or the thread died)");
         assert!(panicked, "the sweep did not pass the panic on");
-        assert!(same, "the sweep after the panic does not keep the serial order");
+        assert!(
+            same,
+            "the sweep after the panic does not keep the serial order"
+        );
     }
 
     /// The schedule takes every stripe once, each odd one after both of its even neighbours.
