@@ -133,10 +133,10 @@ const STRIPES_AIM: usize = 8;
 /// Particles per parallel chunk of the build.
 const CHUNK: usize = 1024;
 /// Below this many particles a sweep runs on the calling thread (same order, same result).
-/// With the thinner stripes of [`STRIPES_AIM`] (one cell row each at these sizes) the
-/// parallel sweep was faster on 2 threads at every size measured (docs/benchmarks.md, "Small
-/// scenes: thinner stripes, parallel sweeps"): the cavity to t = 3 s with 100, 225, 400 and
-/// 625 fluid particles in 0.85×, 0.71×, 0.67× and 0.69× the time of serial sweeps. With the stripes of [`STRIPE_TARGET`] alone (a few per
+/// With thinner stripes the parallel sweep was faster on 2 threads at every size measured
+/// (docs/benchmarks.md, "Small scenes: thinner stripes, parallel sweeps"): the cavity to
+/// t = 3 s with 625 fluid particles in 0.69× the time of serial sweeps at this
+/// [`STRIPES_AIM`], and with 100, 225 and 400 in 0.85×, 0.71× and 0.67× at an aim of 16. With the stripes of [`STRIPE_TARGET`] alone (a few per
 /// scene) 625 particles had gained nothing, hence the 768 this was before.
 const PAR_MIN: usize = 64;
 
