@@ -136,8 +136,9 @@ const CHUNK: usize = 1024;
 /// With thinner stripes the parallel sweep was faster on 2 threads at every size measured
 /// (docs/benchmarks.md, "Small scenes: thinner stripes, parallel sweeps"): the cavity to
 /// t = 3 s with 625 fluid particles in 0.69× the time of serial sweeps at this
-/// [`STRIPES_AIM`], and with 100, 225 and 400 in 0.85×, 0.71× and 0.67× at an aim of 16. With the stripes of [`STRIPE_TARGET`] alone (a few per
-/// scene) 625 particles had gained nothing, hence the 768 this was before.
+/// [`STRIPES_AIM`], and with 100, 225 and 400 in 0.85×, 0.71× and 0.67× at an aim of 16.
+/// With the stripes of [`STRIPE_TARGET`] alone (a few per scene) 625 particles had gained
+/// nothing, hence the 768 this was before.
 const PAR_MIN: usize = 64;
 
 /// Particles per stripe aimed at for a first group of `split` particles: [`STRIPE_TARGET`],
@@ -759,9 +760,9 @@ mod tests {
     /// order-sensitive hash of each particle's writers equals the 1-thread one exactly. On a
     /// 2D lattice periodic in y (far pairs) and on the 3D cube (cell planes), each of at least
     /// four stripes; and on lattices of 30² and 12² particles, whose stripes are thinner
-    /// ([`STRIPES_AIM`]; the 12² one has 144 particles in 4 rows, a stripe each: the smallest
-    /// kind of scene that sweeps in parallel). A window shared by two stripes at once would also show
-    /// here, as lost or reordered writes, though not on every run.
+    /// ([`STRIPES_AIM`]; the 12² one has 144 particles in 4 rows, a stripe each, a size that
+    /// swept serially before). A window shared by two stripes at once would also show here,
+    /// as lost or reordered writes, though not on every run.
     #[test]
     fn the_parallel_sweep_keeps_the_serial_order_of_writes() {
         let (flat, _, split) = flat_half_lists(60);
@@ -794,7 +795,7 @@ mod tests {
     /// stripes of at least [`STRIPE_TARGET`] particles (the 60² lattice, 20 rows of 180:
     /// two rows a stripe).
     #[test]
-    fn small_scenes_get_a_stripe_per_cell_row() {
+    fn small_scenes_get_about_eight_stripes() {
         for (n, stripes) in [(30, 5), (12, 4)] {
             let (h, _, _) = flat_half_lists(n);
             assert_eq!(h.stripes(), stripes, "{n}² lattice");
