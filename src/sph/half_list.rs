@@ -12,11 +12,12 @@
 //! [`CellGrid::cell_order`](super::neighbours::CellGrid::cell_order)), and stripes are runs of
 //! whole cell rows in 2D, whole cell planes along z in 3D
 //! ([`CellGrid::slab_of`](super::neighbours::CellGrid::slab_of)), so a neighbour of a particle
-//! lies in its own stripe or the next (except across a periodic boundary of the last axis). Each particle a keeps:
+//! lies in its own stripe or the next (except across a periodic boundary of the last axis).
+//! Each particle a keeps:
 //! - *near* neighbours: b > a in stripe s(a) or s(a) + 1 — the pair is evaluated here only,
 //!   both a and b are updated;
-//! - *far* neighbours: first-group b with |s(b) − s(a)| ≥ 2 (pairs across a periodic y boundary)
-//!   — evaluated from both sides, each side updating itself only;
+//! - *far* neighbours: first-group b with |s(b) − s(a)| ≥ 2 (pairs across a periodic y
+//!   boundary) — evaluated from both sides, each side updating itself only;
 //! - *second-group* neighbours (walls, indices ≥ split) — a updates itself only.
 //!
 //! Stripe s writes only to stripes s and s + 1, so stripes of one colour (parity) touch
@@ -319,8 +320,8 @@ impl HalfList {
     }
 
     /// Calls `f(a, window, offset)` for every first-group particle a, where `window` is the
-    /// slice of `data` (indexed by particle, `data[i]` at `window[i − offset]`) holding a's stripe
-    /// and the next one: everything a near pair of a may write. Stripes of one colour run in
+    /// slice of `data` (indexed by particle, `data[i]` at `window[i − offset]`) holding a's
+    /// stripe and the next one: everything a near pair of a may write. Stripes of one colour run in
     /// parallel, an odd one once its even neighbours are done ([`HalfList::dataflow`]); the
     /// order of writes to any element is fixed (see the module docs).
     pub fn sweep<T, F>(&self, data: &mut [T], f: &F)
