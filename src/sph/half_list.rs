@@ -321,9 +321,9 @@ impl HalfList {
 
     /// Calls `f(a, window, offset)` for every first-group particle a, where `window` is the
     /// slice of `data` (indexed by particle, `data[i]` at `window[i − offset]`) holding a's
-    /// stripe and the next one: everything a near pair of a may write. Stripes of one colour run in
-    /// parallel, an odd one once its even neighbours are done ([`HalfList::dataflow`]); the
-    /// order of writes to any element is fixed (see the module docs).
+    /// stripe and the next one: everything a near pair of a may write. Stripes of one colour
+    /// run in parallel, an odd one once its even neighbours are done ([`HalfList::dataflow`]);
+    /// the order of writes to any element is fixed (see the module docs).
     pub fn sweep<T, F>(&self, data: &mut [T], f: &F)
     where
         T: Send,
