@@ -801,6 +801,9 @@ mod tests {
             let (h, _, _) = flat_half_lists(n);
             assert_eq!(h.stripes(), stripes, "{n}² lattice");
         }
+        // The boundary the docs promise: from 2 048 particles up, the target of old.
+        assert_eq!(stripe_target(STRIPES_AIM * STRIPE_TARGET), STRIPE_TARGET);
+        assert!(stripe_target(STRIPES_AIM * STRIPE_TARGET - 1) < STRIPE_TARGET);
         let (h, _, split) = flat_half_lists(60);
         assert!(split >= STRIPES_AIM * STRIPE_TARGET);
         for s in 0..h.stripes() - 1 {
