@@ -252,6 +252,42 @@ fn particles_exactly_on_cell_edges_are_found_in_3d() {
     }
 }
 
+/// The search skips the cells of a block that lie wholly beyond a particle's reach, judged
+/// from the particle's distance to its cell's faces (computed as origin + i·side, while binning
+/// divides): a lattice of spacing r far from the origin (coordinates about 10³ r, where the
+/// faces and the quotients round differently), with particles on the faces and the radius
+/// just above and just below the spacing, still gives the brute-force lists, periodic or not.
+#[test]
+fn cells_beyond_reach_are_skipped_without_losing_pairs_far_from_the_origin() {
+    let (spacing, origin) = (0.1, 97.3);
+    let (mut x, mut y, mut z) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..9 {
+        for j in 0..8 {
+            for k in 0..7 {
+                x.push(origin + i as f64 * spacing);
+                y.push(origin + j as f64 * spacing);
+                z.push(origin + k as f64 * spacing);
+            }
+        }
+    }
+    // Periodic in x (9 cells of one spacing), closed in y and z.
+    let per = [Some((origin, 9.0 * spacing)), None, None];
+    for r in [
+        spacing * (1.0 - 1e-12),
+        spacing,
+        spacing * (1.0 + 1e-12),
+        1.5 * spacing,
+    ] {
+        for axes in [per, [None; 3]] {
+            assert_eq!(
+                search_3d([&x, &y, &z], r, axes, x.len()),
+                brute_force_in([&x, &y, &z], r, axes),
+                "r {r}, axes {axes:?}"
+            );
+        }
+    }
+}
+
 /// The 3D grid in 2D: with every z = 0 (one plane of cells) it finds the 2D search's pairs.
 #[test]
 fn a_flat_3d_set_has_the_2d_lists() {

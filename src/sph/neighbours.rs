@@ -252,6 +252,13 @@ pub struct CellGrid<const D: usize = 2> {
     /// Whether each group's particles are in cell order (cell index non-decreasing with
     /// particle index): the gather then emits ascending lists without sorting.
     ordered: bool,
+    /// Whether every particle lies in its cell's box, as a periodic coordinate not yet wrapped
+    /// into its period would not: then the search skips the cells of a block that lie wholly
+    /// beyond a particle's reach ([`CellGrid::neighbours_of`]).
+    boxed: bool,
+    /// (reach + slack)², m²: a cell whose box is farther than this from a particle holds none of
+    /// its neighbours; the slack covers the rounding of binning and of the cell faces.
+    skip2: f64,
     /// Counting-sort cursors, kept to avoid allocating on every rebuild.
     fill: Vec<u32>,
     /// Per-chunk gather buffers (counts, indices, scratch), reused across rebuilds.
@@ -274,6 +281,8 @@ impl<const D: usize> Default for CellGrid<D> {
             cell_of: Vec::new(),
             split: 0,
             ordered: false,
+            boxed: false,
+            skip2: 0.0,
             fill: Vec::new(),
             chunks: Vec::new(),
         }
@@ -478,9 +487,12 @@ impl<const D: usize> CellGrid<D> {
             hi = [0.0; D];
         }
         let mut dims = [1usize; D];
+        let mut boxed = true;
         for (axis, p) in per.into_iter().enumerate() {
             match p {
                 Some((m, l)) => {
+                    // A coordinate outside the period bins into an end cell it lies beyond.
+                    boxed &= n == 0 || (lo[axis] >= m && hi[axis] <= m + l);
                     // Cells tile the period exactly; fewer than 3 would make the 3-cell block
                     // visit a cell twice, so small periods fall back to a single cell.
                     let k = (l / radius).floor() as usize;
@@ -515,6 +527,14 @@ impl<const D: usize> CellGrid<D> {
             };
         }
         self.cell = side.iter().copied().fold(f64::INFINITY, f64::min);
+        // Rounding of x − origin, of its quotient by the side and of the faces origin + i·side:
+        // a few ulps of the largest coordinate; 10⁻⁹ of the reach besides.
+        let mag = (0..D)
+            .map(|k| lo[k].abs().max((lo[k] + dims[k] as f64 * side[k]).abs()))
+            .fold(0.0, f64::max);
+        let slack = 64.0 * f64::EPSILON * mag + 1e-9 * radius;
+        self.skip2 = (radius + slack) * (radius + slack);
+        self.boxed = boxed;
         self.side = side;
         self.wrap = per.map(|p| p.is_some());
         self.period = per.map(|p| p.map_or(0.0, |(_, l)| l));
@@ -605,6 +625,49 @@ impl<const D: usize> CellGrid<D> {
         let c = self.cell_of[a] as usize;
         let block = Block::<D>::around(c, self.dims, self.wrap);
         let xa: [f64; D] = std::array::from_fn(|k| pos[k][a]);
+        // Per axis, a's distance to the faces of its cell: no particle of the cell below (at
+        // offset −1, slot 0), of its own (slot 1) or of the cell above (slot 2) is nearer along
+        // that axis, by the minimum image too (the other images are a period away, ≥ 2 cells
+        // of side ≥ reach on a periodic axis of ≥ 3 cells). A cell whose box lies beyond the
+        // reach is skipped: in 3D about a quarter of the candidates (the corner cells are out
+        // of reach half the time, the edge ones a fifth), none of them a neighbour, so the
+        // lists are those of the whole block. NaN coordinates give NaN gaps and skip nothing.
+        // In 2D only the four corner cells can be skipped, a tenth of the candidates: fewer
+        // instructions than the gaps and tests cost (cachegrind, 2D dam break: +13 % in the
+        // search), so the skip is 3D's alone (there −34 % on a 22³ Beltrami box).
+        let skip = D == 3 && self.boxed;
+        let mut gap = [[0.0f64; 3]; D];
+        if skip {
+            let mut rest = c;
+            for (k, g) in gap.iter_mut().enumerate() {
+                let i = rest % self.dims[k];
+                rest /= self.dims[k];
+                let face = self.origin[k] + i as f64 * self.side[k];
+                *g = [
+                    (xa[k] - face).max(0.0),
+                    0.0,
+                    (face + self.side[k] - xa[k]).max(0.0),
+                ];
+            }
+        }
+        let skip2 = self.skip2;
+        let beyond = |i: usize| {
+            let off = &block.off[i];
+            let mut d2 = 0.0;
+            for k in 0..D {
+                let g = gap[k][off[k] as usize];
+                d2 += g * g;
+            }
+            d2 > skip2
+        };
+        // The cells to visit, chosen before the candidate loops so that those stay as tight
+        // as without the skip.
+        let (mut cells, mut n_cells) = ([0usize; 27], 0);
+        for (i, &cell) in block.cells().iter().enumerate() {
+            cells[n_cells] = cell;
+            n_cells += usize::from(!(skip && beyond(i)));
+        }
+        let cells = &cells[..n_cells];
         // Branch-free append: every candidate is written, the length advances only for a
         // neighbour (about 1 candidate in 3 is one: a test would mispredict).
         let visit = |range: &[u32], list: &mut Vec<u32>| {
@@ -626,12 +689,12 @@ impl<const D: usize> CellGrid<D> {
         };
         // First group, then (for first-group particles) the second group, each over the
         // block's cells in ascending cell order.
-        for &cell in block.cells() {
+        for &cell in cells {
             let s = self.cell_start[cell] as usize;
             visit(&self.sorted[s..s + self.cell_first[cell] as usize], list);
         }
         if a < self.split {
-            for &cell in block.cells() {
+            for &cell in cells {
                 let s = self.cell_start[cell] as usize + self.cell_first[cell] as usize;
                 let e = self.cell_start[cell + 1] as usize;
                 visit(&self.sorted[s..e], list);
@@ -701,9 +764,13 @@ impl<const D: usize> CellGrid<D> {
 
 /// The (up to) 3^D block of cells around a cell, in ascending cell index: each axis's (up to
 /// three) indices are sorted after periodic wrapping, and the last axis is outermost, so a
-/// group stored in cell order is visited in index order.
+/// group stored in cell order is visited in index order. Each cell's offset from the centre
+/// cell along each axis (−1, 0, +1; 0 on an axis of one cell) lets a search skip cells that lie
+/// wholly beyond its reach ([`CellGrid::neighbours_of`]).
 struct Block<const D: usize> {
     cells: [usize; 27],
+    /// `off[i][k]` + 1: cell i's offset along axis k, shifted to 0, 1, 2 (axes ≥ D unused).
+    off: [[u8; 3]; 27],
     len: usize,
 }
 
@@ -711,7 +778,7 @@ impl<const D: usize> Block<D> {
     #[inline]
     fn around(c: usize, dims: [usize; D], wrap: [bool; D]) -> Self {
         let axis = |i: usize, n: usize, periodic: bool| {
-            let mut v = [0usize; 3];
+            let mut v = [(0usize, 1u8); 3];
             let mut k = 0;
             if n == 1 {
                 // A single cell on this axis (periodic or not): visit it once.
@@ -719,14 +786,14 @@ impl<const D: usize> Block<D> {
             }
             for o in -1isize..=1 {
                 if let Some(j) = wrap_axis(i as isize + o, n, periodic) {
-                    v[k] = j;
+                    v[k] = (j, (o + 1) as u8);
                     k += 1;
                 }
             }
             v[..k].sort_unstable();
             (v, k)
         };
-        let mut per_axis = [([0usize; 3], 0usize); D];
+        let mut per_axis = [([(0usize, 1u8); 3], 0usize); D];
         let mut rest = c;
         for (k, slot) in per_axis.iter_mut().enumerate() {
             *slot = axis(rest % dims[k], dims[k], wrap[k]);
@@ -734,12 +801,15 @@ impl<const D: usize> Block<D> {
         }
         // Odometer with axis 0 fastest: ascending cell index.
         let mut cells = [0usize; 27];
+        let mut off = [[1u8; 3]; 27];
         let mut len = 0;
         let mut at = [0usize; D];
         'all: loop {
             let mut idx = 0;
             for k in (0..D).rev() {
-                idx = idx * dims[k] + per_axis[k].0[at[k]];
+                let (j, o) = per_axis[k].0[at[k]];
+                idx = idx * dims[k] + j;
+                off[len][k] = o;
             }
             cells[len] = idx;
             len += 1;
@@ -752,7 +822,7 @@ impl<const D: usize> Block<D> {
             }
             break;
         }
-        Self { cells, len }
+        Self { cells, off, len }
     }
 
     #[inline]
