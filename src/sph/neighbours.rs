@@ -633,8 +633,9 @@ impl<const D: usize> CellGrid<D> {
         // of reach half the time, the edge ones a fifth), none of them a neighbour, so the
         // lists are those of the whole block. NaN coordinates give NaN gaps and skip nothing.
         // In 2D only the four corner cells can be skipped, a tenth of the candidates: fewer
-        // instructions than the gaps and tests cost (cachegrind, 2D dam break: +13 % in the
-        // search), so the skip is 3D's alone (there −34 % on a 22³ Beltrami box).
+        // instructions than the gaps and tests cost (cachegrind, 2D dam break, with the test
+        // inside the cell loops: +13 % in the search), so the skip is 3D's alone (there −34 %
+        // on a 22³ Beltrami box).
         let skip = D == 3 && self.boxed;
         let mut gap = [[0.0f64; 3]; D];
         if skip {
