@@ -57,6 +57,12 @@ const LOCAL_ENV: &[(&str, &str)] = &[("RAYON_NUM_THREADS", "2")];
 
 /// The shipped cavity at 20², a few thousand steps (≈ 10–20 s on two threads), checkpointed
 /// every 0.2 s of wall time.
+/// Simulated time of the cavity that Slurm requeues mid-run, s. The test must see two periodic
+/// checkpoints (0.2 s apart) and requeue before the run ends, when the periodic ones are pruned:
+/// the 20² cavity to t = 3 s took 0.5 s on Slurm (2026-12-24) and once ended unseen; to t = 20 s
+/// it runs several seconds.
+const REQUEUE_T_END: f64 = 20.0;
+
 fn cavity(t_end: f64) -> Value {
     let mut v: Value =
         serde_json::from_str(tait::cases::shipped::shipped("lid_driven_cavity").unwrap()).unwrap();
@@ -210,6 +216,7 @@ async fn jobs_run_on_slurm_as_they_run_locally() {
     let local = ChildServer::spawn(local_dir.path(), LOCAL_ENV);
     let (heat_ref, heat_sum) = c.run(&local, &heat_plate()).await;
     let (cavity_ref, cavity_sum) = c.run(&local, &cavity(3.0)).await;
+    let (requeue_ref, _) = c.run(&local, &cavity(REQUEUE_T_END)).await;
     drop(local);
 
     let dir = tempfile::tempdir().unwrap();
@@ -317,7 +324,7 @@ async fn jobs_run_on_slurm_as_they_run_locally() {
     );
 
     // Requeued by Slurm mid-run: resumes from its checkpoint to the uninterrupted result.
-    let cav = s.submit(&c.http, &cavity(3.0)).await;
+    let cav = s.submit(&c.http, &cavity(REQUEUE_T_END)).await;
     let sid = slurm_id(data, &cav).await;
     let ck = data.join("jobs").join(&cav).join("checkpoints");
     let t0 = Instant::now();
@@ -338,7 +345,7 @@ async fn jobs_run_on_slurm_as_they_run_locally() {
     assert_eq!(v["status"], "successful", "{v}");
     assert_eq!(
         c.file(&s, &cav, "final.json").await,
-        cavity_ref,
+        requeue_ref,
         "requeued cavity final.json"
     );
     let sum: Value = serde_json::from_slice(&c.file(&s, &cav, "summary.json").await).unwrap();
