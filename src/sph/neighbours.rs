@@ -639,11 +639,8 @@ impl<const D: usize> CellGrid<D> {
         let skip = D == 3 && self.boxed;
         let mut gap = [[0.0f64; 3]; D];
         if skip {
-            let mut rest = c;
             for (k, g) in gap.iter_mut().enumerate() {
-                let i = rest % self.dims[k];
-                rest /= self.dims[k];
-                let face = self.origin[k] + i as f64 * self.side[k];
+                let face = self.origin[k] + block.centre[k] as f64 * self.side[k];
                 *g = [
                     (xa[k] - face).max(0.0),
                     0.0,
@@ -772,6 +769,8 @@ struct Block<const D: usize> {
     cells: [usize; 27],
     /// `off[i][k]` + 1: cell i's offset along axis k, shifted to 0, 1, 2 (axes ≥ D unused).
     off: [[u8; 3]; 27],
+    /// The centre cell's index along each axis.
+    centre: [usize; D],
     len: usize,
 }
 
@@ -795,9 +794,11 @@ impl<const D: usize> Block<D> {
             (v, k)
         };
         let mut per_axis = [([(0usize, 1u8); 3], 0usize); D];
+        let mut centre = [0usize; D];
         let mut rest = c;
-        for (k, slot) in per_axis.iter_mut().enumerate() {
-            *slot = axis(rest % dims[k], dims[k], wrap[k]);
+        for (k, (slot, i)) in per_axis.iter_mut().zip(centre.iter_mut()).enumerate() {
+            *i = rest % dims[k];
+            *slot = axis(*i, dims[k], wrap[k]);
             rest /= dims[k];
         }
         // Odometer with axis 0 fastest: ascending cell index.
@@ -823,7 +824,12 @@ impl<const D: usize> Block<D> {
             }
             break;
         }
-        Self { cells, off, len }
+        Self {
+            cells,
+            off,
+            centre,
+            len,
+        }
     }
 
     #[inline]
