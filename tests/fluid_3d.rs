@@ -570,6 +570,132 @@ fn a_3d_region_obstacle_and_lid_are_laid_out_on_the_lattice() {
     assert_eq!(est.particles.boundary, p.len() - fluid);
 }
 
+/// A closed box of `n` cells per axis at dx = 0.1 m in D dimensions, walls on every face.
+fn closed_box<const D: usize>(kernel: &str, h_over_dx: f64, n: usize) -> tait::cases::Case {
+    let max = vec![n as f64 * 0.1; D];
+    let edges = if D == 2 {
+        r#"{"bottom": "wall", "top": "wall", "left": "wall", "right": "wall"}"#
+    } else {
+        r#"{"bottom": "wall", "top": "wall", "left": "wall", "right": "wall",
+            "z_min": "wall", "z_max": "wall"}"#
+    };
+    let json = format!(
+        r#"{{"name": "box", "domain": {{"min": {min:?}, "max": {max:?}}},
+          "resolution": {{"dx": 0.1}}, "kernel": {{"type": "{kernel}", "h_over_dx": {h_over_dx}}},
+          "physics": {{"fluid": {{"density": 1000, "viscosity": 1e-3, "reference_velocity": 1,
+            "edges": {edges}}}}},
+          "run": {{"stop": "time", "t_end": 0.01}}}}"#,
+        min = vec![0.0; D],
+    );
+    let case = tait::cases::parse_case(&json).expect("parses");
+    assert!(tait::cases::validate::validate(&case).is_empty());
+    case
+}
+
+/// The wall depth of [`tait::cases::fluid::FluidSpec::wall_layers`] in a closed box: every
+/// fluid particle's kernel sum Σ_b W_ab (fluid and walls, brute force over all particles) is
+/// that of the unbounded lattice, so the walls complete every support; the deepest layer lies
+/// within the support of a particle on the face, the next one would not; the estimate counts
+/// the particles built.
+fn walls_reach_as_deep_as_the_kernel_and_no_deeper<const D: usize>(kind: &str, h_over_dx: f64) {
+    use tait::sph::kernel::Kernel as _;
+    let case = closed_box::<D>(kind, h_over_dx, 6);
+    let spec = fluid_spec(&case);
+    let dx = 0.1;
+    let p = spec.problem_in::<D>(&case, dx).expect("lays out");
+    let layers = spec.wall_layers(&case) as f64;
+    let kernel = case.kernel.kind;
+    let h = h_over_dx * dx;
+    let reach = kernel.support() * h;
+    let label = format!("{kind}, h = {h_over_dx} dx, {D}D, {layers} layers");
+    // The depth of a wall particle: how far beyond the box it lies along the axis it is
+    // farthest out on; a layer j has depth (j − ½)·dx.
+    let side = 6.0 * dx;
+    let depth = |i: usize| {
+        (0..D)
+            .map(|a| (-p.pos[a][i]).max(p.pos[a][i] - side))
+            .fold(0.0f64, f64::max)
+    };
+    let deepest = (0..p.len())
+        .filter(|&i| p.kind[i] == ParticleKind::Boundary)
+        .map(depth)
+        .fold(0.0f64, f64::max);
+    // 1e-9 m: the lattice's rounding (sites at min + (i + ½)·dx), far below dx/2.
+    assert!(
+        (deepest - (layers - 0.5) * dx).abs() < 1e-9,
+        "{label}: deepest wall particle {deepest} m beyond the box"
+    );
+    assert!(
+        deepest < reach && deepest + dx >= reach,
+        "{label}: layers at most (L − ½)dx = {deepest} m deep must reach into, and one more \
+         would lie beyond, the support {reach} m"
+    );
+    // The unbounded lattice's sum: Σ W(|m|·dx) over integer offsets m within the support.
+    tait::with_kernel!(kernel, h, tait::sph::kernel::Dim::of::<D>(), |k| {
+        let m = (reach / dx).ceil() as i64;
+        let mut lattice = 0.0;
+        let mut at = [-m; D];
+        'offsets: loop {
+            let r = at
+                .iter()
+                .map(|&c| (c as f64 * dx).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            lattice += k.w(r);
+            for c in at.iter_mut() {
+                *c += 1;
+                if *c <= m {
+                    continue 'offsets;
+                }
+                *c = -m;
+            }
+            break;
+        }
+        for a in (0..p.len()).filter(|&i| p.kind[i] == ParticleKind::Fluid) {
+            let sum: f64 = (0..p.len())
+                .map(|b| {
+                    let r2: f64 = (0..D).map(|x| (p.pos[x][a] - p.pos[x][b]).powi(2)).sum();
+                    k.w(r2.sqrt())
+                })
+                .sum();
+            // 1e-12 relative: the two sums hold the same ≤ 200 terms in another order and
+            // with separations rounded at 1e-16 m (a few 1e-14 apart at most); a wall layer
+            // too few removes whole terms of ≥ 1e-3 of the sum.
+            assert!(
+                (sum / lattice - 1.0).abs() < 1e-12,
+                "{label}: particle {a} at {:?}: Σ W = {sum} against the lattice's {lattice}",
+                (0..D).map(|x| p.pos[x][a]).collect::<Vec<_>>()
+            );
+        }
+    });
+    let est = tait::run::estimate(&case);
+    let fluid = p.kind.iter().filter(|&&k| k == ParticleKind::Fluid).count();
+    assert_eq!(est.particles.fluid, fluid, "{label}: fluid estimate");
+    assert_eq!(
+        est.particles.boundary,
+        p.len() - fluid,
+        "{label}: wall estimate"
+    );
+}
+
+#[test]
+fn adami_walls_complete_every_support_with_no_layer_to_spare() {
+    // The 3D dam break's cubic spline at h = √3·dx reaches 3.46 dx: 3 layers (the fourth's
+    // sites, 3.5 dx beyond the face, are out of every fluid particle's reach); h = 1.2 dx
+    // reaches 2.4 dx: 2 layers; the shipped Wendland (h = 1.5 dx and the 2D dam break's
+    // 1.414 dx) and quintic (h = dx) kernels reach 3 dx and 2.83 dx: 3 layers.
+    for (kind, h) in [
+        ("cubic_spline", 1.7320508),
+        ("cubic_spline", 1.2),
+        ("wendland_c2", 1.5),
+        ("wendland_c2", 1.414),
+        ("quintic", 1.0),
+    ] {
+        walls_reach_as_deep_as_the_kernel_and_no_deeper::<2>(kind, h);
+        walls_reach_as_deep_as_the_kernel_and_no_deeper::<3>(kind, h);
+    }
+}
+
 /// The final state of a shipped case run through `run_case` (the service's path) at `nx`.
 fn run_shipped(
     name: &str,

@@ -23,7 +23,7 @@
 # Timing: each code's own figure for its solver (Tait: summary.json wall_seconds, which includes
 # building the scene; DualSPHysics: the log's "Simulation Runtime" line, which excludes loading
 # the case). particle-steps/s counts every particle each code carries (fluid and
-# boundary): Tait's Adami walls have as many layers as the kernel reaches (4 for h = sqrt(3) dp),
+# boundary): Tait's Adami walls have as many layers as the kernel reaches from the fluid (3 for h = sqrt(3) dp),
 # DualSPHysics' dynamic boundary one, so the like-for-like figure is the time to the same t_end.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"

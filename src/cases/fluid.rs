@@ -307,6 +307,23 @@ impl FluidReference {
 }
 
 impl FluidSpec {
+    /// Layers of wall particles beyond each wall face (and inside each obstacle's faces): 2 for
+    /// the seed's walls; for Adami's walls, every layer some fluid particle can reach. Layer j
+    /// (j = 1, 2, …) has its sites (j − ½)·dx beyond the face, so a fluid particle on the
+    /// fluid's side of the face is at least that far from them and sees them only if
+    /// (j − ½)·dx < R, the kernel's support (R/dx = support in h × `h_over_dx`): the layers
+    /// j ≤ ⌈R/dx − ½⌉. A deeper layer is beyond the support of every fluid particle in the
+    /// container: it would keep p = 0, ρ = ρ₀ and enter no sum (Adami, Hu & Adams 2012 fill the
+    /// wall as far as the fluid's supports reach, no farther). With R = 2h and
+    /// h = √3·dx (the 3D dam break), R/dx = 3.46: 3 layers, where ⌈R/dx⌉ gave 4.
+    pub fn wall_layers(&self, case: &Case) -> usize {
+        if self.walls == FluidWalls::Seed {
+            return 2;
+        }
+        let reach = case.kernel.kind.support() * case.kernel.h_over_dx;
+        (reach - 0.5).ceil().max(0.0) as usize
+    }
+
     /// c₀, m/s: `sound_speed`; else, when only the Tait stiffness B is given, the sound speed it
     /// implies, √(γB/ρ₀) (so Δt, δ-SPH and artificial viscosity match the equation of state);
     /// else 10·U.
@@ -386,8 +403,8 @@ impl FluidSpec {
 
     /// Lays the case out in D dimensions (D = the domain's number of coordinates): fluid
     /// particles at the cell centres of the domain (or of its `fluid_region`), wall particles
-    /// on the same lattice outside each wall face and inside each obstacle (as many layers as
-    /// the kernel reaches), periodic axes where both faces are periodic. Lattice order: x
+    /// on the same lattice outside each wall face and inside each obstacle (the layers the kernel reaches
+    /// from the fluid, [`FluidSpec::wall_layers`]), periodic axes where both faces are periodic. Lattice order: x
     /// fastest, then y, then z.
     pub fn problem_in<const D: usize>(
         &self,
@@ -428,11 +445,7 @@ impl FluidSpec {
         let periodic: [bool; D] = std::array::from_fn(|a| faces[a][0] == FluidEdge::Periodic);
         let n: [isize; D] = std::array::from_fn(|a| ((d.max[a] - d.min[a]) / dx).round() as isize);
         let seed = self.walls == FluidWalls::Seed;
-        let layers = if seed {
-            2
-        } else {
-            (params.kernel.support() * case.kernel.h_over_dx).ceil() as isize
-        };
+        let layers = self.wall_layers(case) as isize;
         let l: [isize; D] = std::array::from_fn(|a| if periodic[a] { 0 } else { layers });
         // A wall particle beyond several faces (an edge or corner of the frame) takes the
         // velocity of the first of them in this order: the lid of a cavity (top) owns its corners.

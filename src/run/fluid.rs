@@ -114,13 +114,7 @@ pub(crate) fn count_particles(case: &Case, spec: &FluidSpec) -> ParticleCounts {
         .map(|a| ((d.max[a] - d.min[a]) / dx).round().max(0.0) as u64)
         .collect();
     let seed = spec.walls == FluidWalls::Seed;
-    let layers = if seed {
-        2
-    } else {
-        (case.kernel.kind.support() * case.kernel.h_over_dx)
-            .ceil()
-            .max(0.0) as u64
-    };
+    let layers = spec.wall_layers(case) as u64;
     let face = |a: usize, high: bool| spec.edges.face(a, high).copied();
     let free = |a: usize, high: bool| face(a, high) == Some(FluidEdge::Free);
     let l: Vec<u64> = (0..dim)
