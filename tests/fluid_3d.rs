@@ -681,9 +681,9 @@ fn walls_reach_as_deep_as_the_kernel_and_no_deeper<const D: usize>(kind: &str, h
 #[test]
 fn adami_walls_complete_every_support_with_no_layer_to_spare() {
     // The 3D dam break's cubic spline at h = √3·dx reaches 3.46 dx: 3 layers (the fourth's
-    // sites, 3.5 dx beyond the face, are out of every fluid particle's reach); h = 1.2 dx
-    // reaches 2.4 dx: 2 layers; the shipped Wendland (h = 1.5 dx and the 2D dam break's
-    // 1.414 dx) and quintic (h = dx) kernels reach 3 dx and 2.83 dx: 3 layers.
+    // sites, 3.5 dx beyond the face, are out of every fluid particle's reach); at h = 1.2 dx
+    // it reaches 2.4 dx: 2 layers. Wendland C2 at h = 1.5 dx (the cavities) and the quintic
+    // at h = dx reach 3 dx, Wendland at the 2D dam break's 1.414 dx 2.83 dx: 3 layers each.
     for (kind, h) in [
         ("cubic_spline", 1.7320508),
         ("cubic_spline", 1.2),

@@ -313,9 +313,9 @@ impl FluidSpec {
     /// fluid's side of the face is at least that far from them and sees them only if
     /// (j − ½)·dx < R, the kernel's support (R/dx = support in h × `h_over_dx`): the layers
     /// j ≤ ⌈R/dx − ½⌉. A deeper layer is beyond the support of every fluid particle in the
-    /// container: it would keep p = 0, ρ = ρ₀ and enter no sum (Adami, Hu & Adams 2012 fill the
-    /// wall as far as the fluid's supports reach, no farther). With R = 2h and
-    /// h = √3·dx (the 3D dam break), R/dx = 3.46: 3 layers, where ⌈R/dx⌉ gave 4.
+    /// container: it would keep p = 0, ρ = ρ₀ and enter no sum (Adami, Hu & Adams 2012: the
+    /// dummy particles fill the wall as far as the fluid's kernel supports reach). With R = 2h
+    /// and h = √3·dx (the 3D dam break), R/dx = 3.46: 3 layers, where ⌈R/dx⌉ gave 4.
     pub fn wall_layers(&self, case: &Case) -> usize {
         if self.walls == FluidWalls::Seed {
             return 2;
@@ -403,9 +403,9 @@ impl FluidSpec {
 
     /// Lays the case out in D dimensions (D = the domain's number of coordinates): fluid
     /// particles at the cell centres of the domain (or of its `fluid_region`), wall particles
-    /// on the same lattice outside each wall face and inside each obstacle (the layers the kernel reaches
-    /// from the fluid, [`FluidSpec::wall_layers`]), periodic axes where both faces are periodic. Lattice order: x
-    /// fastest, then y, then z.
+    /// on the same lattice outside each wall face and inside each obstacle (the layers the
+    /// kernel reaches from the fluid, [`FluidSpec::wall_layers`]), periodic axes where both
+    /// faces are periodic. Lattice order: x fastest, then y, then z.
     pub fn problem_in<const D: usize>(
         &self,
         case: &Case,

@@ -292,8 +292,9 @@ impl Scheme {
     /// | fluid 3D | 3.5·10⁵ | 1.6·10⁶ | `beltrami` 32³, no walls: 2.88·10⁷ in 79 s (3.6·10⁵/s); then walls from `hydrostatic_tank_3d` 20³ (8 000 + 7 548 × 7 092 steps in 190 s: 1.65·10⁶/s) and `dam_break_column_3d` (1 600 + 11 568 × 1 907 in 21 s: 1.76·10⁶/s) |
     ///
     /// Counting 3D walls at the fluid's rate put the 3D dam break (`bench_dam_break_3d`, 58 %
-    /// walls with the four layers it had then) at 2.3× its measured time; with their own rate the estimate is ~1.25× it. In 2D
-    /// the measured rate counts walls as fluid, as it was measured.
+    /// walls with the four layers it had then) at 2.3× its measured time; with their own rate
+    /// the estimate is ~1.25× it. In 2D the measured rate counts walls as fluid, as it was
+    /// measured.
     pub(crate) fn seconds(self, inner: f64, wall: f64) -> f64 {
         let (inner_rate, wall_rate) = match self {
             Scheme::HeatDirect | Scheme::HeatMarch => (4e7, f64::INFINITY),
