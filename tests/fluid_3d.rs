@@ -599,7 +599,8 @@ fn closed_box<const D: usize>(kernel: &str, h_over_dx: f64, n: usize) -> tait::c
 /// the particles built.
 fn walls_reach_as_deep_as_the_kernel_and_no_deeper<const D: usize>(kind: &str, h_over_dx: f64) {
     use tait::sph::kernel::Kernel as _;
-    let case = closed_box::<D>(kind, h_over_dx, 6);
+    const CELLS: usize = 6;
+    let case = closed_box::<D>(kind, h_over_dx, CELLS);
     let spec = fluid_spec(&case);
     let dx = 0.1;
     let p = spec.problem_in::<D>(&case, dx).expect("lays out");
@@ -610,7 +611,7 @@ fn walls_reach_as_deep_as_the_kernel_and_no_deeper<const D: usize>(kind: &str, h
     let label = format!("{kind}, h = {h_over_dx} dx, {D}D, {layers} layers");
     // The depth of a wall particle: how far beyond the box it lies along the axis it is
     // farthest out on; a layer j has depth (j − ½)·dx.
-    let side = 6.0 * dx;
+    let side = CELLS as f64 * dx;
     let depth = |i: usize| {
         (0..D)
             .map(|a| (-p.pos[a][i]).max(p.pos[a][i] - side))

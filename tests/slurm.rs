@@ -55,14 +55,14 @@ fn slurm_env() -> Vec<(&'static str, &'static str)> {
 }
 const LOCAL_ENV: &[(&str, &str)] = &[("RAYON_NUM_THREADS", "2")];
 
-/// The shipped cavity at 20², a few thousand steps (≈ 10–20 s on two threads), checkpointed
-/// every 0.2 s of wall time.
 /// Simulated time of the cavity that Slurm requeues mid-run, s. The test must see two periodic
 /// checkpoints (0.2 s apart) and requeue before the run ends, when the periodic ones are pruned:
 /// the 20² cavity to t = 3 s took 0.5 s on Slurm (2026-12-24) and once ended unseen; to t = 20 s
 /// it runs several seconds.
 const REQUEUE_T_END: f64 = 20.0;
 
+/// The shipped cavity at 20², to `t_end` s of simulated time, checkpointed every 0.2 s of wall
+/// time.
 fn cavity(t_end: f64) -> Value {
     let mut v: Value =
         serde_json::from_str(tait::cases::shipped::shipped("lid_driven_cavity").unwrap()).unwrap();
