@@ -570,9 +570,12 @@ fn a_3d_region_obstacle_and_lid_are_laid_out_on_the_lattice() {
     assert_eq!(est.particles.boundary, p.len() - fluid);
 }
 
-/// A closed box of `n` cells per axis at dx = 0.1 m in D dimensions, walls on every face.
+/// The particle spacing of [`closed_box`], m.
+const BOX_DX: f64 = 0.1;
+
+/// A closed box of `n` cells per axis at dx = [`BOX_DX`] in D dimensions, walls on every face.
 fn closed_box<const D: usize>(kernel: &str, h_over_dx: f64, n: usize) -> tait::cases::Case {
-    let max = vec![n as f64 * 0.1; D];
+    let max = vec![n as f64 * BOX_DX; D];
     let edges = if D == 2 {
         r#"{"bottom": "wall", "top": "wall", "left": "wall", "right": "wall"}"#
     } else {
@@ -581,7 +584,7 @@ fn closed_box<const D: usize>(kernel: &str, h_over_dx: f64, n: usize) -> tait::c
     };
     let json = format!(
         r#"{{"name": "box", "domain": {{"min": {min:?}, "max": {max:?}}},
-          "resolution": {{"dx": 0.1}}, "kernel": {{"type": "{kernel}", "h_over_dx": {h_over_dx}}},
+          "resolution": {{"dx": {BOX_DX}}}, "kernel": {{"type": "{kernel}", "h_over_dx": {h_over_dx}}},
           "physics": {{"fluid": {{"density": 1000, "viscosity": 1e-3, "reference_velocity": 1,
             "edges": {edges}}}}},
           "run": {{"stop": "time", "t_end": 0.01}}}}"#,
@@ -602,7 +605,7 @@ fn walls_reach_as_deep_as_the_kernel_and_no_deeper<const D: usize>(kind: &str, h
     const CELLS: usize = 6;
     let case = closed_box::<D>(kind, h_over_dx, CELLS);
     let spec = fluid_spec(&case);
-    let dx = 0.1;
+    let dx = BOX_DX;
     let p = spec.problem_in::<D>(&case, dx).expect("lays out");
     let layers = spec.wall_layers(&case) as f64;
     let kernel = case.kernel.kind;
