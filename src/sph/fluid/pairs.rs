@@ -238,7 +238,6 @@ fn momentum_with<
     nl: &NeighbourList,
     deriv: &mut [Deriv<D>],
 ) {
-    let (mform, sform) = (!SYM || VISC || TVF, SYM || AV);
     let nf = ex.n_fluid;
     deriv
         .par_iter_mut()
@@ -251,12 +250,11 @@ fn momentum_with<
             // then its walls, in the list's order.
             let list = nl.of(a);
             let (fluid, walls) = list.split_at(list.partition_point(|&b| (b as usize) < nf));
-            let forms = (mform, sform);
             gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(
-                k, c, nbs, ex, a, fluid, forms, &mut acc, &mut dr, blk,
+                k, c, nbs, ex, a, fluid, &mut acc, &mut dr, blk,
             );
             gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(
-                k, c, nbs, ex, a, walls, forms, &mut acc, &mut dr, blk,
+                k, c, nbs, ex, a, walls, &mut acc, &mut dr, blk,
             );
             let [drho, drho_d] = dr;
             d.a = std::array::from_fn(|i| acc.a[i] + c.g_body[i]);
@@ -273,7 +271,6 @@ fn momentum_with<
 /// Adds to fluid particle a's accumulators (`acc`; `dr` = dρ/dt and its δ-SPH part) the pairs
 /// of `list` within the support, a's side only: the gather loop's fluid and wall parts, the
 /// half loop's far and wall neighbours (`WALL`: every b is a wall, else every b is fluid).
-/// `forms` = (mform, sform) of [`MomentumAcc::add_as`].
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn gather<
@@ -294,7 +291,6 @@ fn gather<
     ex: &Extra<D>,
     a: usize,
     list: &[u32],
-    (mform, sform): (bool, bool),
     acc: &mut MomentumAcc<D>,
     dr: &mut [f64; 2],
     blk: &mut PairBlock<D>,
@@ -328,7 +324,7 @@ fn gather<
                 PairExtra { vn, sa, sb },
                 &geo,
             );
-            acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
+            acc.add::<VISC, AV, TVF, SHIFT, SYM>(&q, 1.0, me.inv_mass, nb.mass, nb.vol);
             if CONT {
                 acc.add_diffusive(&q, 1.0, me.inv_mass, nb.mass);
                 dr[0] += q.xd[0];
@@ -451,17 +447,20 @@ impl<const D: usize> PairBlock<D> {
     ) {
         debug_assert!(list.len() <= BLOCK);
         let rad2 = c.rad2;
+        // a's position in registers, and each pair's slot by one flat index (the lanes'
+        // [i / 4][i % 4] spelt out had cost the loop six integer instructions a pair).
+        let pa = *me.pos();
+        let (r2s, rhos) = (self.r2.as_flattened_mut(), self.rho.as_flattened_mut());
         let mut n = 0;
         for &bb in list.iter().take(BLOCK) {
             let nb = &recs[bb as usize];
-            let d = c.img.separation::<PER>(me.pos(), nb.pos());
+            let d = c.img.separation::<PER>(&pa, nb.pos());
             let r2 = crate::sph::kernel::norm2(&d);
             let i = n % BLOCK;
-            let (g, l) = (i / 4, i % 4);
             self.b[i] = bb;
             self.d[i] = d;
-            self.r2[g][l] = r2;
-            self.rho[g][l] = nb.density();
+            r2s[i] = r2;
+            rhos[i] = nb.density();
             // Not `r2 < rad2`: a NaN r² is kept, as `MinImage::within` keeps it.
             #[allow(clippy::neg_cmp_op_on_partial_ord)]
             let keep = !(r2 >= rad2);
@@ -497,14 +496,14 @@ impl<const D: usize> PairBlock<D> {
     /// The geometry of kept pair `i`.
     #[inline(always)]
     fn geo(&self, i: usize) -> Geo<D> {
-        let (g, l) = (i / 4, i % 4);
+        let i = i % BLOCK;
         Geo {
             d: self.d[i],
-            r2: self.r2[g][l],
-            r: self.r[g][l],
-            fw: self.fw[g][l],
-            inv_r2e: self.inv_r2e[g][l],
-            inv_rs: self.inv_rs[g][l],
+            r2: self.r2.as_flattened()[i],
+            r: self.r.as_flattened()[i],
+            fw: self.fw.as_flattened()[i],
+            inv_r2e: self.inv_r2e.as_flattened()[i],
+            inv_rs: self.inv_rs.as_flattened()[i],
         }
     }
 }
@@ -698,38 +697,20 @@ impl<const D: usize> MomentumAcc<D> {
         }
     }
 
-    /// [`MomentumAcc::add`] with the plan's parts (`mform`: some 1/m-scaled term, `sform`:
-    /// some m_b-scaled term) chosen by a match the compiler folds (both follow from consts).
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn add_as<const TVF: bool, const SHIFT: bool>(
-        &mut self,
-        mform: bool,
-        sform: bool,
-        q: &MomentumPair<D>,
-        sign: f64,
-        inv_m: f64,
-        m_other: f64,
-        vol_other: f64,
-    ) {
-        match (mform, sform) {
-            (true, true) => self.add::<true, true, TVF, SHIFT>(q, sign, inv_m, m_other, vol_other),
-            (true, false) => {
-                self.add::<true, false, TVF, SHIFT>(q, sign, inv_m, m_other, vol_other)
-            }
-            (false, true) => {
-                self.add::<false, true, TVF, SHIFT>(q, sign, inv_m, m_other, vol_other)
-            }
-            (false, false) => {
-                self.add::<false, false, TVF, SHIFT>(q, sign, inv_m, m_other, vol_other)
-            }
-        }
-    }
-
     /// Adds pair `q` as particle a (factor `sign` = 1) or b (−1) sees it; `inv_m` and `vol` are
-    /// this particle's, `m_other` the other's.
+    /// this particle's, `m_other` the other's. Only the plan's parts: `mform` (some 1/m-scaled
+    /// term) and `sform` (some m_b-scaled term) follow from the const parameters here, in the
+    /// body, so they fold. (Computed in the sweep's closure and captured, they had stayed
+    /// runtime flags: a test and branch per part and pair, and a product with the zero part,
+    /// `0·x` not being foldable in IEEE arithmetic; docs/benchmarks.md, "Folded flags".)
     #[inline(always)]
-    fn add<const MFORM: bool, const SFORM: bool, const TVF: bool, const SHIFT: bool>(
+    fn add<
+        const VISC: bool,
+        const AV: bool,
+        const TVF: bool,
+        const SHIFT: bool,
+        const SYM: bool,
+    >(
         &mut self,
         q: &MomentumPair<D>,
         sign: f64,
@@ -737,12 +718,13 @@ impl<const D: usize> MomentumAcc<D> {
         m_other: f64,
         vol_other: f64,
     ) {
+        let (mform, sform) = (!SYM || VISC || TVF, SYM || AV);
         let (fm, fs) = (sign * inv_m, sign * m_other);
         for i in 0..D {
-            if MFORM {
+            if mform {
                 self.a[i] += fm * q.xm[i];
             }
-            if SFORM {
+            if sform {
                 self.a[i] += fs * q.xs[i];
             }
             if TVF {
@@ -821,9 +803,6 @@ fn momentum_half_with<
     half: &HalfList,
     deriv: &mut [Deriv<D>],
 ) {
-    // Which of the pair's parts are non-zero in this plan (the rest is never added).
-    let mform = !SYM || VISC || TVF;
-    let sform = SYM || AV;
     let g_body = c.g_body;
     deriv.par_iter_mut().with_min_len(1024).for_each(|d| {
         d.a = g_body;
@@ -862,7 +841,7 @@ fn momentum_half_with<
                     PairExtra { vn: &nb.v, sa, sb },
                     &geo,
                 );
-                acc.add_as::<TVF, SHIFT>(mform, sform, &q, 1.0, me.inv_mass, nb.mass, nb.vol);
+                acc.add::<VISC, AV, TVF, SHIFT, SYM>(&q, 1.0, me.inv_mass, nb.mass, nb.vol);
                 let db = &mut win[b - off];
                 let mut other = MomentumAcc {
                     a: db.a,
@@ -870,7 +849,7 @@ fn momentum_half_with<
                     gc: db.gc,
                     ad: db.ad,
                 };
-                other.add_as::<TVF, SHIFT>(mform, sform, &q, -1.0, nb.inv_mass, me.mass, me.vol);
+                other.add::<VISC, AV, TVF, SHIFT, SYM>(&q, -1.0, nb.inv_mass, me.mass, me.vol);
                 if CONT {
                     acc.add_diffusive(&q, 1.0, me.inv_mass, nb.mass);
                     other.add_diffusive(&q, -1.0, nb.inv_mass, me.mass);
@@ -886,14 +865,13 @@ fn momentum_half_with<
         // Far fluid neighbours, then walls (`WALL`: the fluid-only terms, artificial stress
         // and δ-SPH, are left out at compile time).
         let mut dr = [drho, drho_d];
-        let forms = (mform, sform);
         let far = half.far(a);
         gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(
-            k, c, nbs, ex, a, far, forms, &mut acc, &mut dr, blk,
+            k, c, nbs, ex, a, far, &mut acc, &mut dr, blk,
         );
         let walls = half.second(a);
         gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(
-            k, c, nbs, ex, a, walls, forms, &mut acc, &mut dr, blk,
+            k, c, nbs, ex, a, walls, &mut acc, &mut dr, blk,
         );
         let [drho, drho_d] = dr;
         let da = &mut win[a - off];
