@@ -116,6 +116,15 @@ pub fn loglog_slope(points: &[(f64, f64)]) -> Option<f64> {
     (sxx > 0.0).then(|| sxy / sxx)
 }
 
+/// The median over repetitions of `fewest[r] / this[r]`: each repetition's time at the fewest
+/// threads over the same repetition's time at this row's count. The two run back to back in
+/// one repetition, so a drift of the host's speed between repetitions hits both alike, where
+/// the ratio of the two medians can pair a fast repetition with a slow one. NaN without a
+/// common repetition.
+fn median_paired_ratio(fewest: &[f64], this: &[f64]) -> f64 {
+    median(fewest.iter().zip(this).map(|(f, t)| f / t).collect())
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     match v.len() {
@@ -299,6 +308,8 @@ pub struct ThroughputRow {
     pub particle_steps_per_second: f64,
     /// Median time per step at the row's smallest thread count over this row's.
     pub speedup_vs_fewest_threads: f64,
+    /// The same speed-up repetition by repetition, their median ([`median_paired_ratio`]).
+    pub median_paired_speedup: f64,
     /// Peak resident set of the size's child process, KiB, and that over N, bytes/particle.
     pub hwm_kib: u64,
     pub hwm_bytes_per_particle: f64,
@@ -367,6 +378,8 @@ pub fn report(sizes: &[SingleResult], dam: Option<&SingleResult>) -> ThroughputR
                 particle_steps_per_second: n / sps,
                 speedup_vs_fewest_threads: fewest
                     .map_or(f64::NAN, |f| f.median_seconds_per_step / sps),
+                median_paired_speedup: fewest
+                    .map_or(f64::NAN, |f| median_paired_ratio(&f.seconds, &t.seconds)),
                 hwm_kib: s.hwm_kib,
                 hwm_bytes_per_particle: s.hwm_kib as f64 * 1024.0 / n,
                 marginal_bytes_per_particle: marginal,
@@ -449,6 +462,7 @@ pub fn write(
                     r.ns_per_particle_step,
                     r.particle_steps_per_second,
                     r.speedup_vs_fewest_threads,
+                    r.median_paired_speedup,
                     r.hwm_kib as f64,
                     r.hwm_bytes_per_particle,
                     r.marginal_bytes_per_particle,
@@ -473,6 +487,7 @@ pub fn write(
                 f64::NAN,
                 f64::NAN,
                 f64::NAN,
+                f64::NAN,
             ],
         ));
     }
@@ -489,6 +504,7 @@ pub fn write(
             "ns_per_particle_step",
             "particle_steps_per_second",
             "speedup_vs_fewest_threads",
+            "median_paired_speedup",
             "hwm_kib",
             "hwm_bytes_per_particle",
             "marginal_bytes_per_particle",
@@ -526,12 +542,12 @@ pub fn write(
 pub fn markdown(rep: &ThroughputReport) -> String {
     use std::fmt::Write;
     let mut s = String::new();
-    let _ = writeln!(s, "| case | nx | particles | threads | steps × repeats | s per step | ns per particle-step | particle-steps/s | speed-up | peak RSS MiB | bytes/particle (HWM/N) | bytes/particle (marginal) |");
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "| case | nx | particles | threads | steps × repeats | s per step | ns per particle-step | particle-steps/s | speed-up | speed-up, median pair | peak RSS MiB | bytes/particle (HWM/N) | bytes/particle (marginal) |");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for r in &rep.rows {
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} × {} | {:.3e} | {:.1} | {:.3e} | {:.2}× | {:.1} | {:.0} | {:.0} |",
+            "| {} | {} | {} | {} | {} × {} | {:.3e} | {:.1} | {:.3e} | {:.2}× | {:.2}× | {:.1} | {:.0} | {:.0} |",
             r.case,
             r.nx.map_or("-".to_owned(), |n| n.to_string()),
             r.fluid + r.boundary,
@@ -542,6 +558,7 @@ pub fn markdown(rep: &ThroughputReport) -> String {
             r.ns_per_particle_step,
             r.particle_steps_per_second,
             r.speedup_vs_fewest_threads,
+            r.median_paired_speedup,
             r.hwm_kib as f64 / 1024.0,
             r.hwm_bytes_per_particle,
             r.marginal_bytes_per_particle
@@ -591,6 +608,59 @@ mod tests {
         assert_eq!(parse_status_kib(status, "VmSwap"), None);
         // A key that is a prefix of another is not confused with it.
         assert_eq!(parse_status_kib("VmHWMx:\t5 kB\n", "VmHWM"), None);
+    }
+
+    #[test]
+    fn paired_speedup_is_the_median_of_the_per_repetition_ratios() {
+        // Brute force: every ratio by hand, sorted, the middle one. A host that slows by 2×
+        // after the second repetition (both thread counts alike) leaves every pair at 2×,
+        // while the medians' ratio pairs a fast 1-thread repetition with a slow 2-thread one.
+        let one = [4.0, 4.0, 8.0, 8.0, 8.0];
+        let two = [2.0, 2.0, 4.0, 4.0, 4.0];
+        assert_eq!(median_paired_ratio(&one, &two), 2.0);
+        let one = [6.0, 9.0, 3.0];
+        let two = [2.0, 2.0, 2.0];
+        // Ratios 3, 4.5, 1.5: the median is 3 (exact in binary floating point).
+        assert_eq!(median_paired_ratio(&one, &two), 3.0);
+        // Even count: the mean of the middle two ratios (2 and 4).
+        assert_eq!(
+            median_paired_ratio(&[2.0, 8.0, 1.0, 9.0], &[1.0, 2.0, 1.0, 1.0]),
+            3.0
+        );
+        assert!(median_paired_ratio(&[], &[]).is_nan());
+        // A row against itself: exactly 1.
+        let r = report(
+            &[SingleResult {
+                case: "box".into(),
+                nx: Some(10),
+                fluid: 100,
+                boundary: 0,
+                t_end: None,
+                hwm_after_build_kib: 1,
+                hwm_kib: 1,
+                timings: vec![
+                    ThreadTiming {
+                        threads: 1,
+                        warmup_steps: 2,
+                        steps: 10,
+                        seconds: one.to_vec(),
+                        median_seconds_per_step: 0.6,
+                    },
+                    ThreadTiming {
+                        threads: 2,
+                        warmup_steps: 2,
+                        steps: 10,
+                        seconds: two.to_vec(),
+                        median_seconds_per_step: 0.2,
+                    },
+                ],
+            }],
+            None,
+        );
+        assert_eq!(r.rows[0].median_paired_speedup, 1.0);
+        assert_eq!(r.rows[1].median_paired_speedup, 3.0);
+        // The ratio of the medians is another figure (0.6 / 0.2 here, by construction).
+        assert!((r.rows[1].speedup_vs_fewest_threads - 3.0).abs() < 1e-12);
     }
 
     #[test]
