@@ -698,9 +698,9 @@ impl<const D: usize> MomentumAcc<D> {
     }
 
     /// Adds pair `q` as particle a (factor `sign` = 1) or b (−1) sees it; `inv_m` and `vol` are
-    /// this particle's, `m_other` the other's. Only the plan's parts: `mform` (some 1/m-scaled
-    /// term) and `sform` (some m_b-scaled term) follow from the const parameters here, in the
-    /// body, so they fold. (Computed in the sweep's closure and captured, they had stayed
+    /// this particle's, `m_other` the other's. Only the plan's parts are added: `mform` (some
+    /// 1/m-scaled term) and `sform` (some m_b-scaled term) are worked out here from the const
+    /// parameters, so they fold. (Computed in the sweep's closure and captured, they had stayed
     /// runtime flags: a test and branch per part and pair, and a product with the zero part,
     /// `0·x` not being foldable in IEEE arithmetic; docs/benchmarks.md, "Folded flags".)
     #[inline(always)]
