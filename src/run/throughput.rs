@@ -613,11 +613,13 @@ mod tests {
     #[test]
     fn paired_speedup_is_the_median_of_the_per_repetition_ratios() {
         // Brute force: every ratio by hand, sorted, the middle one. A host that slows by 2×
-        // after the second repetition (both thread counts alike) leaves every pair at 2×,
-        // while the medians' ratio pairs a fast 1-thread repetition with a slow 2-thread one.
-        let one = [4.0, 4.0, 8.0, 8.0, 8.0];
-        let two = [2.0, 2.0, 4.0, 4.0, 4.0];
-        assert_eq!(median_paired_ratio(&one, &two), 2.0);
+        // in the second repetition, between its 1-thread and its 2-thread run, at a true
+        // speed-up of 2.5×: the pairs are 2.5, 1.25, 2.5 (median 2.5), while the ratio of the
+        // medians (10 / 8 = 1.25) pairs a fast 1-thread run with a slow 2-thread one.
+        let one = [10.0, 10.0, 20.0];
+        let two = [4.0, 8.0, 8.0];
+        assert_eq!(median_paired_ratio(&one, &two), 2.5);
+        assert_eq!(median(one.to_vec()) / median(two.to_vec()), 1.25);
         let one = [6.0, 9.0, 3.0];
         let two = [2.0, 2.0, 2.0];
         // Ratios 3, 4.5, 1.5: the median is 3 (exact in binary floating point).
