@@ -97,6 +97,12 @@ munge -S "$MUNGE_SOCK" -n | unmunge -S "$MUNGE_SOCK" >/dev/null \
   || { log "munge round-trip failed"; exit 1; }
 
 # ---------------------------------------------------------------- slurm.conf
+# A conf copied in with the state dir (a clone whose target/ was copied from
+# another) names the other dir's munge socket and spool: regenerate it.
+if [ -s "$CONF" ] && ! grep -qxF "StateSaveLocation=$STATE_DIR/state" "$CONF"; then
+  log "$CONF names another state dir; regenerating it (and forgetting that dir's daemon pids)"
+  rm -f "$CONF" "$STATE_DIR"/run/*.pid
+fi
 if [ ! -s "$CONF" ]; then
   HOST=$(hostname -s)
   # "NodeName=vm CPUs=2 Boards=1 SocketsPerBoard=... RealMemory=..." (first line)
@@ -180,7 +186,14 @@ if ! alive "$STATE_DIR/run/slurmctld.pid"; then
   echo "$pid" >"$STATE_DIR/run/slurmctld.pid"
   log "slurmctld pid $pid"
 fi
-for _ in $(seq $((WAIT * 5))); do scontrol ping >/dev/null 2>&1 && break; sleep 0.2; done
+# Waits are bounded by a deadline, not by a count of tries: one `scontrol` or
+# `sinfo` call can block for MessageTimeout (10 s) while slurmctld is
+# unreachable, so each call is also cut off by `timeout`.
+DEADLINE=$(( $(date +%s) + WAIT ))
+until timeout 5 scontrol ping >/dev/null 2>&1; do
+  [ "$(date +%s)" -lt "$DEADLINE" ] || { log "slurmctld did not answer within ${WAIT}s"; tail -20 "$STATE_DIR/log/slurmctld"* >&2; exit 1; }
+  sleep 0.2
+done
 if ! alive "$STATE_DIR/run/slurmd.pid"; then
   pid=$(run_in_cg "$STATE_DIR/log/slurmd.out" slurmd -D -f "$CONF")
   echo "$pid" >"$STATE_DIR/run/slurmd.pid"
@@ -190,8 +203,9 @@ fi
 # ---------------------------------------------------------------- wait idle
 NODE=$(awk '/^NodeName=/{sub("NodeName=","",$1); print $1; exit}' "$CONF")
 state=
-for _ in $(seq $((WAIT * 5))); do
-  state=$(sinfo -h -N -n "$NODE" -o '%T' 2>/dev/null || true)
+DEADLINE=$(( $(date +%s) + WAIT ))
+while [ "$(date +%s)" -lt "$DEADLINE" ]; do
+  state=$(timeout 5 sinfo -h -N -n "$NODE" -o '%T' 2>/dev/null || true)
   case "$state" in
     idle|mixed|allocated) break ;;
     drain*|down*)
