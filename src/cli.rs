@@ -196,7 +196,7 @@ enum BenchCommand {
     /// The planned path (only the terms a scene needs) against the all-terms path on scenes
     /// that need few terms: medians of alternating runs and the difference of their final states.
     Plan {
-        /// Shipped fluid cases to time.
+        /// Fluid cases to time (shipped names or case files).
         #[arg(
             long,
             value_delimiter = ',',
@@ -209,6 +209,11 @@ enum BenchCommand {
         /// Runs of each path (the median is reported).
         #[arg(long, default_value_t = 3)]
         repeat: usize,
+        /// The path the planned one is timed against: every optional term computed with zero
+        /// coefficients, or the planned terms without the pair cache (the symplectic drift's
+        /// continuity sweep finding its pairs itself).
+        #[arg(long, default_value = "all-terms", value_parser = ["all-terms", "no-pair-cache"])]
+        baseline: String,
     },
     /// Checkpoints: size per particle, write, read and resume time, and the overhead on a
     /// run (alternating runs without checkpoints and with one every --interval s; the
@@ -546,27 +551,42 @@ fn cmd_bench(what: BenchCommand, quiet: bool) -> ExitCode {
             cases,
             steps,
             repeat,
-        } => match run::bench::plan(&cases, steps, repeat, &mut bench_bar("bench plan")) {
-            Ok(rows) => {
-                println!("| case | particles | steps | planned s | all-terms s | all-terms / planned | max state difference | planned scheme |");
-                println!("|---|---|---|---|---|---|---|---|");
-                for r in rows {
-                    println!(
-                        "| {} | {} | {} | {:.3} | {:.3} | {:.2}× | {:.1e} | {} |",
-                        r.case,
-                        r.particles,
-                        r.steps,
-                        r.planned_seconds,
-                        r.all_terms_seconds,
-                        r.speedup,
-                        r.max_difference,
-                        r.planned
-                    );
+            baseline,
+        } => {
+            let baseline = if baseline == "no-pair-cache" {
+                run::bench::PlanBaseline::NoPairCache
+            } else {
+                run::bench::PlanBaseline::AllTerms
+            };
+            let name = baseline.name();
+            match run::bench::plan(
+                &cases,
+                steps,
+                repeat,
+                baseline,
+                &mut bench_bar("bench plan"),
+            ) {
+                Ok(rows) => {
+                    println!("| case | particles | steps | planned s | {name} s | {name} / planned | max state difference | planned scheme |");
+                    println!("|---|---|---|---|---|---|---|---|");
+                    for r in rows {
+                        println!(
+                            "| {} | {} | {} | {:.3} | {:.3} | {:.2}× | {:.1e} | {} |",
+                            r.case,
+                            r.particles,
+                            r.steps,
+                            r.planned_seconds,
+                            r.baseline_seconds,
+                            r.speedup,
+                            r.max_difference,
+                            r.planned
+                        );
+                    }
+                    ExitCode::SUCCESS
                 }
-                ExitCode::SUCCESS
+                Err(e) => fail(e),
             }
-            Err(e) => fail(e),
-        },
+        }
         BenchCommand::Checkpoint {
             case,
             t_end,

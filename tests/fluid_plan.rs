@@ -205,6 +205,44 @@ fn half_lists_equal_the_gather_loops() {
 }
 
 #[test]
+fn the_drifts_continuity_from_the_pair_cache_changes_no_bit() {
+    // Kick–drift–kick takes dρ/dt in the drift at the positions, densities and volumes of the
+    // last evaluation, only the velocities changed: the cache hands it that evaluation's ∇W_ab
+    // and δ-SPH parts, and the sums are formed in the same order, so every bit is the same. A
+    // scene that sums its density (the TVF cavity) has no continuity sweep and must not read
+    // the cache; the other two (walls, gravity with the Fourtakas correction, periodic far
+    // pairs) must read it every step.
+    for (name, problem) in half_list_scenes() {
+        let steps = 100;
+        let (cached, sim) = run(problem.clone(), steps, false);
+        let mut plain = FluidSim::new(problem.clone()).expect("valid problem");
+        plain.without_pair_cache();
+        let ctl = Control {
+            max_steps: steps,
+            ..Control::default()
+        };
+        let term = runner::run_quiet(&mut plain, &ctl);
+        assert_eq!(term.status, Status::Completed, "{name}: {:?}", term.reason);
+        let apart = plain.snapshot(plain.steps(), plain.time());
+        assert_eq!(max_difference(&cached, &apart), 0.0, "{name}");
+        assert_eq!(
+            plain.pair_cache_reads(),
+            0,
+            "{name}: the baseline read the cache"
+        );
+        let sums = problem.params.density == DensityMode::Summation;
+        let expected = if sums { 0 } else { steps };
+        assert_eq!(sim.pair_cache_reads(), expected, "{name}");
+        let n = sim.fluid_count() + sim.boundary_count();
+        eprintln!(
+            "{name}: {n} particles, pair cache {} B ({} B per particle)",
+            sim.pair_cache_bytes(),
+            sim.pair_cache_bytes() / n
+        );
+    }
+}
+
+#[test]
 fn verlet_fused_half_lists_equal_the_fused_gather_loop() {
     // The Verlet scheme takes dρ/dt (and the diffusive parts it lags) from the momentum
     // traversal itself; with `half_pairs: false` that traversal is the gather loop, which

@@ -293,7 +293,27 @@ pub fn accuracy(
     Ok(rows)
 }
 
-/// One line of the planned-against-all-terms comparison.
+/// What [`plan`] times the planned path against.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum PlanBaseline {
+    /// Every optional term computed with the scene's zero coefficients
+    /// ([`crate::sph::fluid::Plan::all_terms`]).
+    AllTerms,
+    /// The planned terms, but the symplectic drift's continuity sweep finding its pairs itself
+    /// instead of reading the momentum sweep's ([`FluidSim::without_pair_cache`](crate::sph::fluid::FluidSim::without_pair_cache)).
+    NoPairCache,
+}
+
+impl PlanBaseline {
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::AllTerms => "all-terms",
+            Self::NoPairCache => "no-pair-cache",
+        }
+    }
+}
+
+/// One line of the planned-against-baseline comparison.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct PlanRow {
     pub case: String,
@@ -303,21 +323,24 @@ pub struct PlanRow {
     pub steps: u64,
     /// Median wall time of the planned path, s.
     pub planned_seconds: f64,
-    /// Median wall time of the all-terms path ([`crate::sph::fluid::Plan::all_terms`]), s.
-    pub all_terms_seconds: f64,
-    /// all-terms / planned.
+    /// What the planned path ran against.
+    pub baseline: PlanBaseline,
+    /// Median wall time of the baseline path, s.
+    pub baseline_seconds: f64,
+    /// baseline / planned.
     pub speedup: f64,
     /// Largest difference of any position or field between the two final states (0: the
-    /// extra terms added exact zeros).
+    /// extra terms added exact zeros, or the cache changed no bit).
     pub max_difference: f64,
 }
 
-/// Times `steps` steps of each fluid case on the planned path and on the all-terms path,
+/// Times `steps` steps of each fluid case on the planned path and on the `baseline` path,
 /// alternating (`repeat` runs each, medians), and checks both end in the same state.
 pub fn plan(
     cases: &[String],
     steps: u64,
     repeat: usize,
+    baseline: PlanBaseline,
     progress: &mut dyn SuiteProgress,
 ) -> Result<Vec<PlanRow>, String> {
     use std::time::Instant;
@@ -325,7 +348,7 @@ pub fn plan(
     let loaded = cases
         .iter()
         .map(|name| {
-            let mut c = load(name)?;
+            let mut c = load_or_file(name)?;
             c.run.max_steps = steps;
             Ok((name, c))
         })
@@ -358,7 +381,10 @@ pub fn plan(
                     sim.configure_residuals(case.output.residual_every, spec.reference_velocity);
                 }
                 if all {
-                    sim.use_all_terms();
+                    match baseline {
+                        PlanBaseline::AllTerms => sim.use_all_terms(),
+                        PlanBaseline::NoPairCache => sim.without_pair_cache(),
+                    }
                 } else {
                     planned = sim.plan().describe(sim.params());
                     particles = sim.fluid_count() + sim.boundary_count();
@@ -404,7 +430,8 @@ pub fn plan(
             particles,
             steps,
             planned_seconds: p,
-            all_terms_seconds: al,
+            baseline,
+            baseline_seconds: al,
             speedup: al / p,
             max_difference: diff,
         });

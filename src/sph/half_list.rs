@@ -54,6 +54,9 @@ pub struct HalfList {
     chunks: Vec<Chunk>,
     /// The parallel sweep's schedule, held by one sweep at a time.
     sched: Mutex<Schedule>,
+    /// Chunk c's first list entry in one numbering of every chunk's entries, then the total
+    /// ([`HalfList::slot`]).
+    base: Vec<usize>,
 }
 
 /// The order in which the threads of a parallel sweep take stripes, and which are done.
@@ -263,9 +266,34 @@ impl HalfList {
                 *sized = true;
             }
         });
+        self.base.clear();
+        let mut total = 0;
+        for c in &chunks {
+            self.base.push(total);
+            total += c.idx.len();
+        }
+        self.base.push(total);
         self.chunks = chunks;
         self.len = split;
         true
+    }
+
+    /// Where a's lists start in one numbering of every list entry of the build (near, far and
+    /// second-group entries follow one another, [`HalfList::near`] and the rest being that
+    /// long): a per-pair buffer of [`HalfList::slots`] entries gives each listed pair of each
+    /// particle a place of its own.
+    #[inline]
+    pub fn slot(&self, a: usize) -> usize {
+        let (_, s) = self.at(a);
+        self.base[a / CHUNK] + s[0] as usize
+    }
+
+    /// List entries of the build (every particle's near, far and second-group lists).
+    pub fn slots(&self) -> usize {
+        if self.len == 0 {
+            return 0;
+        }
+        self.base.last().copied().unwrap_or(0)
     }
 
     /// Number of first-group particles the list covers (0 when the last build failed).

@@ -251,10 +251,10 @@ fn momentum_with<
             let list = nl.of(a);
             let (fluid, walls) = list.split_at(list.partition_point(|&b| (b as usize) < nf));
             gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(
-                k, c, nbs, ex, a, fluid, &mut acc, &mut dr, blk,
+                k, c, nbs, ex, a, fluid, &mut acc, &mut dr, blk, None,
             );
             gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(
-                k, c, nbs, ex, a, walls, &mut acc, &mut dr, blk,
+                k, c, nbs, ex, a, walls, &mut acc, &mut dr, blk, None,
             );
             let [drho, drho_d] = dr;
             d.a = std::array::from_fn(|i| acc.a[i] + c.g_body[i]);
@@ -294,10 +294,12 @@ fn gather<
     acc: &mut MomentumAcc<D>,
     dr: &mut [f64; 2],
     blk: &mut PairBlock<D>,
-) {
+    cache: Option<(&CacheOut<D>, usize)>,
+) -> u32 {
     let me = &nbs[a];
     let zero = [[0.0; D]; D];
     let sa = if TVF { &ex.stress[a] } else { &zero };
+    let mut kept = 0u32;
     for chunk in list.chunks(BLOCK) {
         blk.fill::<K, _, PER>(k, &c.density, me, nbs, chunk, needs_rho_sum(VISC, AV, SYM));
         for i in 0..blk.n {
@@ -308,6 +310,12 @@ fn gather<
                 "the wall specialisation was handed a fluid neighbour, or the fluid one a wall"
             );
             let geo = blk.geo(i);
+            if let Some((out, slot)) = cache {
+                let (g, dd) = cache_pair::<D, false, WALL>(c, me, nb, &geo);
+                // SAFETY: a's entries are its own (`CacheOut::put`), a runs once a sweep.
+                unsafe { out.put(slot + kept as usize, b as u32, g, dd) };
+                kept += 1;
+            }
             // A wall's viscous velocity and a fluid neighbour's stress, only where the plan reads
             // them (a wall's stress is never read: the term is fluid–fluid).
             let vn = if WALL && VISC {
@@ -332,6 +340,7 @@ fn gather<
             }
         }
     }
+    kept
 }
 
 /// What one pair (a, b) contributes to the momentum equation, split by how it scales with the
@@ -757,8 +766,18 @@ pub(crate) fn momentum_half<
     ex: &Extra<D>,
     half: &HalfList,
     deriv: &mut [Deriv<D>],
+    cache: Option<&mut PairCache<D>>,
 ) {
-    momentum_half_with::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, false>(k, c, nbs, ex, half, deriv);
+    let out = cache.map(|pc| pc.writer(half));
+    momentum_half_with::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, false>(
+        k,
+        c,
+        nbs,
+        ex,
+        half,
+        deriv,
+        out.as_ref(),
+    );
 }
 
 /// [`momentum_half`] with the continuity equation (and δ-SPH) fused in: one traversal sets
@@ -782,7 +801,9 @@ pub(crate) fn momentum_half_fused<
     half: &HalfList,
     deriv: &mut [Deriv<D>],
 ) {
-    momentum_half_with::<K, D, VISC, AV, false, SHIFT, SYM, PER, true>(k, c, nbs, ex, half, deriv);
+    momentum_half_with::<K, D, VISC, AV, false, SHIFT, SYM, PER, true>(
+        k, c, nbs, ex, half, deriv, None,
+    );
 }
 
 fn momentum_half_with<
@@ -802,6 +823,7 @@ fn momentum_half_with<
     ex: &Extra<D>,
     half: &HalfList,
     deriv: &mut [Deriv<D>],
+    cache: Option<&CacheOut<D>>,
 ) {
     let g_body = c.g_body;
     deriv.par_iter_mut().with_min_len(1024).for_each(|d| {
@@ -826,13 +848,22 @@ fn momentum_half_with<
             ad: da.ad,
         };
         let (mut drho, mut drho_d) = (da.drho, da.drho_d);
-        for chunk in half.near(a).chunks(BLOCK) {
+        let near = half.near(a);
+        let slot = cache.map_or(0, |_| half.slot(a));
+        let mut kept = [0u32; 3];
+        for chunk in near.chunks(BLOCK) {
             blk.fill::<K, _, PER>(k, &c.density, me, nbs, chunk, needs_rho_sum(VISC, AV, SYM));
             for i in 0..blk.n {
                 let b = blk.b[i] as usize;
                 let nb = &nbs[b];
                 let sb = if TVF { &ex.stress[b] } else { &zero };
                 let geo = blk.geo(i);
+                if let Some(out) = cache {
+                    let (g, dd) = cache_pair::<D, true, false>(c, me, nb, &geo);
+                    // SAFETY: a's entries are its own (`CacheOut::put`), a runs once a sweep.
+                    unsafe { out.put(slot + kept[0] as usize, b as u32, g, dd) };
+                    kept[0] += 1;
+                }
                 let q = momentum_pair::<K, D, VISC, AV, TVF, SHIFT, SYM, CONT, true, false>(
                     k,
                     c,
@@ -866,13 +897,19 @@ fn momentum_half_with<
         // and δ-SPH, are left out at compile time).
         let mut dr = [drho, drho_d];
         let far = half.far(a);
-        gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(
-            k, c, nbs, ex, a, far, &mut acc, &mut dr, blk,
+        let to = cache.map(|out| (out, slot + near.len()));
+        kept[1] = gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(
+            k, c, nbs, ex, a, far, &mut acc, &mut dr, blk, to,
         );
         let walls = half.second(a);
-        gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(
-            k, c, nbs, ex, a, walls, &mut acc, &mut dr, blk,
+        let to = cache.map(|out| (out, slot + near.len() + far.len()));
+        kept[2] = gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(
+            k, c, nbs, ex, a, walls, &mut acc, &mut dr, blk, to,
         );
+        if let Some(out) = cache {
+            // SAFETY: as for `put`.
+            unsafe { out.set_kept(a, kept) };
+        }
         let [drho, drho_d] = dr;
         let da = &mut win[a - off];
         (da.a, da.ab, da.gc) = (acc.a, acc.ab, acc.gc);
@@ -1156,6 +1193,208 @@ pub(crate) fn continuity_half<
             continuity_gather::<K, D, DELTA, GRAV, PER, true>(k, c, cbs, me, walls, s, blk);
     };
     half.sweep_with(drho, &PairBlock::new, &step);
+}
+
+/// What the continuity sweep of the next symplectic drift needs of each pair the momentum sweep
+/// kept, so that it need not find the pairs again: b, ∇_a W_ab = fw·x_ab (1/m⁴ · m) and the pair's
+/// δ-SPH parts for a and b (kg/(m³·s)), which depend on positions and densities only.
+///
+/// Why this is exact: kick–drift–kick evaluates a(xⁿ⁺¹, vⁿ⁺½) and, one kick later, dρ/dt at the
+/// same positions, densities and volumes with the velocity vⁿ⁺³ᐟ² (the drift's continuity comes
+/// before it moves the particles, `FluidSim::drift`). Only the velocity has changed, and the
+/// continuity term m_b v_ab·∇_a W_ab is linear in it: [`continuity_half_cached`] takes the
+/// stored ∇W and δ-SPH parts, forms v_ab·∇W with the new velocities and adds the parts in the
+/// order [`continuity_half`] does, so dρ/dt is the same to the bit (`tests/fluid_plan.rs`).
+///
+/// Laid out as the half lists' entries ([`HalfList::slot`]): a's kept near pairs from its slot,
+/// its far ones from the slot after its near list, its wall ones after its far list; `kept`
+/// counts each. 4 + 8·D + 16 bytes an entry: the solver fills it only while that stays within
+/// [`PairCache::MAX_BYTES`].
+#[derive(Debug, Default)]
+pub(crate) struct PairCache<const D: usize> {
+    b: Vec<u32>,
+    g: Vec<[f64; D]>,
+    delta: Vec<[f64; 2]>,
+    kept: Vec<[u32; 3]>,
+    /// Whether the entries belong to the current state: set by the sweep that fills them,
+    /// cleared by the one continuity sweep that reads them and by anything that changes the
+    /// state otherwise.
+    pub valid: bool,
+    /// Continuity sweeps that read the cache.
+    pub reads: u64,
+}
+
+impl<const D: usize> PairCache<D> {
+    /// The largest cache filled, bytes: small scenes, whose pair sweeps are the step and whose
+    /// cache stays in the CPU's caches. 2D scenes hold about 600 B a particle (the test scenes
+    /// of `tests/fluid_plan.rs`), so up to some 28 000 particles; a 3D entry is larger and its
+    /// lists longer. Beyond this the cache is not measured.
+    pub const MAX_BYTES: usize = 16 << 20;
+
+    /// Bytes of a cache for `half`'s entries.
+    pub fn bytes_for(half: &HalfList) -> usize {
+        half.slots() * (4 + 8 * D + 16) + half.len() * 12
+    }
+
+    /// Sized for `half` (grown, never shrunk) and handed to one sweep that fills it.
+    fn writer(&mut self, half: &HalfList) -> CacheOut<D> {
+        let (n, len) = (half.slots(), half.len());
+        if self.b.len() < n {
+            // With the half lists' headroom, so that a rebuild with a few more pairs does not
+            // allocate inside a step (`tests/no_alloc.rs`).
+            let m = n + n / 2;
+            self.b.resize(m, 0);
+            self.g.resize(m, [0.0; D]);
+            self.delta.resize(m, [0.0; 2]);
+        }
+        if self.kept.len() < len {
+            self.kept.resize(len, [0; 3]);
+        }
+        self.valid = true;
+        CacheOut {
+            b: self.b.as_mut_ptr(),
+            g: self.g.as_mut_ptr(),
+            delta: self.delta.as_mut_ptr(),
+            kept: self.kept.as_mut_ptr(),
+            slots: n,
+            len,
+        }
+    }
+}
+
+/// A [`PairCache`] being filled by one parallel sweep: each particle a writes its own entries
+/// (its slots, `kept[a]`), so threads write disjoint places; the `&mut PairCache` it came from
+/// is held for the sweep.
+pub(crate) struct CacheOut<const D: usize> {
+    b: *mut u32,
+    g: *mut [f64; D],
+    delta: *mut [f64; 2],
+    kept: *mut [u32; 3],
+    slots: usize,
+    len: usize,
+}
+
+// SAFETY: the pointers are written at disjoint places by the threads of one sweep (each
+// particle's own entries, each particle run once), while the cache's `&mut` borrow is held.
+unsafe impl<const D: usize> Sync for CacheOut<D> {}
+
+impl<const D: usize> CacheOut<D> {
+    /// Stores entry `e`.
+    ///
+    /// # Safety
+    /// `e` must be one of the entries of the particle the calling pass runs (its lists'
+    /// entries, [`HalfList::slot`]), which no other thread writes during the sweep.
+    #[inline(always)]
+    unsafe fn put(&self, e: usize, b: u32, g: [f64; D], delta: [f64; 2]) {
+        assert!(e < self.slots, "pair cache entry {e} of {}", self.slots);
+        // SAFETY: in bounds (above); no other thread writes entry e (the caller's contract).
+        unsafe {
+            *self.b.add(e) = b;
+            *self.g.add(e) = g;
+            *self.delta.add(e) = delta;
+        }
+    }
+
+    /// Stores a's kept counts (near, far, wall).
+    ///
+    /// # Safety
+    /// As [`CacheOut::put`]: `a` is the particle the calling pass runs.
+    #[inline(always)]
+    unsafe fn set_kept(&self, a: usize, kept: [u32; 3]) {
+        assert!(a < self.len, "pair cache particle {a} of {}", self.len);
+        // SAFETY: in bounds; only a's pass writes kept[a].
+        unsafe { *self.kept.add(a) = kept };
+    }
+}
+
+/// One kept pair's [`PairCache`] entry: ∇_a W_ab and its δ-SPH parts for a and b, as
+/// [`continuity_pair`] computes them on the same geometry (`BOTH`: near pairs, both sides;
+/// `WALL`: no δ-SPH, as the continuity loop leaves walls out of it).
+#[inline(always)]
+fn cache_pair<const D: usize, const BOTH: bool, const WALL: bool>(
+    c: &MomentumConsts<D>,
+    me: &Nb<D>,
+    nb: &Nb<D>,
+    geo: &Geo<D>,
+) -> ([f64; D], [f64; 2]) {
+    let Geo {
+        d, r2, fw, inv_r2e, ..
+    } = *geo;
+    let g = d.map(|di| fw * di);
+    if WALL || !c.delta {
+        return (g, [0.0; 2]);
+    }
+    // First-group neighbours are fluid (`Cb::fluid` = 1).
+    let side = |p: &Nb<D>| Side {
+        mass: p.mass,
+        rho: p.rho,
+        vol: p.vol,
+        fluid: 1.0,
+    };
+    let (sa, sb) = (side(me), side(nb));
+    let dc = &c.density;
+    let t = if c.delta_gravity {
+        density_terms::<D, true, true, BOTH>(dc, &d, fw, r2, inv_r2e, 0.0, &sa, &sb)
+    } else {
+        density_terms::<D, true, false, BOTH>(dc, &d, fw, r2, inv_r2e, 0.0, &sa, &sb)
+    };
+    (g, [t.delta_a, t.delta_b])
+}
+
+/// [`continuity_half`] from a [`PairCache`] the last momentum sweep filled on this state (see
+/// there why the result is the same to the bit): the same sweep, the same order of sums, no
+/// neighbour search, distance or kernel. `DELTA`: δ-SPH (its parts are in the cache).
+pub(crate) fn continuity_half_cached<const D: usize, const DELTA: bool>(
+    cbs: &[Cb<D>],
+    half: &HalfList,
+    cache: &PairCache<D>,
+    drho: &mut [Deriv<D>],
+) {
+    assert!(
+        cache.b.len() >= half.slots() && cache.kept.len() >= half.len(),
+        "the pair cache does not cover the half lists"
+    );
+    drho.par_iter_mut()
+        .with_min_len(1024)
+        .for_each(|d| d.drho = 0.0);
+    let step = |a: usize, win: &mut [Deriv<D>], off: usize| {
+        let me = &cbs[a];
+        let mut s = win[a - off].drho;
+        let slot = half.slot(a);
+        let [kn, kf, kw] = cache.kept[a].map(|k| k as usize);
+        let rate = |e: usize| {
+            let b = cache.b[e] as usize;
+            let nb = &cbs[b];
+            let vk: [f64; D] = std::array::from_fn(|i| me.u[i] - nb.u[i]);
+            (b, nb, dot(&vk, &cache.g[e]))
+        };
+        for e in slot..slot + kn {
+            let (b, nb, vg) = rate(e);
+            let (mut sa, mut sb) = (cont::pair(nb.mass, vg), cont::pair(me.mass, vg));
+            if DELTA {
+                sa += cache.delta[e][0];
+                sb += cache.delta[e][1];
+            }
+            s += sa;
+            win[b - off].drho += sb;
+        }
+        let far = slot + half.near(a).len();
+        for e in far..far + kf {
+            let (_, nb, vg) = rate(e);
+            let mut sa = cont::pair(nb.mass, vg);
+            if DELTA {
+                sa += cache.delta[e][0];
+            }
+            s += sa;
+        }
+        let walls = far + half.far(a).len();
+        for e in walls..walls + kw {
+            let (_, nb, vg) = rate(e);
+            s += cont::pair(nb.mass, vg);
+        }
+        win[a - off].drho = s;
+    };
+    half.sweep(drho, &step);
 }
 
 /// Calls `$f::<K, b1, b2, …>(args)` with each runtime bool turned into a const generic argument:

@@ -3,14 +3,15 @@
 //! momentum/continuity gather loop.
 
 use super::pairs::{
-    continuity, continuity_half, momentum, momentum_fused, momentum_half, momentum_half_fused,
-    summation, summation_half, Cb, ContinuityConsts, Extra, MomentumConsts, Nb, EPS2_OVER_H2,
+    continuity, continuity_half, continuity_half_cached, momentum, momentum_fused, momentum_half,
+    momentum_half_fused, summation, summation_half, Cb, ContinuityConsts, Extra, MomentumConsts,
+    Nb, PairCache, EPS2_OVER_H2,
 };
 use super::{Compiled, FluidError, FluidParams, FluidProblem, Plan, PressureForm, WallMode};
 use crate::const_bools;
 use crate::sph::boundary::adami2012_wall::{self, WallInputs, WallState};
 use crate::sph::boundary::seed_reflect::{self, Aabb};
-use crate::sph::integrate::{verlet, System};
+use crate::sph::integrate::{verlet, Integrator, System};
 use crate::sph::kernel::{dot, norm2, Dim, Kernel};
 use crate::sph::neighbours::{Axes, Periodic};
 use crate::sph::physics::{
@@ -192,6 +193,29 @@ where
     pub fn use_all_terms(&mut self) {
         self.plan = self.plan.all_terms();
         self.compiled_eval();
+    }
+}
+
+impl<const D: usize> FluidSim<D> {
+    /// Stops keeping the momentum sweep's pairs for the symplectic drift's continuity sweep
+    /// (`PairCache`), which then finds its pairs itself: the baseline of the cache, for
+    /// benchmarks and the test that the two give the same bits.
+    pub fn without_pair_cache(&mut self) {
+        self.lists.pairs_off = true;
+        self.lists.pairs.valid = false;
+    }
+
+    /// Continuity sweeps so far that read the momentum sweep's pairs rather than finding them.
+    pub fn pair_cache_reads(&self) -> u64 {
+        self.lists.pairs.reads
+    }
+
+    /// Bytes the pair cache holds for the current half lists (0 when it has never been filled).
+    pub fn pair_cache_bytes(&self) -> usize {
+        if self.lists.pairs.reads == 0 && !self.lists.pairs.valid {
+            return 0;
+        }
+        PairCache::<D>::bytes_for(&self.lists.half)
     }
 }
 
@@ -491,6 +515,8 @@ impl<const D: usize> FluidSim<D> {
     fn eval_with<K: Kernel>(&mut self, k: &K) {
         let n = self.x[0].len();
         let nf = self.nf;
+        // The pair cache holds the last evaluation's pairs until this one refills it (or not).
+        self.lists.pairs.valid = false;
         if self.needs_rebuild() {
             self.rebuild(self.reach(k));
         }
@@ -637,7 +663,27 @@ impl<const D: usize> FluidSim<D> {
         match (rates_here, self.lists.half_ok) {
             (true, true) => planned!(momentum_half_fused, half),
             (true, false) => planned!(momentum_fused, nl),
-            (false, true) => planned!(momentum_half, half, tvf),
+            (false, true) => {
+                // The next drift's continuity sweep reads this sweep's pairs (`PairCache`):
+                // kick–drift–kick only, in a scene whose cache stays small.
+                let pairs = &mut self.lists.pairs;
+                let fill = !plan.summation_density
+                    && !self.lists.pairs_off
+                    && prm.integrator == Integrator::Symplectic
+                    && PairCache::<D>::bytes_for(half) <= PairCache::<D>::MAX_BYTES;
+                let cache = if fill { Some(pairs) } else { None };
+                const_bools!(
+                    momentum_half,
+                    [K, D],
+                    (k, &consts, nbs, &extra, half, deriv, cache);
+                    plan.viscosity,
+                    plan.artificial_viscosity,
+                    tvf,
+                    plan.shifting,
+                    symmetric,
+                    per.is_periodic()
+                )
+            }
             (false, false) => planned!(momentum, nl, tvf),
         }
         if seed_walls_rate {
@@ -723,7 +769,13 @@ impl<const D: usize> FluidSim<D> {
             self.plan.delta_sph,
             self.plan.gravity && self.plan.delta_sph,
         );
-        if self.lists.half_ok {
+        let pairs = &mut self.lists.pairs;
+        if self.lists.half_ok && pairs.valid {
+            // The last momentum sweep's pairs, on this same state but for the velocities.
+            pairs.valid = false;
+            pairs.reads += 1;
+            const_bools!(continuity_half_cached, [D], (cbs, half, pairs, deriv); delta);
+        } else if self.lists.half_ok {
             const_bools!(continuity_half, [K, D], (k, &consts, cbs, half, deriv); delta, grav, per.is_periodic());
         } else {
             const_bools!(continuity, [K, D], (k, &consts, cbs, nl, deriv); delta, grav, per.is_periodic());

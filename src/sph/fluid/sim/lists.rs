@@ -1,6 +1,7 @@
 //! The neighbour structures of a fluid scene: the cell grid, the half lists the pair-once loops
 //! sweep, and the full lists only what the half lists do not cover needs.
 
+use crate::sph::fluid::pairs::PairCache;
 use crate::sph::half_list::HalfList;
 use crate::sph::neighbours::{Axes, CellGrid, NeighbourList};
 
@@ -16,6 +17,12 @@ pub(crate) struct Lists<const D: usize> {
     pub nl: NeighbourList,
     pub half: HalfList,
     pub half_ok: bool,
+    /// What the symplectic drift's continuity sweep reads of the last momentum sweep's pairs
+    /// (laid out as `half`'s entries, so a build invalidates it).
+    pub pairs: PairCache<D>,
+    /// Never fill `pairs` (the continuity sweep then finds its pairs itself): for A/B
+    /// measurements and the test that the two agree.
+    pub pairs_off: bool,
 }
 
 impl<const D: usize> Lists<D> {
@@ -30,6 +37,7 @@ impl<const D: usize> Lists<D> {
         nf: usize,
         half_pairs: bool,
     ) {
+        self.pairs.valid = false;
         self.grid.bin_in(pos, reach, axes, nf);
         self.half_ok = half_pairs && self.half.build_from_grid(&self.grid, pos, nf);
         let from = if self.half_ok { nf } else { 0 };
