@@ -294,7 +294,7 @@ fn gather<
     acc: &mut MomentumAcc<D>,
     dr: &mut [f64; 2],
     blk: &mut PairBlock<D>,
-    cache: Option<(&CacheOut<D>, usize)>,
+    cache: Option<(&CacheOut<'_, D>, usize)>,
 ) -> u32 {
     let me = &nbs[a];
     let zero = [[0.0; D]; D];
@@ -823,7 +823,7 @@ fn momentum_half_with<
     ex: &Extra<D>,
     half: &HalfList,
     deriv: &mut [Deriv<D>],
-    cache: Option<&CacheOut<D>>,
+    cache: Option<&CacheOut<'_, D>>,
 ) {
     let g_body = c.g_body;
     deriv.par_iter_mut().with_min_len(1024).for_each(|d| {
@@ -1237,7 +1237,7 @@ impl<const D: usize> PairCache<D> {
     }
 
     /// Sized for `half` (grown, never shrunk) and handed to one sweep that fills it.
-    fn writer(&mut self, half: &HalfList) -> CacheOut<D> {
+    fn writer(&mut self, half: &HalfList) -> CacheOut<'_, D> {
         let (n, len) = (half.slots(), half.len());
         if self.b.len() < n {
             // With the half lists' headroom, so that a rebuild with a few more pairs does not
@@ -1258,27 +1258,29 @@ impl<const D: usize> PairCache<D> {
             kept: self.kept.as_mut_ptr(),
             slots: n,
             len,
+            _cache: std::marker::PhantomData,
         }
     }
 }
 
 /// A [`PairCache`] being filled by one parallel sweep: each particle a writes its own entries
-/// (its slots, `kept[a]`), so threads write disjoint places; the `&mut PairCache` it came from
-/// is held for the sweep.
-pub(crate) struct CacheOut<const D: usize> {
+/// (its slots, `kept[a]`), so threads write disjoint places; it holds the `&mut PairCache` it
+/// came from for as long as it lives.
+pub(crate) struct CacheOut<'a, const D: usize> {
     b: *mut u32,
     g: *mut [f64; D],
     delta: *mut [f64; 2],
     kept: *mut [u32; 3],
     slots: usize,
     len: usize,
+    _cache: std::marker::PhantomData<&'a mut PairCache<D>>,
 }
 
 // SAFETY: the pointers are written at disjoint places by the threads of one sweep (each
 // particle's own entries, each particle run once), while the cache's `&mut` borrow is held.
-unsafe impl<const D: usize> Sync for CacheOut<D> {}
+unsafe impl<const D: usize> Sync for CacheOut<'_, D> {}
 
-impl<const D: usize> CacheOut<D> {
+impl<const D: usize> CacheOut<'_, D> {
     /// Stores entry `e`.
     ///
     /// # Safety

@@ -210,16 +210,15 @@ impl<const D: usize> FluidSim<D> {
         self.lists.pairs.reads
     }
 
-    /// Bytes the pair cache holds for the current half lists (0 when it has never been filled).
+    /// Bytes of the pair cache's entries for the current half lists (0 while it has never been
+    /// filled).
     pub fn pair_cache_bytes(&self) -> usize {
         if self.lists.pairs.reads == 0 && !self.lists.pairs.valid {
             return 0;
         }
         PairCache::<D>::bytes_for(&self.lists.half)
     }
-}
 
-impl<const D: usize> FluidSim<D> {
     /// [`FluidSim::new`]'s body (compiled per dimension in [`super::compiled`]).
     pub(super) fn build(problem: FluidProblem<D>) -> Result<Self, FluidError> {
         problem.validate()?;
