@@ -193,8 +193,9 @@ enum BenchCommand {
         #[arg(long, default_value = "runs/bench")]
         out: PathBuf,
     },
-    /// The planned path (only the terms a scene needs) against the all-terms path on scenes
-    /// that need few terms: medians of alternating runs and the difference of their final states.
+    /// The planned path (only the terms a scene needs) against a baseline — the all-terms path,
+    /// or the planned path without the pair cache — on scenes that need few terms: medians of
+    /// alternating runs and the difference of their final states.
     Plan {
         /// Fluid cases to time (shipped names or case files).
         #[arg(
