@@ -13,6 +13,11 @@ fn run(problem: FluidProblem, steps: u64, all_terms: bool) -> (Snapshot, FluidSi
     if all_terms {
         sim.use_all_terms();
     }
+    run_sim(sim, steps)
+}
+
+/// `steps` runner steps of a scene already built (and configured), its final snapshot.
+fn run_sim(mut sim: FluidSim, steps: u64) -> (Snapshot, FluidSim) {
     let ctl = Control {
         max_steps: steps,
         ..Control::default()
@@ -217,13 +222,7 @@ fn the_drifts_continuity_from_the_pair_cache_changes_no_bit() {
         let (cached, sim) = run(problem.clone(), steps, false);
         let mut plain = FluidSim::new(problem.clone()).expect("valid problem");
         plain.without_pair_cache();
-        let ctl = Control {
-            max_steps: steps,
-            ..Control::default()
-        };
-        let term = runner::run_quiet(&mut plain, &ctl);
-        assert_eq!(term.status, Status::Completed, "{name}: {:?}", term.reason);
-        let apart = plain.snapshot(plain.steps(), plain.time());
+        let (apart, plain) = run_sim(plain, steps);
         assert_eq!(max_difference(&cached, &apart), 0.0, "{name}");
         assert_eq!(
             plain.pair_cache_reads(),
