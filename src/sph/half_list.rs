@@ -134,8 +134,11 @@ const STRIPE_TARGET: usize = 256;
 /// but changed its result: its Ghia u error moved from 0.51 % to 0.60 %, noise of the order of
 /// sums, not of the scheme).
 const STRIPES_AIM: usize = 8;
-/// Particles per parallel chunk of the build.
-const CHUNK: usize = 1024;
+/// Particles per parallel chunk of the build (the lists do not depend on it). Small enough that
+/// a small scene's build is shared between threads: with 1 024 the 25² cavity's 625 fluid
+/// particles were one chunk, and the build, serial, took a fifth of the busier thread's time
+/// on two threads (`perf record` of `tait run`, 2026-12-25).
+const CHUNK: usize = 256;
 /// Below this many particles a sweep runs on the calling thread (same order, same result).
 /// With thinner stripes the parallel sweep was faster on 2 threads at every size measured
 /// (docs/benchmarks.md, "Small scenes: thinner stripes, parallel sweeps"): the cavity to

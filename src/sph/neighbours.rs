@@ -310,8 +310,10 @@ pub(crate) fn add_headroom(v: &mut Vec<u32>) {
     v.reserve((v.len() as f64 * HEADROOM) as usize);
 }
 
-/// Particles per parallel chunk when gathering neighbour lists.
-const CHUNK: usize = 512;
+/// Particles per parallel chunk when gathering neighbour lists (the lists do not depend on it):
+/// small enough that the walls' lists of a small scene (336 in the 25² cavity) are shared
+/// between threads.
+const CHUNK: usize = 256;
 
 /// Periodic axes as the dimension-generic grid takes them: `(min, length)` per periodic axis, m.
 pub type Axes<const D: usize> = [Option<(f64, f64)>; D];
@@ -707,16 +709,17 @@ impl<const D: usize> CellGrid<D> {
     /// Builds into `out` the neighbour lists ([`CellGrid::neighbours_of`]) of the particles
     /// from `from` on at the last binning (positions `pos`, the ones binned); the lists of the
     /// particles before `from` are left empty (a fluid scene whose half lists hold the fluid's
-    /// neighbours needs only the walls' lists). In parallel over fixed chunks, concatenated in
-    /// particle order: the same lists on any number of threads.
+    /// neighbours needs only the walls' lists). In parallel over fixed chunks of the particles
+    /// from `from` on, concatenated in particle order: the same lists on any number of threads.
     pub fn lists_from(&mut self, pos: [&[f64]; D], from: usize, out: &mut NeighbourList) {
         let n = pos[0].len();
         assert_eq!(n, self.cell_of.len(), "positions must be the ones binned");
+        let from = from.min(n);
         let mut chunks = std::mem::take(&mut self.chunks);
-        chunks.resize_with(n.div_ceil(CHUNK), ChunkBuf::default);
+        chunks.resize_with((n - from).div_ceil(CHUNK), ChunkBuf::default);
         let grid = &*self;
         chunks.par_iter_mut().enumerate().for_each(|(ci, buf)| {
-            let start = ci * CHUNK;
+            let start = from + ci * CHUNK;
             let end = (start + CHUNK).min(n);
             let ChunkBuf {
                 counts,
@@ -728,12 +731,10 @@ impl<const D: usize> CellGrid<D> {
             idx.clear();
             for a in start..end {
                 let before = idx.len();
-                if a >= from {
-                    grid.neighbours_of(pos, a, idx, scratch);
-                }
+                grid.neighbours_of(pos, a, idx, scratch);
                 counts.push((idx.len() - before) as u32);
             }
-            if !*sized && end > from {
+            if !*sized {
                 add_headroom(idx);
                 add_headroom(scratch);
                 *sized = true;
@@ -742,7 +743,7 @@ impl<const D: usize> CellGrid<D> {
 
         out.offsets.clear();
         out.offsets.reserve(n + 1);
-        out.offsets.push(0);
+        out.offsets.resize(from + 1, 0);
         let first = out.indices.capacity() == 0;
         out.indices.clear();
         let mut acc = 0u32;
