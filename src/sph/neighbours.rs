@@ -544,15 +544,20 @@ impl<const D: usize> CellGrid<D> {
         let ncell: usize = dims.iter().product();
         self.cell_of.resize(n, 0);
         let cell_of = &mut self.cell_of;
-        cell_of.par_iter_mut().enumerate().for_each(|(i, c)| {
-            // Axis D−1 outermost: c = ((i_{D−1})·n_{D−2} + …)·n₀ + i₀.
-            let mut idx = 0usize;
-            for axis in (0..D).rev() {
-                let k = (((pos[axis][i] - lo[axis]) / side[axis]) as usize).min(dims[axis] - 1);
-                idx = idx * dims[axis] + k;
-            }
-            *c = idx as u32;
-        });
+        // Tasks of ≥ 2 048 particles: a few operations each, less than a task costs below.
+        cell_of
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(2048)
+            .for_each(|(i, c)| {
+                // Axis D−1 outermost: c = ((i_{D−1})·n_{D−2} + …)·n₀ + i₀.
+                let mut idx = 0usize;
+                for axis in (0..D).rev() {
+                    let k = (((pos[axis][i] - lo[axis]) / side[axis]) as usize).min(dims[axis] - 1);
+                    idx = idx * dims[axis] + k;
+                }
+                *c = idx as u32;
+            });
         self.cell_start.clear();
         self.cell_start.resize(ncell + 1, 0);
         for &c in self.cell_of.iter() {

@@ -64,46 +64,50 @@ pub fn extrapolate<K: Kernel, const D: usize>(
     let nf = inp.n_fluid;
     let img = inp.periodicity.min_image();
     let rad2 = k.radius2();
-    out.par_iter_mut().enumerate().for_each(|(iw, o)| {
-        let w = nf + iw;
-        let (mut sw, mut sp) = (0.0, 0.0);
-        let (mut sr, mut su) = ([0.0; D], [0.0; D]);
-        let xw: [f64; D] = std::array::from_fn(|i| inp.pos[i][w]);
-        for &b in inp.neighbours.of(w) {
-            let f = b as usize;
-            if f >= nf {
-                continue;
+    // Tasks of ≥ 64 walls, as the pair gathers take (`fluid::pairs`).
+    out.par_iter_mut()
+        .enumerate()
+        .with_min_len(64)
+        .for_each(|(iw, o)| {
+            let w = nf + iw;
+            let (mut sw, mut sp) = (0.0, 0.0);
+            let (mut sr, mut su) = ([0.0; D], [0.0; D]);
+            let xw: [f64; D] = std::array::from_fn(|i| inp.pos[i][w]);
+            for &b in inp.neighbours.of(w) {
+                let f = b as usize;
+                if f >= nf {
+                    continue;
+                }
+                let xf = std::array::from_fn(|i| inp.pos[i][f]);
+                // Beyond the support (the list reaches support + skin), W = 0 adds nothing.
+                let Some((d, r2)) = img.within::<true>(rad2, &xw, &xf) else {
+                    continue;
+                };
+                let wgt = k.w(r2.sqrt());
+                sw += wgt;
+                sp += inp.p[f] * wgt;
+                for i in 0..D {
+                    sr[i] += inp.rho[f] * d[i] * wgt;
+                    su[i] += inp.vel[i][f] * wgt;
+                }
             }
-            let xf = std::array::from_fn(|i| inp.pos[i][f]);
-            // Beyond the support (the list reaches support + skin), W = 0 adds nothing.
-            let Some((d, r2)) = img.within::<true>(rad2, &xw, &xf) else {
-                continue;
-            };
-            let wgt = k.w(r2.sqrt());
-            sw += wgt;
-            sp += inp.p[f] * wgt;
-            for i in 0..D {
-                sr[i] += inp.rho[f] * d[i] * wgt;
-                su[i] += inp.vel[i][f] * wgt;
+            let vw = inp.wall_v[iw];
+            if sw > 0.0 {
+                let mut num = sp;
+                for i in 0..D {
+                    num += inp.gravity[i] * sr[i];
+                }
+                let mut p = num / sw;
+                if inp.nonnegative {
+                    p = p.max(0.0);
+                }
+                o.p = p;
+                o.rho = inp.eos.density(p);
+                o.v_noslip = std::array::from_fn(|i| 2.0 * vw[i] - su[i] / sw);
+            } else {
+                o.p = 0.0;
+                o.rho = inp.eos.rho0;
+                o.v_noslip = vw;
             }
-        }
-        let vw = inp.wall_v[iw];
-        if sw > 0.0 {
-            let mut num = sp;
-            for i in 0..D {
-                num += inp.gravity[i] * sr[i];
-            }
-            let mut p = num / sw;
-            if inp.nonnegative {
-                p = p.max(0.0);
-            }
-            o.p = p;
-            o.rho = inp.eos.density(p);
-            o.v_noslip = std::array::from_fn(|i| 2.0 * vw[i] - su[i] / sw);
-        } else {
-            o.p = 0.0;
-            o.rho = inp.eos.rho0;
-            o.v_noslip = vw;
-        }
-    });
+        });
 }

@@ -29,7 +29,8 @@ use lists::Lists;
 pub use state::FluidState;
 
 /// Smallest share of an elementwise pass a rayon task takes (below it, splitting costs more
-/// than it saves).
+/// than it saves: in a small scene each parallel region wakes the other worker, a futex call
+/// on the driving thread's path, for a pass of a microsecond or two).
 const PAR_MIN: usize = 2048;
 
 /// Time derivatives of one fluid particle, in D dimensions.
@@ -552,6 +553,7 @@ impl<const D: usize> FluidSim<D> {
             let (pf, rf) = (&mut self.p[..nf], &self.rho[..nf]);
             pf.par_iter_mut()
                 .zip(rf.par_iter())
+                .with_min_len(PAR_MIN)
                 .for_each(|(p, &r)| *p = eos.pressure(r));
         }
 
@@ -598,23 +600,31 @@ impl<const D: usize> FluidSim<D> {
         let (v, tv) = (&self.v, &self.tv);
         let (mass, rho, p, vol, walls) = (&self.mass, &self.rho, &self.p, &self.vol, &self.walls);
         let wall_v = &self.wall_v;
-        self.nbs.par_iter_mut().enumerate().for_each(|(i, r)| {
-            *r = Nb {
-                x: at(x, i),
-                v: if i < nf { at(v, i) } else { wall_v[i - nf] },
-                rho: rho[i],
-                p: p[i],
-                vol: vol[i],
-                mass: mass[i],
-                inv_mass: 1.0 / mass[i],
-                p_rho2: p[i] / (rho[i] * rho[i]),
-            };
-        });
+        self.nbs
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(PAR_MIN)
+            .for_each(|(i, r)| {
+                *r = Nb {
+                    x: at(x, i),
+                    v: if i < nf { at(v, i) } else { wall_v[i - nf] },
+                    rho: rho[i],
+                    p: p[i],
+                    vol: vol[i],
+                    mass: mass[i],
+                    inv_mass: 1.0 / mass[i],
+                    p_rho2: p[i] / (rho[i] * rho[i]),
+                };
+            });
         if plan.transport_velocity {
             self.stress.resize(nf, [[0.0; D]; D]);
-            self.stress.par_iter_mut().enumerate().for_each(|(i, s)| {
-                *s = tvf::stress(rho[i], at(v, i), at(tv, i));
-            });
+            self.stress
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(PAR_MIN)
+                .for_each(|(i, s)| {
+                    *s = tvf::stress(rho[i], at(v, i), at(tv, i));
+                });
         }
         if plan.viscosity {
             self.wall_vn.clear();
@@ -751,17 +761,21 @@ impl<const D: usize> FluidSim<D> {
         let (mass, rho, vol) = (&self.mass, &self.rho, &self.vol);
         // Sized at the first call, then only overwritten.
         self.cbs.resize(n, Cb::default());
-        self.cbs.par_iter_mut().enumerate().for_each(|(i, r)| {
-            let fluid = i < nf;
-            *r = Cb {
-                x: at(x, i),
-                u: if fluid { at(tv, i) } else { [0.0; D] },
-                rho: rho[i],
-                vol: vol[i],
-                mass: mass[i],
-                fluid: if fluid { 1.0 } else { 0.0 },
-            };
-        });
+        self.cbs
+            .par_iter_mut()
+            .enumerate()
+            .with_min_len(PAR_MIN)
+            .for_each(|(i, r)| {
+                let fluid = i < nf;
+                *r = Cb {
+                    x: at(x, i),
+                    u: if fluid { at(tv, i) } else { [0.0; D] },
+                    rho: rho[i],
+                    vol: vol[i],
+                    mass: mass[i],
+                    fluid: if fluid { 1.0 } else { 0.0 },
+                };
+            });
         let consts = self.continuity_consts(k);
         let (cbs, deriv, half) = (&self.cbs, &mut self.deriv, &self.lists.half);
         let (delta, grav) = (
