@@ -544,7 +544,8 @@ impl<const D: usize> CellGrid<D> {
         let ncell: usize = dims.iter().product();
         self.cell_of.resize(n, 0);
         let cell_of = &mut self.cell_of;
-        // Tasks of ≥ 2 048 particles: a few operations each, less than a task costs below.
+        // Tasks of ≥ 2 048 particles: a particle's cell is a few operations, and a smaller
+        // task costs more to hand out than its work.
         cell_of
             .par_iter_mut()
             .enumerate()
