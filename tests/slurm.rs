@@ -233,8 +233,12 @@ async fn jobs_run_on_slurm_as_they_run_locally() {
         let log = String::from_utf8(c.file(&s, id, "slurm.log").await).unwrap();
         assert!(log.contains("results in"), "{name} slurm.log: {log}");
     }
+    // Progress is throttled to one message per 100 ms of wall time (`PROGRESS_INTERVAL`), so
+    // its count is the machine's speed, not the run's: at least one proves it is relayed (the
+    // run once sent 4, faster than the 5 this asked for). Rows (every 20 steps) and snapshots
+    // (every 0.5 s of simulated time) are the run's own.
     assert!(
-        seen_cav.progress >= 5 && seen_cav.rows >= 20 && seen_cav.snapshots >= 1,
+        seen_cav.progress >= 1 && seen_cav.rows >= 20 && seen_cav.snapshots >= 1,
         "the cavity streamed {} progress messages, {} residual rows, {} snapshots",
         seen_cav.progress,
         seen_cav.rows,
