@@ -231,7 +231,7 @@ impl HalfList {
 
         let mut chunks = std::mem::take(&mut self.chunks);
         chunks.resize_with(split.div_ceil(CHUNK), Default::default);
-        let stripe = &self.stripe;
+        let (stripe, bounds) = (&self.stripe, &self.bounds);
         chunks.par_iter_mut().enumerate().for_each(|(ci, chunk)| {
             let Chunk {
                 seg,
@@ -245,21 +245,25 @@ impl HalfList {
             for a in ci * CHUNK..((ci + 1) * CHUNK).min(split) {
                 list.clear();
                 fill(a, list, scratch);
-                let sa = stripe[a];
-                // Near: b > a within the next stripe (a prefix of the ascending fluid part
-                // above a). Far: fluid b two or more stripes away, either side.
-                let near = list.iter().filter(|&&b| {
-                    (b as usize) > a && (b as usize) < split && stripe[b as usize] <= sa + 1
-                });
+                let sa = stripe[a] as usize;
+                // The list ascends and stripes ascend with the particle index, so each kind of
+                // neighbour is a run of it, found by bisection: far below (fluid b two or more
+                // stripes before a's, b < bounds[sa − 1]), then those b < a the stripes below
+                // list (b's near list holds a), near (a < b < bounds[sa + 2]: a's stripe and
+                // the next), far above (bounds[sa + 2] ≤ b < split) and walls (b ≥ split).
+                debug_assert!(list.windows(2).all(|w| w[0] < w[1]), "list of {a} ascends");
+                let cut = |v: usize| list.partition_point(|&b| (b as usize) < v);
+                let below = if sa >= 1 { cut(bounds[sa - 1]) } else { 0 };
+                let above = cut(a + 1);
+                let next = cut(bounds[(sa + 2).min(ns)]);
+                let walls = cut(split);
                 let n0 = idx.len() as u32;
-                idx.extend(near);
+                idx.extend_from_slice(&list[above..next]);
                 let n1 = idx.len() as u32;
-                idx.extend(list.iter().filter(|&&b| {
-                    let b = b as usize;
-                    b < split && stripe[b].abs_diff(sa) >= 2
-                }));
+                idx.extend_from_slice(&list[..below]);
+                idx.extend_from_slice(&list[next..walls]);
                 let n2 = idx.len() as u32;
-                idx.extend(list.iter().filter(|&&b| b as usize >= split));
+                idx.extend_from_slice(&list[walls..]);
                 seg.push([n0, n1, n2, idx.len() as u32]);
             }
             if !*sized {

@@ -108,9 +108,9 @@ pub struct FluidSim<const D: usize = 2> {
     built: bool,
     /// Neighbour rebuilds so far.
     pub(crate) rebuilds: u64,
-    /// Scratch for renumbering: the permutation and the cycle marks.
+    /// Scratch for renumbering: the permutation and its cycles.
     perm: Vec<u32>,
-    done: Vec<bool>,
+    cycles: Cycles,
     /// Per-evaluation neighbour records of the pair loops (fluid then walls), and what only
     /// some plans read ([`Extra`]): the fluid's artificial stress (transport velocity), the
     /// walls' viscous velocity (viscosity); empty unless the plan has the term.
@@ -293,7 +293,7 @@ impl<const D: usize> FluidSim<D> {
             built: false,
             rebuilds: 0,
             perm: Vec::with_capacity(n),
-            done: Vec::with_capacity(n),
+            cycles: Cycles::with_capacity(n),
             nbs: vec![Nb::default(); n],
             stress: Vec::new(),
             wall_vn: Vec::new(),
@@ -455,17 +455,25 @@ impl<const D: usize> FluidSim<D> {
     fn rebuild(&mut self, reach: f64) {
         let nf = self.nf;
         let axes = self.axes();
+        // Binned once when the particles are already in cell order; again after renumbering
+        // (the binning lists particles by their old numbers).
+        let mut binned = false;
         if self.params.reorder {
             self.lists
                 .grid
                 .bin_in(self.x.each_ref().map(|a| a.as_slice()), reach, axes, nf);
-            if !self.lists.grid.is_ordered() {
+            binned = self.lists.grid.is_ordered();
+            if !binned {
                 self.renumber();
             }
         }
         let pos = self.x.each_ref().map(|a| a.as_slice());
-        self.lists
-            .build(pos, reach, axes, nf, self.params.half_pairs);
+        let half_pairs = self.params.half_pairs;
+        if binned {
+            self.lists.build_binned(pos, nf, half_pairs);
+        } else {
+            self.lists.build(pos, reach, axes, nf, half_pairs);
+        }
         for k in 0..D {
             self.xb[k].copy_from_slice(&self.x[k][..nf]);
         }
@@ -483,33 +491,40 @@ impl<const D: usize> FluidSim<D> {
             .extend(order.iter().filter(|&&i| (i as usize) < nf));
         self.perm
             .extend(order.iter().filter(|&&i| (i as usize) >= nf));
-        let (perm, done) = (&self.perm, &mut self.done);
-        let (pf, pw) = perm.split_at(nf);
-        let every = self.x.iter_mut().chain(self.v.iter_mut()).chain([
-            &mut self.mass,
-            &mut self.rho,
-            &mut self.p,
-            &mut self.vol,
-            &mut self.rho0,
-        ]);
-        for v in every {
-            permute(v, perm, 0, done);
-        }
-        permute(&mut self.id, perm, 0, done);
-        let fluid = self
-            .tv
-            .iter_mut()
-            .chain(self.x0.iter_mut())
-            .chain(self.v0.iter_mut());
-        for v in fluid {
-            permute(v, pf, 0, done);
-        }
-        permute(&mut self.deriv, pf, 0, done);
-        permute(&mut self.ad_prev, pf, 0, done);
-        permute(&mut self.dd_prev, pf, 0, done);
-        permute(&mut self.walls, pw, nf, done);
-        permute(&mut self.wall_v, pw, nf, done);
-        permute(&mut self.wall_drho, pw, nf, done);
+        self.cycles.find(&self.perm, nf);
+        let c = &self.cycles;
+        // Two halves of about equal bytes on two threads (joins: nothing allocated); every
+        // array follows the same cycles, each as if alone.
+        rayon::join(
+            || {
+                for v in self.x.iter_mut().chain(self.v.iter_mut()).chain([
+                    &mut self.mass,
+                    &mut self.rho,
+                    &mut self.p,
+                    &mut self.vol,
+                    &mut self.rho0,
+                ]) {
+                    c.apply(v, Group::All);
+                }
+                c.apply(&mut self.id, Group::All);
+            },
+            || {
+                for v in self
+                    .tv
+                    .iter_mut()
+                    .chain(self.x0.iter_mut())
+                    .chain(self.v0.iter_mut())
+                {
+                    c.apply(v, Group::Fluid);
+                }
+                c.apply(&mut self.deriv, Group::Fluid);
+                c.apply(&mut self.ad_prev, Group::Fluid);
+                c.apply(&mut self.dd_prev, Group::Fluid);
+                c.apply(&mut self.walls, Group::Walls);
+                c.apply(&mut self.wall_v, Group::Walls);
+                c.apply(&mut self.wall_drho, Group::Walls);
+            },
+        );
     }
 
     fn eval_with<K: Kernel>(&mut self, k: &K) {
@@ -1133,28 +1148,149 @@ impl<const D: usize> ShiftRule<D> {
     }
 }
 
-/// Applies a permutation in place: new position i takes the element at old position
-/// `perm[i] − offset` (`perm` holds particle indices, `offset` the index of `v[0]`, e.g. n_fluid
-/// for per-wall arrays), following cycles so nothing is allocated once `done` has grown.
-fn permute<T: Copy>(v: &mut [T], perm: &[u32], offset: usize, done: &mut Vec<bool>) {
-    debug_assert_eq!(v.len(), perm.len());
-    done.clear();
-    done.resize(perm.len(), false);
-    for start in 0..perm.len() {
-        if done[start] {
-            continue;
+/// Which particles an array holds, for [`Cycles::apply`]: every particle, the fluid
+/// (`0..nf`), or the walls (`nf..`, stored from index 0).
+#[derive(Clone, Copy)]
+enum Group {
+    All,
+    Fluid,
+    Walls,
+}
+
+/// The cycles of a renumbering that keeps the fluid `0..nf` and the walls among themselves:
+/// found once ([`Cycles::find`]), applied to every per-particle array ([`Cycles::apply`])
+/// without marks, each array independent of the others.
+#[derive(Debug, Default)]
+struct Cycles {
+    /// The positions of each cycle of two or more, in order: j₀, j₁ = perm[j₀], …; the fluid's
+    /// cycles first.
+    seq: Vec<u32>,
+    /// Where each cycle ends in `seq`.
+    ends: Vec<u32>,
+    /// Cycles of the fluid (the first ones), and where the walls' start in `seq`.
+    fluid_cycles: usize,
+    fluid_len: usize,
+    nf: usize,
+    n: usize,
+    /// Cycle marks while finding them.
+    done: Vec<bool>,
+}
+
+impl Cycles {
+    fn with_capacity(n: usize) -> Self {
+        Self {
+            seq: Vec::with_capacity(n),
+            ends: Vec::with_capacity(n),
+            done: Vec::with_capacity(n),
+            ..Self::default()
         }
-        let first = v[start];
-        let mut j = start;
-        loop {
-            done[j] = true;
-            let k = perm[j] as usize - offset;
-            if k == start {
-                v[j] = first;
-                break;
+    }
+
+    /// The cycles of `perm` (new position i takes old particle `perm[i]`), which maps `0..nf`
+    /// onto itself; fixed points are left out (nothing moves).
+    fn find(&mut self, perm: &[u32], nf: usize) {
+        self.seq.clear();
+        self.ends.clear();
+        self.done.clear();
+        self.done.resize(perm.len(), false);
+        (self.nf, self.n) = (nf, perm.len());
+        self.fluid_cycles = 0;
+        self.fluid_len = 0;
+        for start in 0..perm.len() {
+            if start == nf {
+                self.fluid_cycles = self.ends.len();
+                self.fluid_len = self.seq.len();
             }
-            v[j] = v[k];
-            j = k;
+            if self.done[start] || perm[start] as usize == start {
+                continue;
+            }
+            let mut j = start;
+            while !self.done[j] {
+                self.done[j] = true;
+                self.seq.push(j as u32);
+                j = perm[j] as usize;
+            }
+            debug_assert_eq!(j, start, "a permutation's cycle closes where it began");
+            self.ends.push(self.seq.len() as u32);
+        }
+        if perm.len() <= nf {
+            self.fluid_cycles = self.ends.len();
+            self.fluid_len = self.seq.len();
+        }
+    }
+
+    /// Renumbers `v`, an array of `group`: new position j takes the element at old position
+    /// perm[j], by moving each element once along its cycle.
+    fn apply<T: Copy>(&self, v: &mut [T], group: Group) {
+        let (cycles, offset, len) = match group {
+            Group::All => (0..self.ends.len(), 0, self.n),
+            Group::Fluid => (0..self.fluid_cycles, 0, self.nf),
+            Group::Walls => (
+                self.fluid_cycles..self.ends.len(),
+                self.nf,
+                self.n - self.nf,
+            ),
+        };
+        debug_assert_eq!(v.len(), len, "an array of every particle of its group");
+        let mut s = if cycles.start == 0 { 0 } else { self.fluid_len };
+        for c in cycles {
+            let e = self.ends[c] as usize;
+            let cyc = &self.seq[s..e];
+            let first = v[cyc[0] as usize - offset];
+            for w in cyc.windows(2) {
+                v[w[0] as usize - offset] = v[w[1] as usize - offset];
+            }
+            v[cyc[cyc.len() - 1] as usize - offset] = first;
+            s = e;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Cycles, Group};
+
+    /// A permutation of `0..n` keeping `0..nf` among themselves, from a 64-bit linear
+    /// congruential generator (Knuth's MMIX constants) shuffling each group (Fisher–Yates).
+    fn grouped_perm(n: usize, nf: usize, seed: u64) -> Vec<u32> {
+        let mut s = seed;
+        let mut next = |m: usize| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 33) as usize) % m
+        };
+        let mut p: Vec<u32> = (0..n as u32).collect();
+        for (lo, hi) in [(0, nf), (nf, n)] {
+            for i in (lo + 1..hi).rev() {
+                let j = lo + next(i - lo + 1);
+                p.swap(i, j);
+            }
+        }
+        p
+    }
+
+    /// Applying the cycles in place equals the renumbering done out of place, new[j] =
+    /// old[perm[j]], for every particle, the fluid and the walls (exact: elements are moved,
+    /// not computed); including scenes without walls, without fluid, and the identity.
+    #[test]
+    fn cycles_renumber_as_the_permutation_says() {
+        let mut c = Cycles::default();
+        for (n, nf, seed) in [(1, 1, 1), (7, 7, 2), (7, 0, 3), (50, 30, 4), (961, 625, 5)] {
+            for perm in [grouped_perm(n, nf, seed), (0..n as u32).collect()] {
+                c.find(&perm, nf);
+                let all: Vec<u64> = (0..n as u64).map(|i| 1000 + i).collect();
+                let mut v = all.clone();
+                c.apply(&mut v, Group::All);
+                let want: Vec<u64> = perm.iter().map(|&k| all[k as usize]).collect();
+                assert_eq!(v, want, "every particle, n = {n}, nf = {nf}");
+                let mut f = all[..nf].to_vec();
+                c.apply(&mut f, Group::Fluid);
+                assert_eq!(f, want[..nf], "fluid, n = {n}, nf = {nf}");
+                let mut w = all[nf..].to_vec();
+                c.apply(&mut w, Group::Walls);
+                assert_eq!(w, want[nf..], "walls, n = {n}, nf = {nf}");
+            }
         }
     }
 }

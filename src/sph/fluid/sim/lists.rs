@@ -37,8 +37,14 @@ impl<const D: usize> Lists<D> {
         nf: usize,
         half_pairs: bool,
     ) {
-        self.pairs.valid = false;
         self.grid.bin_in(pos, reach, axes, nf);
+        self.build_binned(pos, nf, half_pairs);
+    }
+
+    /// [`Lists::build`] on the grid's last binning, which must be of `pos` (fluid `0..nf`,
+    /// then walls) as they are now: what `build` does after binning.
+    pub fn build_binned(&mut self, pos: [&[f64]; D], nf: usize, half_pairs: bool) {
+        self.pairs.valid = false;
         self.half_ok = half_pairs && self.half.build_from_grid(&self.grid, pos, nf);
         let from = if self.half_ok { nf } else { 0 };
         self.grid.lists_from(pos, from, &mut self.nl);
