@@ -250,10 +250,10 @@ fn momentum_with<
             // then its walls, in the list's order.
             let list = nl.of(a);
             let (fluid, walls) = list.split_at(list.partition_point(|&b| (b as usize) < nf));
-            gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(
+            gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false, false>(
                 k, c, nbs, ex, a, fluid, &mut acc, &mut dr, blk, None,
             );
-            gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(
+            gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true, false>(
                 k, c, nbs, ex, a, walls, &mut acc, &mut dr, blk, None,
             );
             let [drho, drho_d] = dr;
@@ -271,6 +271,9 @@ fn momentum_with<
 /// Adds to fluid particle a's accumulators (`acc`; `dr` = dρ/dt and its δ-SPH part) the pairs
 /// of `list` within the support, a's side only: the gather loop's fluid and wall parts, the
 /// half loop's far and wall neighbours (`WALL`: every b is a wall, else every b is fluid).
+/// `CACHE`: the pairs are written to `cache` (from its slot) too, and their count returned;
+/// without it the loop has no cache code at all (a `None` tested per pair had cost the
+/// uncached sweeps 9 % more instructions, docs/benchmarks.md, stop 47).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn gather<
@@ -284,6 +287,7 @@ fn gather<
     const PER: bool,
     const CONT: bool,
     const WALL: bool,
+    const CACHE: bool,
 >(
     k: &K,
     c: &MomentumConsts<D>,
@@ -310,7 +314,7 @@ fn gather<
                 "the wall specialisation was handed a fluid neighbour, or the fluid one a wall"
             );
             let geo = blk.geo(i);
-            if let Some((out, slot)) = cache {
+            if let (true, Some((out, slot))) = (CACHE, cache) {
                 let (g, dd) = cache_pair::<D, false, WALL>(c, me, nb, &geo);
                 // SAFETY: a's entries are its own (`CacheOut::put`), a runs once a sweep.
                 unsafe { out.put(slot + kept as usize, b as u32, g, dd) };
@@ -768,16 +772,20 @@ pub(crate) fn momentum_half<
     deriv: &mut [Deriv<D>],
     cache: Option<&mut PairCache<D>>,
 ) {
-    let out = cache.map(|pc| pc.writer(half));
-    momentum_half_with::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, false>(
-        k,
-        c,
-        nbs,
-        ex,
-        half,
-        deriv,
-        out.as_ref(),
-    );
+    match cache.map(|pc| pc.writer(half)) {
+        Some(out) => momentum_half_with::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, false, true>(
+            k,
+            c,
+            nbs,
+            ex,
+            half,
+            deriv,
+            Some(&out),
+        ),
+        None => momentum_half_with::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, false, false>(
+            k, c, nbs, ex, half, deriv, None,
+        ),
+    }
 }
 
 /// [`momentum_half`] with the continuity equation (and δ-SPH) fused in: one traversal sets
@@ -801,11 +809,12 @@ pub(crate) fn momentum_half_fused<
     half: &HalfList,
     deriv: &mut [Deriv<D>],
 ) {
-    momentum_half_with::<K, D, VISC, AV, false, SHIFT, SYM, PER, true>(
+    momentum_half_with::<K, D, VISC, AV, false, SHIFT, SYM, PER, true, false>(
         k, c, nbs, ex, half, deriv, None,
     );
 }
 
+/// The half-list momentum sweep; `CACHE`: it fills `cache` (`Some`), as [`gather`] says.
 fn momentum_half_with<
     K: Kernel,
     const D: usize,
@@ -816,6 +825,7 @@ fn momentum_half_with<
     const SYM: bool,
     const PER: bool,
     const CONT: bool,
+    const CACHE: bool,
 >(
     k: &K,
     c: &MomentumConsts<D>,
@@ -849,7 +859,11 @@ fn momentum_half_with<
         };
         let (mut drho, mut drho_d) = (da.drho, da.drho_d);
         let near = half.near(a);
-        let slot = cache.map_or(0, |_| half.slot(a));
+        let slot = if CACHE {
+            cache.map_or(0, |_| half.slot(a))
+        } else {
+            0
+        };
         let mut kept = [0u32; 3];
         for chunk in near.chunks(BLOCK) {
             blk.fill::<K, _, PER>(k, &c.density, me, nbs, chunk, needs_rho_sum(VISC, AV, SYM));
@@ -858,7 +872,7 @@ fn momentum_half_with<
                 let nb = &nbs[b];
                 let sb = if TVF { &ex.stress[b] } else { &zero };
                 let geo = blk.geo(i);
-                if let Some(out) = cache {
+                if let (true, Some(out)) = (CACHE, cache) {
                     let (g, dd) = cache_pair::<D, true, false>(c, me, nb, &geo);
                     // SAFETY: a's entries are its own (`CacheOut::put`), a runs once a sweep.
                     unsafe { out.put(slot + kept[0] as usize, b as u32, g, dd) };
@@ -898,15 +912,15 @@ fn momentum_half_with<
         let mut dr = [drho, drho_d];
         let far = half.far(a);
         let to = cache.map(|out| (out, slot + near.len()));
-        kept[1] = gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false>(
+        kept[1] = gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, false, CACHE>(
             k, c, nbs, ex, a, far, &mut acc, &mut dr, blk, to,
         );
         let walls = half.second(a);
         let to = cache.map(|out| (out, slot + near.len() + far.len()));
-        kept[2] = gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true>(
+        kept[2] = gather::<K, D, VISC, AV, TVF, SHIFT, SYM, PER, CONT, true, CACHE>(
             k, c, nbs, ex, a, walls, &mut acc, &mut dr, blk, to,
         );
-        if let Some(out) = cache {
+        if let (true, Some(out)) = (CACHE, cache) {
             // SAFETY: as for `put`.
             unsafe { out.set_kept(a, kept) };
         }
