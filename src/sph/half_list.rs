@@ -246,11 +246,12 @@ impl HalfList {
                 list.clear();
                 fill(a, list, scratch);
                 let sa = stripe[a] as usize;
-                // The list ascends and stripes ascend with the particle index, so each kind of
-                // neighbour is a run of it, found by bisection: far below (fluid b two or more
-                // stripes before a's, b < bounds[sa − 1]), then those b < a the stripes below
-                // list (b's near list holds a), near (a < b < bounds[sa + 2]: a's stripe and
-                // the next), far above (bounds[sa + 2] ≤ b < split) and walls (b ≥ split).
+                // The list ascends, and stripes ascend with the particle index, so each kind
+                // of neighbour is one run of it, cut by bisection at the stripe bounds: far
+                // below (b < bounds[sa − 1]: two or more stripes before a's), then the b < a
+                // of stripes sa − 1 and sa (not a's: each such b's near list holds a), near
+                // (a < b < bounds[sa + 2]: a's stripe and the next), far above
+                // (bounds[sa + 2] ≤ b < split), walls (b ≥ split).
                 debug_assert!(list.windows(2).all(|w| w[0] < w[1]), "list of {a} ascends");
                 let cut = |v: usize| list.partition_point(|&b| (b as usize) < v);
                 let below = if sa >= 1 { cut(bounds[sa - 1]) } else { 0 };

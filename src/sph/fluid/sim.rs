@@ -493,8 +493,9 @@ impl<const D: usize> FluidSim<D> {
             .extend(order.iter().filter(|&&i| (i as usize) >= nf));
         self.cycles.find(&self.perm, nf);
         let c = &self.cycles;
-        // Two halves of about equal bytes on two threads (joins: nothing allocated); every
-        // array follows the same cycles, each as if alone.
+        // Two halves on two threads (joins: nothing allocated), of similar bytes in a scene
+        // of mostly fluid (2D: 112 and 120 bytes a fluid particle); every array follows the
+        // same cycles, each as if alone.
         rayon::join(
             || {
                 for v in self.x.iter_mut().chain(self.v.iter_mut()).chain([
@@ -507,14 +508,12 @@ impl<const D: usize> FluidSim<D> {
                     c.apply(v, Group::All);
                 }
                 c.apply(&mut self.id, Group::All);
+                for v in self.x0.iter_mut().chain(self.v0.iter_mut()) {
+                    c.apply(v, Group::Fluid);
+                }
             },
             || {
-                for v in self
-                    .tv
-                    .iter_mut()
-                    .chain(self.x0.iter_mut())
-                    .chain(self.v0.iter_mut())
-                {
+                for v in self.tv.iter_mut() {
                     c.apply(v, Group::Fluid);
                 }
                 c.apply(&mut self.deriv, Group::Fluid);
@@ -1206,6 +1205,7 @@ impl Cycles {
             }
             let mut j = start;
             while !self.done[j] {
+                debug_assert_eq!(j < nf, start < nf, "fluid and walls renumbered apart");
                 self.done[j] = true;
                 self.seq.push(j as u32);
                 j = perm[j] as usize;
