@@ -2,7 +2,9 @@
 # Instructions executed by two tait binaries on one case, one thread each, counted by valgrind's
 # cachegrind (no cache simulation): a count that does not move with the host's speed, for
 # changes too small for wall-clock A/B (bench/ab.sh) on a noisy machine. It counts work, not
-# time — memory stalls and the second thread are bench/ab.sh's to measure.
+# time — memory stalls and the second thread are bench/ab.sh's to measure. Valgrind 3.19 (this
+# machine's) stops with SIGILL at an AVX2 instruction of the 3D pair loop ("vex amd64->IR:
+# unhandled instruction bytes") in the x86-64-v3 build: 2D cases only there.
 # Usage: bench/ir.sh BIN_A BIN_B CASE
 # Example (the 2D dam break to t = 0.01 s, ~1 min each under valgrind):
 #   target/release/tait cases bench_dam_break | jq '.run.t_end = 0.01 | .output.vtk = false
