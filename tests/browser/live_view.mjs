@@ -321,7 +321,9 @@ async function main() {
       try { await runShell(RESTART_CMD); } catch (e) { fail('restart', `TAIT_RESTART_CMD failed: ${e.message}`); }
       cav = await waitJob((j) => j.notices.some((n) => n.kind === 'disconnect'), 'restart: the page notices the lost connection', 30000);
       pass('restart: reconnect notice', cav.notices.filter((n) => ['disconnect', 'requeued', 'shutdown'].includes(n.kind)).map((n) => n.text).join(' | '));
-      cav = await waitJob((j) => j.reconnects >= 1 && !j.stale && j.connected !== false && ['running', 'successful', 'accepted'].includes(j.status),
+      // Recovered: reconnected and current, then connected, or ended for good (a job that
+      // resumes near its end can finish, and its stream close, between two polls here).
+      cav = await waitJob((j) => j.reconnects >= 1 && !j.stale && (j.connected !== false || j.ended) && ['running', 'successful', 'accepted'].includes(j.status),
         'restart: the page recovers', 120000);
       const statusText = await page.textContent('#status');
       check(!/reconnecting|as of/.test(statusText), 'restart: status current', `#status still says "${statusText}"`);
