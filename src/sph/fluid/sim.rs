@@ -1166,9 +1166,8 @@ struct Cycles {
     seq: Vec<u32>,
     /// Where each cycle ends in `seq`.
     ends: Vec<u32>,
-    /// Cycles of the fluid (the first ones), and where the walls' start in `seq`.
+    /// Cycles of the fluid (the first ones).
     fluid_cycles: usize,
-    fluid_len: usize,
     nf: usize,
     n: usize,
     /// Cycle marks while finding them.
@@ -1194,11 +1193,9 @@ impl Cycles {
         self.done.resize(perm.len(), false);
         (self.nf, self.n) = (nf, perm.len());
         self.fluid_cycles = 0;
-        self.fluid_len = 0;
         for start in 0..perm.len() {
             if start == nf {
                 self.fluid_cycles = self.ends.len();
-                self.fluid_len = self.seq.len();
             }
             if self.done[start] || perm[start] as usize == start {
                 continue;
@@ -1215,7 +1212,6 @@ impl Cycles {
         }
         if perm.len() <= nf {
             self.fluid_cycles = self.ends.len();
-            self.fluid_len = self.seq.len();
         }
     }
 
@@ -1232,7 +1228,11 @@ impl Cycles {
             ),
         };
         debug_assert_eq!(v.len(), len, "an array of every particle of its group");
-        let mut s = if cycles.start == 0 { 0 } else { self.fluid_len };
+        // Where the first cycle applied starts in `seq`: where the one before it ends.
+        let mut s = match cycles.start {
+            0 => 0,
+            c => self.ends[c - 1] as usize,
+        };
         for c in cycles {
             let e = self.ends[c] as usize;
             let cyc = &self.seq[s..e];
