@@ -526,25 +526,15 @@ fn fan_out(n: usize, work: &(impl Fn() + Sync)) {
 mod tests {
     use super::*;
     use crate::sph::neighbours::{CellGrid, Periodicity};
-
-    /// Uniform numbers in [−½, ½) from a 64-bit linear congruential generator (Knuth's MMIX
-    /// constants) seeded with `s`: reproducible jitter without a dependency.
-    fn lcg(mut s: u64) -> impl FnMut() -> f64 {
-        move || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        }
-    }
+    use crate::sph::test_rng::Lcg;
 
     fn lattice(n: usize, jitter: f64) -> (Vec<f64>, Vec<f64>) {
         let (mut x, mut y) = (Vec::new(), Vec::new());
-        let mut rnd = lcg(12345);
+        let mut rnd = Lcg::new(12345);
         for j in 0..n {
             for i in 0..n {
-                x.push((i as f64 + 0.5 + jitter * rnd()) / n as f64);
-                y.push((j as f64 + 0.5 + jitter * rnd()) / n as f64);
+                x.push((i as f64 + 0.5 + jitter * rnd.centred()) / n as f64);
+                y.push((j as f64 + 0.5 + jitter * rnd.centred()) / n as f64);
             }
         }
         (x, y)
@@ -562,13 +552,13 @@ mod tests {
     /// A jittered 14³ lattice in the unit cube (jitter ±¼ spacing).
     fn cube() -> [Vec<f64>; 3] {
         let n = 14;
-        let mut rnd = lcg(4242);
+        let mut rnd = Lcg::new(4242);
         let mut p = [Vec::new(), Vec::new(), Vec::new()];
         for k in 0..n {
             for j in 0..n {
                 for i in 0..n {
                     for (axis, c) in [i, j, k].into_iter().enumerate() {
-                        p[axis].push((c as f64 + 0.5 + 0.5 * rnd()) / n as f64);
+                        p[axis].push((c as f64 + 0.5 + 0.5 * rnd.centred()) / n as f64);
                     }
                 }
             }

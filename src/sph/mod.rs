@@ -13,3 +13,5 @@ pub mod observer;
 pub mod physics;
 pub mod runner;
 pub mod snapshot;
+#[cfg(test)]
+pub(crate) mod test_rng;

@@ -1249,21 +1249,16 @@ impl Cycles {
 #[cfg(test)]
 mod tests {
     use super::{Cycles, Group};
+    use crate::sph::test_rng::Lcg;
 
-    /// A permutation of `0..n` keeping `0..nf` among themselves, from a 64-bit linear
-    /// congruential generator (Knuth's MMIX constants) shuffling each group (Fisher–Yates).
+    /// A permutation of `0..n` keeping `0..nf` among themselves: each group shuffled
+    /// (Fisher–Yates) with the tests' generator.
     fn grouped_perm(n: usize, nf: usize, seed: u64) -> Vec<u32> {
-        let mut s = seed;
-        let mut next = |m: usize| {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((s >> 33) as usize) % m
-        };
+        let mut rng = Lcg::new(seed);
         let mut p: Vec<u32> = (0..n as u32).collect();
         for (lo, hi) in [(0, nf), (nf, n)] {
             for i in (lo + 1..hi).rev() {
-                let j = lo + next(i - lo + 1);
+                let j = lo + rng.below(i - lo + 1);
                 p.swap(i, j);
             }
         }
