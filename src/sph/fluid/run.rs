@@ -189,12 +189,59 @@ impl<const D: usize> FluidSim<D> {
     }
 
     /// The first (lowest-numbered in the scene's order) unphysical fluid particle, as a reason
-    /// string without the step prefix; the scan runs in parallel.
+    /// string without the step prefix; the scan runs in parallel. Each particle is tested by
+    /// [`FluidSim::particle_ok`], a few comparisons; the reason is built only for one it flags
+    /// (the scan built none, but with the reason's code inlined it cost 112 instructions a
+    /// particle-step, 2 % of the 25² cavity's, cachegrind).
     pub(crate) fn divergence(&self) -> Option<String> {
+        let lim = self.sane_bounds();
         (0..self.nf)
             .into_par_iter()
             .with_min_len(2048)
-            .find_map_first(|a| self.particle_problem(a))
+            .find_map_first(|a| {
+                if self.particle_ok(&lim, a) {
+                    None
+                } else {
+                    self.particle_problem(a)
+                }
+            })
+    }
+
+    /// Where a fluid particle may be, per axis (m): the domain, within the container too when
+    /// Adami walls hold the fluid in; unbounded along a periodic axis. As
+    /// [`FluidSim::particle_problem`] tests it.
+    fn sane_bounds(&self) -> [[f64; 2]; D] {
+        let (dom, walls) = (
+            &self.domain,
+            self.container.filter(|_| self.plan.adami_walls),
+        );
+        std::array::from_fn(|k| {
+            if self.per.periodic_along(k) {
+                [f64::NEG_INFINITY, f64::INFINITY]
+            } else {
+                let (mut lo, mut hi) = (dom.min[k], dom.max[k]);
+                if let Some(c) = walls {
+                    (lo, hi) = (lo.max(c.min[k]), hi.min(c.max[k]));
+                }
+                [lo, hi]
+            }
+        })
+    }
+
+    /// Whether fluid particle `a` is physical: exactly when [`FluidSim::particle_problem`]
+    /// finds nothing (`tests`: `the_quick_test_flags_exactly_what_the_reasons_name`), with
+    /// `lim` from [`FluidSim::sane_bounds`]. Every comparison is false for a NaN, so a NaN
+    /// position or density fails a bound too.
+    #[inline]
+    fn particle_ok(&self, lim: &[[f64; 2]; D], a: usize) -> bool {
+        let r = self.rho[a];
+        let mut ok = r.is_finite()
+            && (r / self.params.rho0 - 1.0).abs() <= self.params.max_density_deviation;
+        for k in 0..D {
+            let (x, v) = (self.x[k][a], self.v[k][a]);
+            ok &= x.is_finite() && v.is_finite() && x >= lim[k][0] && x <= lim[k][1];
+        }
+        ok
     }
 
     /// Why fluid particle `a` is unphysical, if it is.
@@ -447,14 +494,7 @@ mod tests {
     use crate::sph::fluid::{FluidParams, FluidProblem};
     use crate::sph::neighbours::Periodic;
     use crate::sph::snapshot::ParticleKind;
-
-    /// A deterministic uniform variate in [−½, ½) (64-bit LCG, Knuth's MMIX constants).
-    fn jitter(s: &mut u64) -> f64 {
-        *s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (*s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    }
+    use crate::sph::test_rng::Lcg;
 
     /// The Shepard sum at `q` over every fluid particle, in the slot order of the probes' last
     /// binning (the order the sampler adds in): the O(N·P) reference.
@@ -524,9 +564,9 @@ mod tests {
             assert_eq!(u.map(f64::to_bits), [0; D]);
             assert_eq!(su.map(f64::to_bits), [0; D]);
         }
-        let mut s = 7u64;
+        let mut s = Lcg::new(7);
         for a in 0..sim.nf {
-            let mut p: [f64; D] = std::array::from_fn(|k| sim.x[k][a] + 0.8 * dx * jitter(&mut s));
+            let mut p: [f64; D] = std::array::from_fn(|k| sim.x[k][a] + 0.8 * dx * s.centred());
             p = if periodic {
                 sim.per.wrap(p)
             } else {
@@ -534,7 +574,7 @@ mod tests {
             };
             for k in 0..D {
                 sim.x[k][a] = p[k];
-                sim.v[k][a] = jitter(&mut s);
+                sim.v[k][a] = s.centred();
             }
         }
         probes.sample(&sim);
@@ -558,6 +598,121 @@ mod tests {
         }
         // Random velocities make an exact zero sum impossible where a probe has neighbours.
         assert_eq!(empty, 0, "every probe has fluid within the kernel's radius");
+    }
+
+    /// The divergence scan's quick test flags a particle exactly when the reasons' code names
+    /// a problem: for positions inside, between the walls and the domain's edge, beyond it, on
+    /// it, NaN and infinite, velocities and densities finite, NaN and infinite, densities
+    /// within and beyond the bound, along closed and periodic axes, with and without walls
+    /// holding the fluid in, in 2D and 3D.
+    fn quick_test_agrees<const D: usize>(periodic_first: bool, walls: bool)
+    where
+        FluidSim<D>: Compiled<D>,
+    {
+        let n: usize = 8;
+        let dx = 1.0 / n as f64;
+        let m = n.pow(D as u32);
+        let pos: [Vec<f64>; D] = std::array::from_fn(|a| {
+            (0..m)
+                .map(|i| ((i / n.pow(a as u32)) % n) as f64 * dx + 0.5 * dx)
+                .collect()
+        });
+        let params = FluidParams::<D> {
+            dx,
+            h: 1.3 * dx,
+            ..FluidParams::default()
+        };
+        let mut problem = FluidProblem::lattice_in(pos, vec![ParticleKind::Fluid; m], params);
+        if periodic_first {
+            problem.periodicity.axes[0] = Some((0.0, 1.0));
+        }
+        let mut sim = FluidSim::new(problem).expect("a valid scene");
+        sim.domain = Aabb {
+            min: [0.0; D],
+            max: [1.0; D],
+        };
+        sim.container = Some(Aabb {
+            min: [0.1; D],
+            max: [0.9; D],
+        });
+        sim.plan.adami_walls = walls;
+        let rho0 = sim.params.rho0;
+        let dev = sim.params.max_density_deviation;
+        let coords = [
+            0.5,
+            0.1,
+            0.05,
+            0.9,
+            0.95,
+            0.0,
+            1.0,
+            -0.01,
+            1.01,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let speeds = [0.0, -3.0, f64::NAN, f64::INFINITY];
+        let densities = [
+            rho0,
+            rho0 * (1.0 + 0.5 * dev),
+            rho0 * (1.0 - 2.0 * dev),
+            rho0 * (1.0 + 2.0 * dev),
+            f64::NAN,
+            f64::INFINITY,
+            0.0,
+        ];
+        let mut rng = Lcg::new(11);
+        let pick = |rng: &mut Lcg, v: &[f64]| v[rng.below(v.len())];
+        let (mut flagged, mut passed) = (0, 0);
+        for _ in 0..4000 {
+            let a = rng.below(sim.nf);
+            for k in 0..D {
+                // Mostly inside the walls, so that one bad coordinate at a time is tried too.
+                sim.x[k][a] = if rng.below(3) == 0 {
+                    pick(&mut rng, &coords)
+                } else {
+                    0.5
+                };
+                sim.v[k][a] = if rng.below(4) == 0 {
+                    pick(&mut rng, &speeds)
+                } else {
+                    1.0
+                };
+            }
+            sim.rho[a] = if rng.below(3) == 0 {
+                pick(&mut rng, &densities)
+            } else {
+                rho0
+            };
+            let lim = sim.sane_bounds();
+            let problem = sim.particle_problem(a);
+            assert_eq!(
+                sim.particle_ok(&lim, a),
+                problem.is_none(),
+                "x {:?}, v {:?}, rho {}: {problem:?}",
+                at(&sim.x, a),
+                at(&sim.v, a),
+                sim.rho[a]
+            );
+            flagged += usize::from(problem.is_some());
+            passed += usize::from(problem.is_none());
+        }
+        // Both outcomes were tried many times.
+        assert!(
+            flagged > 500 && passed > 500,
+            "{flagged} flagged, {passed} passed"
+        );
+    }
+
+    #[test]
+    fn the_quick_test_flags_exactly_what_the_reasons_name() {
+        for periodic_first in [false, true] {
+            for walls in [false, true] {
+                quick_test_agrees::<2>(periodic_first, walls);
+                quick_test_agrees::<3>(periodic_first, walls);
+            }
+        }
     }
 
     #[test]
