@@ -10,7 +10,7 @@ impl Lcg {
         Self(seed)
     }
 
-    fn advance(&mut self) -> u64 {
+    fn next_state(&mut self) -> u64 {
         self.0 = self
             .0
             .wrapping_mul(6364136223846793005)
@@ -20,12 +20,12 @@ impl Lcg {
 
     /// A uniform variate in [−½, ½) from the top 53 bits.
     pub(crate) fn centred(&mut self) -> f64 {
-        (self.advance() >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        (self.next_state() >> 11) as f64 / (1u64 << 53) as f64 - 0.5
     }
 
     /// An integer in `0..m` (m ≥ 1) from the top 31 bits (bias below 2⁻³¹·m, irrelevant for
     /// test shuffles).
     pub(crate) fn below(&mut self, m: usize) -> usize {
-        ((self.advance() >> 33) as usize) % m
+        ((self.next_state() >> 33) as usize) % m
     }
 }
