@@ -289,8 +289,13 @@ impl<const D: usize> FluidSim<D> {
         None
     }
 
-    /// The stable Δt now and its limit.
+    /// The stable Δt now and its limit. A fixed step (`time_step.fixed`, s) is returned
+    /// without the maxima of |v| and |a|, which it ignores ([`timestep::choose`]): one pass
+    /// over the fluid a step saved.
     pub fn stable_time_step(&self) -> (f64, DtLimit) {
+        if let Some(f) = self.params.time_step.fixed {
+            return (f, DtLimit::Fixed);
+        }
         // Squared maxima, one square root each at the end (hypot is a libm call per particle).
         let (v, deriv) = (&self.v, &self.deriv);
         let (v2, a2) = (0..self.nf)

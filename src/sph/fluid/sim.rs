@@ -153,17 +153,27 @@ fn for_axes_mut<const D: usize, F>(v: &mut [Vec<f64>; D], n: usize, f: F)
 where
     F: Fn(usize, [&mut [f64]; D]) + Sync,
 {
-    split_axes(v.each_mut().map(|a| &mut a[..n]), 0, &f);
+    any_over_axes_mut(v, n, |first, c| {
+        f(first, c);
+        false
+    });
 }
 
-fn split_axes<const D: usize, F>(c: [&mut [f64]; D], first: usize, f: &F)
+/// [`for_axes_mut`] with `f` answering a question about its chunk: whether any chunk said yes.
+fn any_over_axes_mut<const D: usize, F>(v: &mut [Vec<f64>; D], n: usize, f: F) -> bool
 where
-    F: Fn(usize, [&mut [f64]; D]) + Sync,
+    F: Fn(usize, [&mut [f64]; D]) -> bool + Sync,
+{
+    split_axes(v.each_mut().map(|a| &mut a[..n]), 0, &f)
+}
+
+fn split_axes<const D: usize, F>(c: [&mut [f64]; D], first: usize, f: &F) -> bool
+where
+    F: Fn(usize, [&mut [f64]; D]) -> bool + Sync,
 {
     let n = c[0].len();
     if n <= PAR_MIN {
-        f(first, c);
-        return;
+        return f(first, c);
     }
     // Halves on a multiple of PAR_MIN, so the chunks do not depend on the thread count.
     let mid = (n / 2).div_ceil(PAR_MIN) * PAR_MIN;
@@ -173,10 +183,11 @@ where
     });
     let lo: [&mut [f64]; D] = std::array::from_fn(|k| halves[k].0.take().unwrap_or_default());
     let hi: [&mut [f64]; D] = std::array::from_fn(|k| halves[k].1.take().unwrap_or_default());
-    rayon::join(
+    let (a, b) = rayon::join(
         || split_axes(lo, first, f),
         || split_axes(hi, first + mid, f),
     );
+    a || b
 }
 
 impl<const D: usize> FluidSim<D>
@@ -909,7 +920,17 @@ impl<const D: usize> FluidSim<D> {
         moved
     }
 
-    /// The reflections of the plan after a position update.
+    /// The box the plan's reflections keep the fluid in (the container, when the seed's
+    /// reflection or the wall guard is on), for [`move_fluid`] to test each moved particle
+    /// against in its pass.
+    fn guard_box(&self) -> Option<Aabb<D>> {
+        self.container
+            .filter(|_| self.plan.reflect || self.plan.wall_guard)
+    }
+
+    /// The reflections of the plan after a position update (all fluid particles tested; after
+    /// [`move_fluid`] only when it found one outside [`FluidSim::guard_box`], which is when
+    /// this would move one).
     fn keep_inside(&mut self) {
         if self.plan.reflect {
             if let WallMode::Seed { restitution } = self.params.wall {
@@ -977,11 +998,19 @@ impl<const D: usize> System for FluidSim<D> {
             self.advance_density(dt, false);
         }
         let shift = self.shift_rule(dt);
-        let tv = &self.tv;
-        move_fluid(&mut self.x, nf, &self.deriv, self.per, &shift, |a, _| {
-            std::array::from_fn(|k| dt * tv[k][a])
-        });
-        self.keep_inside();
+        let (tv, guard) = (&self.tv, self.guard_box());
+        let out = move_fluid(
+            &mut self.x,
+            nf,
+            &self.deriv,
+            self.per,
+            &shift,
+            guard,
+            |a, _| std::array::from_fn(|k| dt * tv[k][a]),
+        );
+        if out {
+            self.keep_inside();
+        }
     }
 
     fn leap(&mut self, dt: f64) {
@@ -989,10 +1018,16 @@ impl<const D: usize> System for FluidSim<D> {
         let back = self.verlet.next(dt);
         // Positions first, from v^n and a^n: x += Δt v + ½Δt² a (+ the shift).
         let shift = self.shift_rule(dt);
-        let (v, half_dt2) = (&self.v, 0.5 * dt * dt);
-        move_fluid(&mut self.x, nf, &self.deriv, self.per, &shift, |a, d| {
-            std::array::from_fn(|k| dt * v[k][a] + half_dt2 * d.a[k])
-        });
+        let (v, half_dt2, guard) = (&self.v, 0.5 * dt * dt, self.guard_box());
+        let out = move_fluid(
+            &mut self.x,
+            nf,
+            &self.deriv,
+            self.per,
+            &shift,
+            guard,
+            |a, d| std::array::from_fn(|k| dt * v[k][a] + half_dt2 * d.a[k]),
+        );
         // Then v and ρ: from level n − 1 over the span, or an Euler step from level n; the
         // level-n values become the next step's n − 1. A leap takes the diffusive rates
         // (viscosity, artificial viscosity, δ-SPH) of level n − 1, not n: leaping over them
@@ -1050,7 +1085,10 @@ impl<const D: usize> System for FluidSim<D> {
         for k in 0..D {
             self.tv[k].copy_from_slice(&self.v[k][..nf]);
         }
-        self.keep_inside();
+        // The positions have not changed since `move_fluid` found whether one left the box.
+        if out {
+            self.keep_inside();
+        }
     }
 
     fn save(&mut self) {
@@ -1089,16 +1127,19 @@ impl<const D: usize> System for FluidSim<D> {
 }
 
 /// Moves every fluid particle `0..nf` by `step(a, deriv[a])` plus its shift, wrapped on
-/// periodic axes.
+/// periodic axes; returns whether some particle ends outside `guard` (tested in the same pass:
+/// [`FluidSim::keep_inside`] then has one to reflect).
 fn move_fluid<const D: usize>(
     x: &mut [Vec<f64>; D],
     nf: usize,
     deriv: &[Deriv<D>],
     per: Periodic<D>,
     shift: &ShiftRule<D>,
+    guard: Option<Aabb<D>>,
     step: impl Fn(usize, &Deriv<D>) -> [f64; D] + Sync + Send,
-) {
-    for_axes_mut(x, nf, |first, c| {
+) -> bool {
+    any_over_axes_mut(x, nf, |first, c| {
+        let mut out = false;
         for i in 0..c[0].len() {
             let a = first + i;
             let d = &deriv[a];
@@ -1109,8 +1150,12 @@ fn move_fluid<const D: usize>(
             for k in 0..D {
                 c[k][i] = moved[k];
             }
+            if let Some(g) = &guard {
+                out |= !g.contains_point(&moved);
+            }
         }
-    });
+        out
+    })
 }
 
 /// One step's particle shift ([`FluidSim::shift_rule`]).
@@ -1248,8 +1293,63 @@ impl Cycles {
 
 #[cfg(test)]
 mod tests {
-    use super::{Cycles, Group};
+    use super::{move_fluid, Aabb, Cycles, Deriv, Group, ShiftRule, PAR_MIN};
+    use crate::sph::neighbours::Periodic;
     use crate::sph::test_rng::Lcg;
+
+    /// `move_fluid` moves each particle by its step and answers whether one ends outside the
+    /// guard box exactly as a test of every final position does (what `keep_inside` then
+    /// reflects); in one chunk and in the two halves of a scene above `PAR_MIN`, with about
+    /// one particle in 400 stepping out, none, or the guard absent.
+    #[test]
+    fn the_move_finds_a_particle_outside_the_guard_as_a_scan_does() {
+        let guard = Aabb {
+            min: [0.0, 0.0],
+            max: [1.0, 1.0],
+        };
+        let off = ShiftRule {
+            on: false,
+            d_coef: 0.0,
+            cap: 0.0,
+            near: 0.0,
+            walls: None,
+        };
+        let mut rng = Lcg::new(7);
+        for (case, n) in [100, 2 * PAR_MIN + 37, PAR_MIN + 1].into_iter().enumerate() {
+            for far in [0.0, 0.0025, 0.5] {
+                let x0: [Vec<f64>; 2] =
+                    std::array::from_fn(|_| (0..n).map(|_| 0.5 + 0.9 * rng.centred()).collect());
+                // Steps of ±0.04 (a particle 0.05 from a side stays in) and, for a fraction
+                // `far` of the particles, a push of 0.6 in x (outside from x > 0.4).
+                let step: Vec<[f64; 2]> = (0..n)
+                    .map(|_| {
+                        let push = if rng.centred() + 0.5 < far { 0.6 } else { 0.0 };
+                        [0.08 * rng.centred() + push, 0.08 * rng.centred()]
+                    })
+                    .collect();
+                let deriv = vec![Deriv::<2>::default(); n];
+                for g in [Some(guard), None] {
+                    let mut x = x0.clone();
+                    let out =
+                        move_fluid(&mut x, n, &deriv, Periodic::default(), &off, g, |a, _| {
+                            step[a]
+                        });
+                    let moved = (0..n).map(|a| [x0[0][a] + step[a][0], x0[1][a] + step[a][1]]);
+                    let scan = g.is_some_and(|b| moved.clone().any(|p| !b.contains_point(&p)));
+                    assert_eq!(
+                        out, scan,
+                        "scene {case}, n {n}, fraction {far}, guard {g:?}"
+                    );
+                    for (a, p) in moved.enumerate() {
+                        assert_eq!([x[0][a], x[1][a]], p, "particle {a} moved by its step");
+                    }
+                    if far == 0.5 && g.is_some() {
+                        assert!(out, "half the particles pushed: some leave");
+                    }
+                }
+            }
+        }
+    }
 
     /// A permutation of `0..n` keeping `0..nf` among themselves: each group shuffled
     /// (Fisher–Yates) with the tests' generator.
