@@ -529,14 +529,9 @@ mod tests {
         }
     }
 
-    /// n^D fluid particles on the unit box (periodic or not) at random velocities; the probes
-    /// are laid at these positions, then the fluid moves (jittered by up to ±0.4 Δx, and in
-    /// the closed box contracted by 10 % about its centre, so the edge probes lie outside the
-    /// binned box) and is sampled.
-    fn check<const D: usize>(n: usize, periodic: bool)
-    where
-        FluidSim<D>: Compiled<D>,
-    {
+    /// n^D fluid particles at the centres of the unit box's cells (Δx = 1/n, h = 1.3 Δx), at
+    /// rest, no walls.
+    fn unit_lattice<const D: usize>(n: usize) -> FluidProblem<D> {
         let dx = 1.0 / n as f64;
         let m = n.pow(D as u32);
         let pos: [Vec<f64>; D] = std::array::from_fn(|a| {
@@ -549,7 +544,19 @@ mod tests {
             h: 1.3 * dx,
             ..FluidParams::default()
         };
-        let mut problem = FluidProblem::lattice_in(pos, vec![ParticleKind::Fluid; m], params);
+        FluidProblem::lattice_in(pos, vec![ParticleKind::Fluid; m], params)
+    }
+
+    /// n^D fluid particles on the unit box (periodic or not) at random velocities; the probes
+    /// are laid at these positions, then the fluid moves (jittered by up to ±0.4 Δx, and in
+    /// the closed box contracted by 10 % about its centre, so the edge probes lie outside the
+    /// binned box) and is sampled.
+    fn check<const D: usize>(n: usize, periodic: bool)
+    where
+        FluidSim<D>: Compiled<D>,
+    {
+        let dx = 1.0 / n as f64;
+        let mut problem = unit_lattice::<D>(n);
         if periodic {
             problem.periodicity = Periodic {
                 axes: [Some((0.0, 1.0)); D],
@@ -614,20 +621,7 @@ mod tests {
     where
         FluidSim<D>: Compiled<D>,
     {
-        let n: usize = 8;
-        let dx = 1.0 / n as f64;
-        let m = n.pow(D as u32);
-        let pos: [Vec<f64>; D] = std::array::from_fn(|a| {
-            (0..m)
-                .map(|i| ((i / n.pow(a as u32)) % n) as f64 * dx + 0.5 * dx)
-                .collect()
-        });
-        let params = FluidParams::<D> {
-            dx,
-            h: 1.3 * dx,
-            ..FluidParams::default()
-        };
-        let mut problem = FluidProblem::lattice_in(pos, vec![ParticleKind::Fluid; m], params);
+        let mut problem = unit_lattice::<D>(8);
         if periodic_first {
             problem.periodicity.axes[0] = Some((0.0, 1.0));
         }
